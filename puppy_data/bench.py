@@ -1,0 +1,105 @@
+"""Throughput benchmarks behind ``puppy bench``.
+
+Each benchmark returns named figures; ``puppy bench --json`` prints them as
+one JSON object. Figures are medians over repetitions (three, or one with
+``--quick``): the machines are shared and noisy, so compare ratios measured
+in one run rather than absolute numbers across runs.
+
+Other packages add benchmarks through the ``puppy.benchmarks`` entry-point
+group: each names a function ``(quick: bool) -> dict[str, float]``.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .run import Run
+from .schema import (
+    EPOCH_SAMPLES,
+    SAMPLE_PERIOD_NS,
+    SENSOR_NAMES,
+    TRUTH_NAMES,
+    Event,
+    EventKind,
+    RunMeta,
+    Source,
+)
+
+ENTRY_POINT_GROUP = "puppy.benchmarks"
+
+#: The benchmark run's size: one paper-scale ground (7,200 epochs = 4 h).
+BENCH_EPOCHS = 7200
+
+
+def _median_time(fn: Callable[[int], object], repeats: int) -> float:
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        fn(i)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def benchmark_run(n_epochs: int = BENCH_EPOCHS, seed: int = 0) -> Run:
+    """A simulator-shaped run (sensors and truth) of ``n_epochs`` epochs.
+
+    Band-limited random signals: compressing them costs about what real
+    signals cost, unlike constants or pure sines.
+    """
+    rng = np.random.default_rng(seed)
+    n = n_epochs * EPOCH_SAMPLES
+    t_ns = np.arange(n, dtype=np.int64) * SAMPLE_PERIOD_NS
+    kernel = np.hanning(9) / np.hanning(9).sum()
+    channels = {name: np.convolve(rng.standard_normal(n), kernel, mode="same")
+                for name in SENSOR_NAMES + TRUTH_NAMES}
+    gaits = ("bound_forwards", "crawl", "pace", "walk")
+    events = [Event(int(t_ns[k * EPOCH_SAMPLES]), EventKind.EPOCH_START, k, gaits[k % len(gaits)])
+              for k in range(n_epochs)]
+    meta = RunMeta(run_id="bench", source=Source.SIM, ground="foil", seed=seed,
+                   gaits={g: {} for g in gaits}, parameters={"benchmark": True})
+    return Run(meta, t_ns, channels, events)
+
+
+def bench_data_layer(quick: bool) -> dict[str, float]:
+    """MCAP writing, ingest (MCAP -> Parquet tables) and table reading, in samples/s."""
+    from .dataset import Dataset
+    from .runfile import write_run
+
+    repeats = 1 if quick else 3
+    run = benchmark_run()
+    with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
+        tmp = Path(tmp)
+        write_s = _median_time(lambda i: write_run(run, tmp / f"run{i}.mcap"), repeats)
+        ingest_s = _median_time(lambda i: Dataset(tmp / f"ds{i}", create=True).ingest(tmp / f"run{i}.mcap"),
+                                repeats)
+        read_s = _median_time(lambda i: Dataset(tmp / f"ds{i}").samples(ground="foil"), repeats)
+        size = (tmp / "run0.mcap").stat().st_size
+    n = run.n_samples
+    return {
+        "bench_run_samples": n,
+        "mcap_write_samples_per_s": n / write_s,
+        "ingest_samples_per_s": n / ingest_s,
+        "read_samples_per_s": n / read_s,
+        "mcap_bytes_per_sample": size / n,
+    }
+
+
+def run_benchmarks(quick: bool = False) -> dict[str, float]:
+    """Run every benchmark (this package's and the entry points'); merge their figures."""
+    figures: dict[str, float] = {}
+    benchmarks = [bench_data_layer] + [ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)]
+    for bench in benchmarks:
+        figures.update(bench(quick))
+    return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in figures.items()}
+
+
+def format_figures(figures: dict[str, float]) -> str:
+    width = max(map(len, figures))
+    return "\n".join(f"{k:<{width}}  {v:,}" for k, v in figures.items())

@@ -1,0 +1,190 @@
+"""The ``puppy`` command.
+
+The data-layer commands live here (ingest, info, validate, bench). Other
+packages add theirs through the ``puppy.commands`` entry-point group: each
+entry point names a function ``register(subparsers)`` that adds a subparser
+and sets ``func`` on it. That way this package never imports the simulator
+or the analyses, and a lab can add its own commands the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib.metadata import entry_points
+from pathlib import Path
+
+from . import __version__
+from .errors import PuppyError
+
+ENTRY_POINT_GROUP = "puppy.commands"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except PuppyError as err:
+        if args.debug:
+            raise
+        print(f"puppy: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("puppy: interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # a bug, not bad input: say so in one line
+        if args.debug:
+            raise
+        print(f"puppy: internal error: {type(err).__name__}: {err} (rerun with --debug for the traceback)",
+              file=sys.stderr)
+        return 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="puppy", description="Sensorimotor research on logged runs of Puppy.")
+    parser.add_argument("--version", action="version", version=f"puppy-smc {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    p = sub.add_parser("ingest", help="add canonical MCAP run files to a dataset")
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE.mcap")
+    p.add_argument("--into", required=True, type=Path, metavar="DATASET")
+    p.set_defaults(func=cmd_ingest)
+
+    p = sub.add_parser("info", help="summarise a dataset or a run file")
+    p.add_argument("path", type=Path, metavar="DATASET|FILE")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("validate", help="check a dataset or a run file against the data contract")
+    p.add_argument("path", type=Path, metavar="DATASET|FILE")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("bench", help="measure throughput; print named figures")
+    p.add_argument("--quick", action="store_true", help="one repetition per figure instead of three")
+    p.add_argument("--json", action="store_true", help="print a JSON object of figures")
+    p.set_defaults(func=cmd_bench)
+
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        ep.load()(sub)
+    return parser
+
+
+def cmd_ingest(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .dataset import Dataset
+
+    dataset = Dataset(args.into, create=True)
+    failed = 0
+    for path in tqdm(args.files, desc="ingest", unit="run", disable=None, leave=False):
+        try:
+            run_id, added = dataset.ingest(path)
+        except PuppyError as err:
+            if args.debug:
+                raise
+            print(f"puppy: error: {err}", file=sys.stderr)
+            failed += 1
+            continue
+        print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    return 1 if failed else 0
+
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .dataset import Dataset
+    from .runfile import open_run_file
+
+    if args.path.is_dir():
+        info = Dataset(args.path).summary()
+        text = _format_dataset_info
+    else:
+        info = _run_file_info(open_run_file(args.path))
+        text = _format_run_info
+    print(json.dumps(info, indent=2) if args.json else text(info))
+    return 0
+
+
+def _run_file_info(run_file) -> dict:
+    run = run_file.run
+    epochs = run.epochs()
+    return {
+        "path": str(run_file.path),
+        "complete": run_file.complete,
+        "meta": run.meta.to_dict(),
+        "n_samples": run.n_samples,
+        "n_epochs": len(epochs),
+        "duration_s": run.duration_s,
+        "has_truth": run.has_truth,
+        "epochs_per_gait": {k: int(v) for k, v in epochs["gait"].value_counts().sort_index().items()},
+        "flags": {flag: int(epochs[flag].sum()) for flag in ("tumbled", "reset", "reflex", "discarded")},
+    }
+
+
+def _format_run_info(info: dict) -> str:
+    m = info["meta"]
+    lines = [
+        f"{info['path']}: run {m['run_id']} ({m['source']}, robot {m['robot']}, ground {m['ground']}, "
+        f"seed {m['seed']})" + ("" if info["complete"] else "  [TRUNCATED: cut off mid-write]"),
+        f"  {info['n_samples']} samples, {info['n_epochs']} epochs, {info['duration_s']:.1f} s"
+        + (", with truth channels" if info["has_truth"] else ""),
+        "  epochs per gait: " + ", ".join(f"{g} {n}" for g, n in info["epochs_per_gait"].items()),
+        "  flagged epochs: " + ", ".join(f"{k} {v}" for k, v in info["flags"].items()),
+    ]
+    return "\n".join(lines)
+
+
+def _format_dataset_info(info: dict) -> str:
+    lines = [f"{info['path']}: {info['n_runs']} runs, {info['n_epochs']} epochs, {info['n_samples']} samples, "
+             f"{info['duration_s'] / 3600:.2f} h"]
+    for r in info["runs"]:
+        lines.append(f"  {r['run_id']}: {r['source']}, {r['ground']}, seed {r['seed']}, "
+                     f"{r['n_epochs']} epochs, {r['duration_s']:.0f} s")
+    table = info["epochs_per_ground_gait"]
+    if table:
+        gaits = sorted({g for row in table.values() for g in row})
+        width = max(len(g) for g in gaits)
+        lines.append("  epochs per ground x gait:")
+        lines.append("    " + " " * width + "".join(f"{ground:>11}" for ground in table))
+        for gait in gaits:
+            lines.append(f"    {gait:<{width}}" + "".join(f"{table[g].get(gait, 0):>11}" for g in table))
+    return "\n".join(lines)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .dataset import Dataset
+    from .runfile import describe_contents, open_run_file
+
+    if args.path.is_dir():
+        dataset = Dataset(args.path)
+        problems = dataset.problems()
+        ok = f"{args.path}: ok ({len(dataset.run_ids)} runs)"
+    else:
+        run_file = open_run_file(args.path)
+        problems = [] if run_file.complete else [
+            f"truncated: the file was cut off mid-write; {describe_contents(run_file.run)} are readable"]
+        problems += run_file.run.problems()
+        problems = [f"{args.path}: {p}" for p in problems]
+        ok = f"{args.path}: ok ({describe_contents(run_file.run)})"
+    for line in problems:
+        print(f"puppy: error: {line}", file=sys.stderr)
+    if not problems:
+        print(ok)
+    return 1 if problems else 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import format_figures, run_benchmarks
+
+    figures = run_benchmarks(quick=args.quick)
+    print(json.dumps(figures, indent=2) if args.json else format_figures(figures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,468 @@
+"""The dataset: a folder of run files and the Parquet tables derived from them.
+
+::
+
+    DATASET/
+    ├── manifest.json                    schema version, channels, rates, runs
+    ├── raw/<run_id>.mcap                the record of each run (canonical MCAP)
+    ├── samples/ground=<g>/<run_id>.parquet   one row per 50 Hz sample
+    └── epochs/ground=<g>/<run_id>.parquet    one row per 2-s epoch
+
+Everything but ``raw/`` and the manifest can be rebuilt from ``raw/``. The
+tables are plain Parquet with Hive-style ``ground=`` partitions, so pandas,
+pyarrow, DuckDB and Polars read them without this package; reading one
+ground opens only that ground's files.
+
+Writes are atomic: every file is written under ``.tmp/`` and renamed into
+place, and a run becomes part of the dataset only when the manifest that
+names it replaces the old one. Readers go by the manifest, so a crash
+mid-ingest leaves at most unreferenced files, never a half-written table.
+Ingests from several processes are serialised by a lock file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import filelock
+import numpy as np
+import orjson
+import pandas as pd
+import pyarrow as pa
+import pyarrow.dataset as pads
+import pyarrow.parquet as pq
+
+from . import __version__
+from .errors import DatasetError, PuppyError, RunFileError
+from .run import Run
+from .runfile import file_sha256, read_run, write_run
+from .schema import (
+    EPOCH_SAMPLES,
+    SAMPLE_RATE_HZ,
+    SCHEMA_VERSION,
+    SENSOR_CHANNELS,
+    SENSOR_NAMES,
+    TRUTH_CHANNELS,
+    TRUTH_NAMES,
+    RunMeta,
+)
+
+MANIFEST = "manifest.json"
+RAW_DIR = "raw"
+SAMPLES_DIR = "samples"
+EPOCHS_DIR = "epochs"
+TMP_DIR = ".tmp"
+LOCK_FILE = ".lock"
+FORMAT = "puppy-smc dataset"
+
+#: Seconds to wait for another process's ingest before giving up.
+LOCK_TIMEOUT_S = 600
+
+_GROUND = pa.schema([("ground", pa.string())])
+
+SAMPLES_SCHEMA = pa.schema(
+    [("run_id", pa.dictionary(pa.int32(), pa.string())), ("epoch", pa.int32()), ("t_ns", pa.int64()),
+     ("gait", pa.dictionary(pa.int32(), pa.string()))]
+    + [(n, pa.float64()) for n in SENSOR_NAMES + TRUTH_NAMES]
+)
+EPOCHS_SCHEMA = pa.schema(
+    [("run_id", pa.string()), ("epoch", pa.int32()), ("t_start_ns", pa.int64()), ("n_samples", pa.int32()),
+     ("gait", pa.string()), ("tumbled", pa.bool_()), ("reset", pa.bool_()), ("reflex", pa.bool_()),
+     ("discarded", pa.bool_())]
+)
+
+
+def _as_list(value: str | Iterable[str] | None) -> list[str] | None:
+    if value is None:
+        return None
+    return [value] if isinstance(value, str) else list(value)
+
+
+class Dataset:
+    """A puppy-smc dataset folder.
+
+    Parameters
+    ----------
+    path : path-like
+        The dataset folder.
+    create : bool
+        Make an empty dataset if ``path`` does not exist or is an empty folder.
+
+    Raises
+    ------
+    DatasetError
+        If ``path`` is a file, a folder that is not a dataset, or a dataset
+        of another schema version.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, create: bool = False):
+        self.path = Path(path)
+        if self.path.is_file():
+            raise DatasetError(self.path, "is a file, not a dataset folder")
+        manifest = self.path / MANIFEST
+        if not manifest.exists():
+            if self.path.is_dir() and any(p.name != LOCK_FILE for p in self.path.iterdir()):
+                raise DatasetError(self.path, f"is not a puppy-smc dataset (no {MANIFEST})")
+            if not create:
+                raise DatasetError(self.path, "no such dataset")
+            self._create()
+        self._manifest = self._load_manifest()
+
+    # -- manifest ----------------------------------------------------------------
+    def _create(self) -> None:
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            with self._lock():
+                if not (self.path / MANIFEST).exists():
+                    self._write_manifest(_empty_manifest())
+        except OSError as err:
+            raise DatasetError(self.path, f"cannot create dataset: {err.strerror or err}") from err
+
+    def _load_manifest(self) -> dict[str, Any]:
+        path = self.path / MANIFEST
+        try:
+            manifest = orjson.loads(path.read_bytes())
+        except OSError as err:
+            raise DatasetError(path, f"cannot read: {err.strerror or err}") from err
+        except orjson.JSONDecodeError as err:
+            raise DatasetError(path, f"is not valid JSON: {err}") from err
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise DatasetError(path, "is not a puppy-smc dataset manifest")
+        if manifest.get("schema_version") != SCHEMA_VERSION:
+            raise DatasetError(path, f"unknown schema version {manifest.get('schema_version')!r}: "
+                                     f"this software reads version {SCHEMA_VERSION}")
+        if not isinstance(manifest.get("runs"), dict):
+            raise DatasetError(path, "manifest has no 'runs' object")
+        for run_id, entry in manifest["runs"].items():
+            for key in ("raw", "samples", "epochs"):
+                self._inside(entry.get(key), f"run {run_id}: {key}")
+        return manifest
+
+    def _inside(self, relative: Any, what: str) -> Path:
+        """Resolve a manifest path, refusing any that leaves the dataset folder."""
+        root = self.path.resolve()
+        if not isinstance(relative, str) or Path(relative).is_absolute():
+            raise DatasetError(self.path / MANIFEST, f"{what}: bad path {relative!r}")
+        full = (root / relative).resolve()
+        if root not in full.parents:
+            raise DatasetError(self.path / MANIFEST, f"{what}: path {relative!r} leaves the dataset folder")
+        return full
+
+    def _write_manifest(self, manifest: dict[str, Any]) -> None:
+        self._atomic_write_bytes(self.path / MANIFEST,
+                                 orjson.dumps(manifest, option=orjson.OPT_INDENT_2 | orjson.OPT_SORT_KEYS))
+
+    def _lock(self) -> filelock.BaseFileLock:
+        return filelock.FileLock(str(self.path / LOCK_FILE), timeout=LOCK_TIMEOUT_S)
+
+    def reload(self) -> None:
+        """Re-read the manifest (after other processes ingested runs)."""
+        self._manifest = self._load_manifest()
+
+    # -- atomic files --------------------------------------------------------------
+    def _tmp_path(self, suffix: str) -> Path:
+        tmp = self.path / TMP_DIR
+        tmp.mkdir(exist_ok=True)
+        fd, name = tempfile.mkstemp(dir=tmp, suffix=suffix)
+        os.close(fd)
+        return Path(name)
+
+    def _commit(self, tmp: Path, final: Path) -> None:
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, final)
+
+    def _atomic_write_bytes(self, final: Path, data: bytes) -> None:
+        tmp = self._tmp_path(final.suffix)
+        tmp.write_bytes(data)
+        self._commit(tmp, final)
+
+    def incoming_path(self, run_id: str) -> Path:
+        """A private path inside the dataset where a producer can write a run file."""
+        return self._tmp_path(f"-{run_id}.mcap")
+
+    # -- ingest ----------------------------------------------------------------------
+    def ingest(self, path: str | os.PathLike[str], *, move: bool = False) -> tuple[str, bool]:
+        """Add one run file to the dataset.
+
+        Parameters
+        ----------
+        path : path-like
+            A complete canonical MCAP run file.
+        move : bool
+            Move the file into ``raw/`` instead of copying it (for files a
+            producer wrote under :meth:`incoming_path`).
+
+        Returns
+        -------
+        run_id : str
+        added : bool
+            False when the same run (same bytes) was already in the dataset.
+
+        Raises
+        ------
+        RunFileError
+            If the file is unreadable, cut off, breaks the data contract, or
+            holds a run id already in the dataset with other content.
+        """
+        path = Path(path)
+        # Copying and hashing the file runs beside the parsing, on the other
+        # core: both are large reads, and hashlib and file I/O release the GIL.
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            staged = pool.submit(self._stage_raw, path, move)
+            try:
+                run = read_run(path)
+                problems = run.problems()
+                if problems:
+                    more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+                    raise RunFileError(path, problems[0] + more)
+            except BaseException:
+                self._discard_staged(staged, path)
+                raise
+        try:
+            raw_tmp, sha = staged.result()
+        except OSError as err:
+            raise DatasetError(self.path, f"cannot copy {path} into the dataset: {err.strerror or err}") from err
+        run_id = run.meta.run_id
+        try:
+            with self._lock():
+                self.reload()
+                existing = self._manifest["runs"].get(run_id)
+                if existing is not None:
+                    raw_tmp.unlink()
+                    if existing["sha256"] != sha:
+                        raise RunFileError(path, f"run {run_id} is already in {self.path} with other content")
+                    return run_id, False
+                entry = self._write_run_tables(run, raw_tmp, sha)
+                manifest = dict(self._manifest)
+                manifest["runs"] = {**manifest["runs"], run_id: entry}
+                self._write_manifest(manifest)
+                self._manifest = manifest
+        except filelock.Timeout as err:
+            raise DatasetError(self.path, f"locked by another process for more than {LOCK_TIMEOUT_S} s") from err
+        except OSError as err:
+            raise DatasetError(self.path, f"cannot write: {err.strerror or err}") from err
+        return run_id, True
+
+    def add_run(self, run: Run) -> tuple[str, bool]:
+        """Write an in-memory run as a canonical MCAP file and ingest it."""
+        tmp = self.incoming_path(run.meta.run_id)
+        try:
+            write_run(run, tmp)
+            return self.ingest(tmp, move=True)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def _stage_raw(self, source: Path, move: bool) -> tuple[Path, str]:
+        """Put the run file under .tmp/ (moved or copied); return its path and SHA-256."""
+        staged = self._tmp_path(".mcap")
+        if move:
+            os.replace(source, staged)
+            return staged, file_sha256(staged)
+        return staged, file_sha256(source, copy_to=staged)
+
+    @staticmethod
+    def _discard_staged(staged: Future, source: Path) -> None:
+        """Undo :meth:`_stage_raw` after a failed ingest: a moved file goes back."""
+        try:
+            path, _ = staged.result()
+        except OSError:
+            return
+        if path.exists() and not source.exists():
+            os.replace(path, source)
+        path.unlink(missing_ok=True)
+
+    def _write_run_tables(self, run: Run, raw_tmp: Path, sha: str) -> dict[str, Any]:
+        meta = run.meta
+        raw_rel = f"{RAW_DIR}/{meta.run_id}.mcap"
+        part = f"ground={meta.ground}/{meta.run_id}.parquet"
+        samples_rel, epochs_rel = f"{SAMPLES_DIR}/{part}", f"{EPOCHS_DIR}/{part}"
+
+        samples_tmp = self._tmp_path(".parquet")
+        # Dictionary encoding only pays for the label columns; trying it on
+        # float channels costs time and saves nothing.
+        pq.write_table(samples_table(run), samples_tmp, compression="zstd", row_group_size=250_000,
+                       use_dictionary=["run_id", "gait"])
+        epochs = run.epochs()
+        epochs_tmp = self._tmp_path(".parquet")
+        pq.write_table(pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False), epochs_tmp,
+                       compression="zstd")
+        self._commit(raw_tmp, self.path / raw_rel)
+        self._commit(samples_tmp, self.path / samples_rel)
+        self._commit(epochs_tmp, self.path / epochs_rel)
+        return {
+            "meta": meta.to_dict(),
+            "raw": raw_rel,
+            "sha256": sha,
+            "samples": samples_rel,
+            "epochs": epochs_rel,
+            "n_samples": run.n_samples,
+            "n_epochs": len(epochs),
+            "has_truth": run.has_truth,
+            "ingested_with": __version__,
+        }
+
+    # -- reading -------------------------------------------------------------------------
+    @property
+    def run_ids(self) -> list[str]:
+        return sorted(self._manifest["runs"])
+
+    def run_meta(self, run_id: str) -> RunMeta:
+        return RunMeta.from_dict(self._entry(run_id)["meta"])
+
+    def raw_path(self, run_id: str) -> Path:
+        return self._inside(self._entry(run_id)["raw"], f"run {run_id}")
+
+    def _entry(self, run_id: str) -> dict[str, Any]:
+        try:
+            return self._manifest["runs"][run_id]
+        except KeyError:
+            raise DatasetError(self.path, f"no run {run_id!r} in the dataset") from None
+
+    def runs(self, *, ground: str | Iterable[str] | None = None, source: str | Iterable[str] | None = None,
+             run: str | Iterable[str] | None = None) -> pd.DataFrame:
+        """One row per run: id, source, ground, robot, seed, sample and epoch counts, duration (s)."""
+        rows = []
+        for run_id in self._select(ground, source, run):
+            e = self._manifest["runs"][run_id]
+            m = e["meta"]
+            rows.append({"run_id": run_id, "source": m["source"], "ground": m["ground"], "robot": m["robot"],
+                         "seed": m["seed"], "n_samples": e["n_samples"], "n_epochs": e["n_epochs"],
+                         "duration_s": e["n_samples"] / SAMPLE_RATE_HZ, "has_truth": e["has_truth"],
+                         "sha256": e["sha256"]})
+        columns = ["run_id", "source", "ground", "robot", "seed", "n_samples", "n_epochs", "duration_s",
+                   "has_truth", "sha256"]
+        return pd.DataFrame(rows, columns=columns)
+
+    def _select(self, ground, source, run) -> list[str]:
+        grounds, sources, runs = _as_list(ground), _as_list(source), _as_list(run)
+        chosen = []
+        for run_id, e in sorted(self._manifest["runs"].items()):
+            m = e["meta"]
+            if ((grounds is None or m["ground"] in grounds) and (sources is None or m["source"] in sources)
+                    and (runs is None or run_id in runs)):
+                chosen.append(run_id)
+        return chosen
+
+    def _read_table(self, table: str, schema: pa.Schema, ground, source, run, gait, columns) -> pd.DataFrame:
+        run_ids = self._select(ground, source, run)
+        files = [str(self._inside(self._manifest["runs"][r][table], f"run {r}")) for r in run_ids]
+        full_schema = schema.append(pa.field("ground", pa.string()))
+        if not files:
+            return full_schema.empty_table().to_pandas() if columns is None else \
+                full_schema.empty_table().select(columns).to_pandas()
+        dataset = pads.dataset(files, schema=full_schema, format="parquet",
+                               partitioning=pads.partitioning(_GROUND, flavor="hive"),
+                               partition_base_dir=str((self.path / table).resolve()))
+        gaits = _as_list(gait)
+        filt = pads.field("gait").isin(gaits) if gaits is not None else None
+        try:
+            return dataset.to_table(columns=columns, filter=filt).to_pandas()
+        except (OSError, pa.ArrowInvalid) as err:
+            raise DatasetError(self.path, f"cannot read the {table} table: {err}") from err
+
+    def samples(self, *, ground=None, gait=None, source=None, run=None,
+                columns: Sequence[str] | None = None) -> pd.DataFrame:
+        """The 50 Hz samples, filtered by ground, gait, source and run (each a name or names).
+
+        Columns: run_id, epoch, t_ns, gait, the sensor channels, the truth
+        channels (null for runs without truth) and ground; or ``columns``.
+        """
+        return self._read_table(SAMPLES_DIR, SAMPLES_SCHEMA, ground, source, run, gait,
+                                None if columns is None else list(columns))
+
+    def epochs(self, *, ground=None, gait=None, source=None, run=None) -> pd.DataFrame:
+        """One row per epoch: run_id, epoch, t_start_ns, n_samples, gait, the flags, ground."""
+        return self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None)
+
+    def read_run(self, run_id: str) -> Run:
+        """Replay one run from its raw MCAP file."""
+        return read_run(self.raw_path(run_id))
+
+    # -- checks ----------------------------------------------------------------------------
+    def problems(self) -> list[str]:
+        """Inconsistencies between the manifest, the raw files and the tables."""
+        found = []
+        for run_id, e in sorted(self._manifest["runs"].items()):
+            raw = self._inside(e["raw"], f"run {run_id}")
+            if not raw.exists():
+                found.append(f"{e['raw']}: missing")
+                continue
+            if file_sha256(raw) != e["sha256"]:
+                found.append(f"{e['raw']}: checksum differs from the manifest")
+            for table, key in ((SAMPLES_DIR, "n_samples"), (EPOCHS_DIR, "n_epochs")):
+                rel = e[table]
+                try:
+                    rows = pq.ParquetFile(self._inside(rel, f"run {run_id}")).metadata.num_rows
+                except (OSError, pa.ArrowInvalid) as err:
+                    found.append(f"{rel}: unreadable ({err})")
+                    continue
+                if rows != e[key]:
+                    found.append(f"{rel}: {rows} rows, the manifest says {e[key]}")
+            try:
+                run = read_run(raw)
+            except PuppyError as err:
+                found.append(str(err))
+                continue
+            found += [f"{e['raw']}: {p}" for p in run.problems()]
+        return found
+
+    def summary(self) -> dict[str, Any]:
+        """Runs, epochs per ground x gait and duration, as plain data."""
+        runs = self.runs()
+        epochs = self.epochs()
+        table = epochs.groupby(["ground", "gait"]).size().unstack(fill_value=0) if len(epochs) else pd.DataFrame()
+        return {
+            "path": str(self.path),
+            "schema_version": SCHEMA_VERSION,
+            "n_runs": len(runs),
+            "n_epochs": int(runs["n_epochs"].sum()) if len(runs) else 0,
+            "n_samples": int(runs["n_samples"].sum()) if len(runs) else 0,
+            "duration_s": float(runs["duration_s"].sum()) if len(runs) else 0.0,
+            "runs": runs.drop(columns=["sha256"]).to_dict("records"),
+            "epochs_per_ground_gait": {g: {k: int(v) for k, v in row.items()} for g, row in table.iterrows()},
+        }
+
+
+def samples_table(run: Run) -> pa.Table:
+    """The run's samples as an Arrow table with :data:`SAMPLES_SCHEMA` (truth null if absent).
+
+    Built from the arrays directly (no pandas) since ingest speed rests on it.
+    """
+    n = run.n_samples
+    epoch = run.sample_epochs()
+    codes, gaits = run.sample_gait_codes(epoch)
+    columns = {
+        "run_id": pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([run.meta.run_id])),
+        "epoch": pa.array(epoch),
+        "t_ns": pa.array(run.t_ns),
+        "gait": pa.DictionaryArray.from_arrays(pa.array(codes, mask=codes < 0), pa.array(gaits, pa.string())),
+    }
+    arrays = [columns[f.name] if f.name in columns
+              else pa.array(run.channels[f.name]) if f.name in run.channels
+              else pa.nulls(n, type=f.type) for f in SAMPLES_SCHEMA]
+    return pa.Table.from_arrays(arrays, schema=SAMPLES_SCHEMA)
+
+
+def _empty_manifest() -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "schema_version": SCHEMA_VERSION,
+        "sample_rate_hz": SAMPLE_RATE_HZ,
+        "epoch_samples": EPOCH_SAMPLES,
+        "channels": {
+            "sensors": [c._asdict() for c in SENSOR_CHANNELS],
+            "truth": [c._asdict() for c in TRUTH_CHANNELS],
+        },
+        "tables": {"samples": SAMPLES_DIR, "epochs": EPOCHS_DIR, "raw": RAW_DIR},
+        "runs": {},
+    }
+
+
+__all__ = ["Dataset", "samples_table"]

@@ -1,0 +1,195 @@
+"""The data contract: channels, rates, epochs, events and run metadata.
+
+Everything that produces or consumes a run agrees on the names and units
+defined here. ``docs/data-format.md`` restates this module for readers of the
+files who do not use the package; the two must change together.
+
+Time is integer nanoseconds (``t_ns``) from the start of the run. Legs are
+always in the order FL, FR, HL, HR (front-left, front-right, hind-left,
+hind-right).
+"""
+
+from __future__ import annotations
+
+import enum
+import re
+from dataclasses import dataclass, field
+from typing import Any, Mapping, NamedTuple
+
+#: Version of the on-disk layout (MCAP schemas, table columns, manifest).
+#: Readers refuse files of another version instead of guessing.
+SCHEMA_VERSION = 1
+
+SAMPLE_RATE_HZ = 50
+SAMPLE_PERIOD_NS = 1_000_000_000 // SAMPLE_RATE_HZ  # 20 ms
+EPOCH_SAMPLES = 100  # 2 s per epoch at 50 Hz
+EPOCH_DURATION_NS = EPOCH_SAMPLES * SAMPLE_PERIOD_NS
+
+LEGS = ("fl", "fr", "hl", "hr")
+
+#: The robot a run comes from when nothing else is said.
+DEFAULT_ROBOT = "puppy"
+
+
+class Channel(NamedTuple):
+    """One named signal sampled at 50 Hz, float64."""
+
+    name: str
+    unit: str
+    description: str
+
+
+def _per_leg(prefix: str, unit: str, what: str) -> tuple[Channel, ...]:
+    return tuple(Channel(f"{prefix}_{leg}", unit, f"{what}, {leg.upper()} leg") for leg in LEGS)
+
+
+#: The 11 channels of the robot's sensor suite (paper, Section 3.1).
+SENSOR_CHANNELS: tuple[Channel, ...] = (
+    *_per_leg("knee", "rad", "passive knee joint angle"),
+    *_per_leg("foot", "N", "foot pressure (normal force on the foot)"),
+    Channel("acc_x", "m/s^2", "trunk linear acceleration along trunk x (forward), gravity included"),
+    Channel("acc_y", "m/s^2", "trunk linear acceleration along trunk y (left), gravity included"),
+    Channel("acc_z", "m/s^2", "trunk linear acceleration along trunk z (up), gravity included; +9.81 upright at rest"),
+)
+
+#: Ground truth only a simulator knows. Optional in a run; all or none.
+TRUTH_CHANNELS: tuple[Channel, ...] = (
+    Channel("pos_x", "m", "trunk position, world x"),
+    Channel("pos_y", "m", "trunk position, world y"),
+    Channel("pos_z", "m", "trunk position, world z (up)"),
+    Channel("quat_w", "1", "trunk orientation quaternion (world from trunk), w"),
+    Channel("quat_x", "1", "trunk orientation quaternion, x"),
+    Channel("quat_y", "1", "trunk orientation quaternion, y"),
+    Channel("quat_z", "1", "trunk orientation quaternion, z"),
+    Channel("vel_x", "m/s", "trunk linear velocity, world x"),
+    Channel("vel_y", "m/s", "trunk linear velocity, world y"),
+    Channel("vel_z", "m/s", "trunk linear velocity, world z"),
+    *_per_leg("hip_target", "rad", "hip servo position target"),
+    *_per_leg("hip", "rad", "hip joint angle"),
+)
+
+SENSOR_NAMES: tuple[str, ...] = tuple(c.name for c in SENSOR_CHANNELS)
+TRUTH_NAMES: tuple[str, ...] = tuple(c.name for c in TRUTH_CHANNELS)
+CHANNELS_BY_NAME: dict[str, Channel] = {c.name: c for c in SENSOR_CHANNELS + TRUTH_CHANNELS}
+
+
+class Source(str, enum.Enum):
+    """Where a run was recorded."""
+
+    SIM = "sim"
+    REAL = "real"
+
+
+class EventKind(str, enum.Enum):
+    """What can happen during a run, besides sampling."""
+
+    EPOCH_START = "epoch_start"  #: a new 2-s epoch begins; carries its gait
+    TUMBLE = "tumble"  #: the robot tipped over during this epoch
+    RESET = "reset"  #: the robot was put upright again (at the same place)
+    REFLEX = "reflex"  #: the wall reflex backed the robot up during this epoch
+    DISCARDED = "discarded"  #: this epoch is not to be used for learning/classification
+
+
+class Event(NamedTuple):
+    """One epoch event.
+
+    Parameters
+    ----------
+    t_ns : int
+        Time of the event, ns from the start of the run.
+    kind : EventKind
+    epoch : int
+        Index of the epoch the event belongs to (0-based).
+    gait : str
+        The epoch's gait; set for ``EPOCH_START``, empty otherwise.
+    info : Mapping[str, Any]
+        JSON-serialisable extras (for example an agent's expected values).
+    """
+
+    t_ns: int
+    kind: EventKind
+    epoch: int
+    gait: str = ""
+    info: Mapping[str, Any] = {}
+
+
+# Names that end up in file paths: keep them portable and unable to escape
+# the dataset folder.
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
+
+
+def check_name(kind: str, value: str) -> str:
+    """Return ``value`` if it is a safe identifier for paths, else raise ValueError."""
+    if not isinstance(value, str) or not _NAME_RE.match(value) or ".." in value:
+        raise ValueError(
+            f"{kind} {value!r} is not a valid name: use letters, digits, '_', '-' and '.', "
+            "starting with a letter or digit (at most 128 characters)"
+        )
+    return value
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What is known about a run besides its samples and events.
+
+    Parameters
+    ----------
+    run_id : str
+        Unique within a dataset; used in file names.
+    source : Source
+        ``sim`` or ``real``.
+    ground : str
+        Name of the ground the robot walked on (for example ``foil``).
+    robot : str
+        Name of the robot model.
+    seed : int or None
+        Random seed of a simulated run; None for real runs.
+    gaits : Mapping[str, Mapping]
+        The gait repertoire: gait name -> its parameters (may be empty for
+        real runs whose gait parameters are not known).
+    parameters : Mapping[str, Any]
+        Everything else needed to rerun or interpret the run (JSON-serialisable).
+    software_version : str
+        Version of the software that wrote the run.
+    """
+
+    run_id: str
+    source: Source
+    ground: str
+    robot: str = DEFAULT_ROBOT
+    seed: int | None = None
+    gaits: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    software_version: str = ""
+
+    def __post_init__(self) -> None:
+        check_name("run id", self.run_id)
+        check_name("ground", self.ground)
+        object.__setattr__(self, "source", Source(self.source))
+        if self.seed is not None and not isinstance(self.seed, int):
+            raise ValueError(f"seed must be an int or None, got {self.seed!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "run_id": self.run_id,
+            "source": self.source.value,
+            "ground": self.ground,
+            "robot": self.robot,
+            "seed": self.seed,
+            "gaits": {k: dict(v) for k, v in self.gaits.items()},
+            "parameters": dict(self.parameters),
+            "software_version": self.software_version,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RunMeta":
+        return cls(
+            run_id=d["run_id"],
+            source=Source(d["source"]),
+            ground=d["ground"],
+            robot=d.get("robot", DEFAULT_ROBOT),
+            seed=d.get("seed"),
+            gaits=d.get("gaits", {}),
+            parameters=d.get("parameters", {}),
+            software_version=d.get("software_version", ""),
+        )
