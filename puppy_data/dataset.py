@@ -235,7 +235,7 @@ class Dataset:
                 self.reload()
                 existing = self._manifest["runs"].get(run_id)
                 if existing is not None:
-                    raw_tmp.unlink()
+                    raw_tmp.unlink()  # the copy, or with move=True the consumed file
                     if existing["sha256"] != sha:
                         raise RunFileError(path, f"run {run_id} is already in {self.path} with other content")
                     return run_id, False
@@ -244,10 +244,14 @@ class Dataset:
                 manifest["runs"] = {**manifest["runs"], run_id: entry}
                 self._write_manifest(manifest)
                 self._manifest = manifest
-        except filelock.Timeout as err:
-            raise DatasetError(self.path, f"locked by another process for more than {LOCK_TIMEOUT_S} s") from err
-        except OSError as err:
-            raise DatasetError(self.path, f"cannot write: {err.strerror or err}") from err
+        except BaseException as err:
+            if not move:
+                raw_tmp.unlink(missing_ok=True)
+            if isinstance(err, filelock.Timeout):
+                raise DatasetError(self.path, f"locked by another process for more than {LOCK_TIMEOUT_S} s") from err
+            if isinstance(err, OSError):
+                raise DatasetError(self.path, f"cannot write: {err.strerror or err}") from err
+            raise
         return run_id, True
 
     def add_run(self, run: Run) -> tuple[str, bool]:
@@ -260,23 +264,25 @@ class Dataset:
             tmp.unlink(missing_ok=True)
 
     def _stage_raw(self, source: Path, move: bool) -> tuple[Path, str]:
-        """Put the run file under .tmp/ (moved or copied); return its path and SHA-256."""
-        staged = self._tmp_path(".mcap")
+        """A file under .tmp/ to rename into raw/, and its SHA-256.
+
+        A file to be moved is used as it is (producers write it under
+        :meth:`incoming_path`); any other file is copied.
+        """
         if move:
-            os.replace(source, staged)
-            return staged, file_sha256(staged)
+            return source, file_sha256(source)
+        staged = self._tmp_path(".mcap")
         return staged, file_sha256(source, copy_to=staged)
 
     @staticmethod
     def _discard_staged(staged: Future, source: Path) -> None:
-        """Undo :meth:`_stage_raw` after a failed ingest: a moved file goes back."""
+        """Remove the copy :meth:`_stage_raw` made, after a failed ingest."""
         try:
             path, _ = staged.result()
         except OSError:
             return
-        if path.exists() and not source.exists():
-            os.replace(path, source)
-        path.unlink(missing_ok=True)
+        if path != source:
+            path.unlink(missing_ok=True)
 
     def _write_run_tables(self, run: Run, raw_tmp: Path, sha: str) -> dict[str, Any]:
         meta = run.meta
@@ -284,18 +290,22 @@ class Dataset:
         part = f"ground={meta.ground}/{meta.run_id}.parquet"
         samples_rel, epochs_rel = f"{SAMPLES_DIR}/{part}", f"{EPOCHS_DIR}/{part}"
 
-        samples_tmp = self._tmp_path(".parquet")
-        # Dictionary encoding only pays for the label columns; trying it on
-        # float channels costs time and saves nothing.
-        pq.write_table(samples_table(run), samples_tmp, compression="zstd", row_group_size=250_000,
-                       use_dictionary=["run_id", "gait"])
+        samples_tmp, epochs_tmp = self._tmp_path(".parquet"), self._tmp_path(".parquet")
         epochs = run.epochs()
-        epochs_tmp = self._tmp_path(".parquet")
-        pq.write_table(pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False), epochs_tmp,
-                       compression="zstd")
-        self._commit(raw_tmp, self.path / raw_rel)
-        self._commit(samples_tmp, self.path / samples_rel)
-        self._commit(epochs_tmp, self.path / epochs_rel)
+        try:
+            # Dictionary encoding only pays for the label columns; trying it on
+            # float channels costs time and saves nothing.
+            pq.write_table(samples_table(run), samples_tmp, compression="zstd", row_group_size=250_000,
+                           use_dictionary=["run_id", "gait"])
+            pq.write_table(pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False), epochs_tmp,
+                           compression="zstd")
+            self._commit(samples_tmp, self.path / samples_rel)
+            self._commit(epochs_tmp, self.path / epochs_rel)
+            self._commit(raw_tmp, self.path / raw_rel)
+        except BaseException:
+            samples_tmp.unlink(missing_ok=True)
+            epochs_tmp.unlink(missing_ok=True)
+            raise
         return {
             "meta": meta.to_dict(),
             "raw": raw_rel,

@@ -36,7 +36,7 @@ import numpy as np
 import orjson
 import zstandard
 from mcap.exceptions import McapError
-from mcap.records import Channel, DataEnd, Footer, Header, Message, Metadata, Schema
+from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.records import Chunk as ChunkRecord
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
@@ -253,8 +253,10 @@ def open_run_file(path: str | os.PathLike[str]) -> RunFile:
                         reader.add(inner)
                 else:
                     reader.add(record)
-                if isinstance(record, (DataEnd, Footer)):
-                    complete = True
+                # Complete means the whole file is there, summary and all:
+                # the loop ends without error only after the footer and the
+                # trailing magic.
+                complete = isinstance(record, Footer)
         except RunFileError:
             raise
         except (McapError, zstandard.ZstdError, EOFError, ValueError, struct.error, MemoryError,
@@ -264,6 +266,7 @@ def open_run_file(path: str | os.PathLike[str]) -> RunFile:
             if f.tell() < size:
                 raise RunFileError(path, f"corrupt at byte {f.tell()} of {size}: {err}") from err
             # Cut off: keep what the complete chunks held.
+            complete = False
     return RunFile(path, reader.build(cut_off=not complete), complete)
 
 

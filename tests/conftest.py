@@ -1,0 +1,31 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from puppy_data.runfile import write_run
+from signals import make_run
+
+
+@pytest.fixture
+def run_file(tmp_path):
+    """A complete canonical run file of 4 epochs with truth channels and a tumble."""
+    return write_run(make_run(4, tumble_every=2), tmp_path / "run.mcap")
+
+
+def puppy(*args, cwd=None) -> subprocess.CompletedProcess:
+    """Run the ``puppy`` command as a user would, capturing its output."""
+    return subprocess.run([sys.executable, "-m", "puppy_data.cli", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def assert_one_line_error(result: subprocess.CompletedProcess, path: Path, *words: str) -> None:
+    """The command failed with one line naming the file and the problem, and no traceback."""
+    assert result.returncode != 0, result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    assert str(path) in lines[0], lines[0]
+    for word in words:
+        assert word in lines[0], lines[0]

@@ -1,0 +1,172 @@
+"""The Parquet dataset: ingest, filters, partitions, atomicity, concurrency."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from puppy_data.dataset import MANIFEST, Dataset
+from puppy_data.errors import DatasetError, RunFileError
+from puppy_data.runfile import write_run
+from puppy_data.schema import Source
+from signals import make_run
+
+from conftest import puppy
+
+
+def _files(root):
+    return {p.relative_to(root): (p.stat().st_mtime_ns, p.read_bytes()) for p in root.rglob("*")
+            if p.is_file() and ".tmp" not in p.parts and p.name != ".lock"}
+
+
+@pytest.fixture
+def mixed(tmp_path):
+    """A dataset with two sim runs on foil, one on rubber and a real run on foil."""
+    ds = Dataset(tmp_path / "ds", create=True)
+    ds.add_run(make_run(3, run_id="foil-a", ground="foil", seed=0))
+    ds.add_run(make_run(2, run_id="foil-b", ground="foil", seed=1))
+    ds.add_run(make_run(2, run_id="rubber-a", ground="rubber", seed=2))
+    ds.add_run(make_run(2, run_id="real-a", ground="foil", truth=False, source=Source.REAL))
+    return ds
+
+
+def test_ingesting_the_same_run_twice_changes_nothing(tmp_path, run_file):
+    ds = Dataset(tmp_path / "ds", create=True)
+    assert ds.ingest(run_file) == ("test-run", True)
+    before = _files(ds.path)
+    assert ds.ingest(run_file) == ("test-run", False)
+    assert puppy("ingest", run_file, "--into", ds.path).returncode == 0
+    assert _files(ds.path) == before
+
+
+def test_a_different_run_under_a_known_id_is_refused_and_the_old_one_kept(tmp_path, run_file):
+    ds = Dataset(tmp_path / "ds", create=True)
+    ds.ingest(run_file)
+    before = _files(ds.path)
+    other = write_run(make_run(4, seed=3), tmp_path / "other.mcap")  # same run id "test-run"
+    with pytest.raises(RunFileError, match="already in"):
+        ds.ingest(other)
+    assert _files(ds.path) == before
+
+
+def test_filters_by_ground_gait_source_and_run(mixed):
+    assert sorted(mixed.runs(ground="foil")["run_id"]) == ["foil-a", "foil-b", "real-a"]
+    assert mixed.runs(source="real")["run_id"].tolist() == ["real-a"]
+
+    foil = mixed.samples(ground="foil")
+    assert set(foil["ground"]) == {"foil"} and set(foil["run_id"]) == {"foil-a", "foil-b", "real-a"}
+    assert len(foil) == (3 + 2 + 2) * 100
+
+    crawl = mixed.epochs(gait="crawl")
+    assert len(crawl) > 0 and set(crawl["gait"]) == {"crawl"}
+    crawl_samples = mixed.samples(gait=["crawl"], run="foil-a")
+    assert set(crawl_samples["gait"]) == {"crawl"} and set(crawl_samples["run_id"]) == {"foil-a"}
+    assert len(crawl_samples) == 100 * int((mixed.epochs(run="foil-a")["gait"] == "crawl").sum())
+
+    real = mixed.samples(source="real")
+    assert real["pos_x"].isna().all() and real["knee_fl"].notna().all()
+
+    assert len(mixed.samples(ground="cardboard")) == 0
+    picked = mixed.samples(run="rubber-a", columns=["t_ns", "acc_z"])
+    assert list(picked.columns) == ["t_ns", "acc_z"]
+
+
+def test_reading_one_ground_does_not_read_the_others(mixed):
+    rubber_file = next((mixed.path / "samples").glob("ground=rubber/*.parquet"))
+    rubber_file.write_bytes(b"not parquet any more")
+    assert len(mixed.samples(ground="foil")) == 700
+    with pytest.raises(DatasetError):
+        mixed.samples()
+
+
+def test_the_tables_are_plain_parquet_that_duckdb_reads(mixed):
+    duckdb = pytest.importorskip("duckdb")
+    glob = str(mixed.path / "samples" / "**" / "*.parquet")
+    rows = duckdb.sql(f"select ground, count(*) as n, sum(knee_fl) as s from "
+                      f"read_parquet('{glob}', hive_partitioning = true) group by ground order by ground").fetchall()
+    ours = mixed.samples()
+    expected = [(g, int((ours["ground"] == g).sum()), ours.loc[ours["ground"] == g, "knee_fl"].sum())
+                for g in ("foil", "rubber")]
+    assert [(g, n) for g, n, _ in rows] == [(g, n) for g, n, _ in expected]
+    assert np.allclose([s for *_, s in rows], [s for *_, s in expected])
+    epochs = duckdb.sql(f"select count(*) from read_parquet('{mixed.path}/epochs/*/*.parquet')").fetchall()[0][0]
+    assert epochs == len(mixed.epochs())
+
+
+def test_a_crash_mid_ingest_leaves_no_half_written_table(tmp_path, monkeypatch, run_file):
+    ds = Dataset(tmp_path / "ds", create=True)
+    ds.add_run(make_run(2, run_id="kept"))
+    before = _files(ds.path)
+
+    import pyarrow.parquet as pq
+    real_write = pq.write_table
+
+    def write_then_die(table, where, **kwargs):
+        real_write(table.slice(0, 10), where, **kwargs)  # part of the table reaches the disk...
+        raise OSError(28, "No space left on device")  # ...then the disk is full
+
+    monkeypatch.setattr(pq, "write_table", write_then_die)
+    with pytest.raises(DatasetError, match="No space left"):
+        ds.ingest(run_file)
+    monkeypatch.undo()
+
+    assert _files(ds.path) == before
+    assert not any((ds.path / ".tmp").iterdir())  # and no litter
+    fresh = Dataset(ds.path)
+    assert fresh.run_ids == ["kept"] and fresh.problems() == []
+    assert fresh.ingest(run_file) == ("test-run", True)  # and it works once the disk has room
+
+
+def test_two_processes_ingesting_different_runs_at_once_lose_nothing(tmp_path):
+    ds = Dataset(tmp_path / "ds", create=True)
+    batches = []
+    for b in range(2):
+        batches.append([write_run(make_run(20, run_id=f"p{b}-r{i}", seed=i), tmp_path / f"p{b}-r{i}.mcap")
+                        for i in range(4)])
+    procs = [subprocess.Popen([sys.executable, "-m", "puppy_data.cli", "ingest", *map(str, batch),
+                               "--into", str(ds.path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+             for batch in batches]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    ds.reload()
+    assert ds.run_ids == sorted(f"p{b}-r{i}" for b in range(2) for i in range(4))
+    assert ds.problems() == []
+    assert len(ds.samples()) == 8 * 20 * 100
+
+
+def test_validate_finds_a_raw_file_changed_behind_the_manifest(mixed):
+    raw = mixed.raw_path("foil-b")
+    data = bytearray(raw.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    raw.write_bytes(bytes(data))
+    result = puppy("validate", mixed.path)
+    assert result.returncode == 1
+    assert "raw/foil-b.mcap: checksum differs from the manifest" in result.stderr
+
+
+def test_a_manifest_path_cannot_leave_the_dataset_folder(mixed):
+    manifest = mixed.path / MANIFEST
+    data = json.loads(manifest.read_text())
+    data["runs"]["foil-a"]["raw"] = "../../etc/passwd"
+    manifest.write_text(json.dumps(data))
+    with pytest.raises(DatasetError, match="leaves the dataset folder"):
+        Dataset(mixed.path)
+
+
+def test_info_reports_runs_and_epochs_per_ground_and_gait(mixed, run_file):
+    result = puppy("info", mixed.path, "--json")
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout)
+    assert info["n_runs"] == 4 and info["n_epochs"] == 9
+    table = info["epochs_per_ground_gait"]
+    assert sum(table["foil"].values()) == 7 and sum(table["rubber"].values()) == 2
+    text = puppy("info", mixed.path).stdout
+    assert "epochs per ground x gait" in text and "rubber" in text
+
+    one = json.loads(puppy("info", run_file, "--json").stdout)
+    assert one["complete"] and one["n_samples"] == 400 and one["flags"]["discarded"] == 2
+    assert os.fspath(run_file) in one["path"]
