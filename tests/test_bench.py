@@ -1,0 +1,14 @@
+"""``puppy bench`` prints the named figures (their values are for people, not asserts)."""
+
+import json
+
+from conftest import puppy
+
+
+def test_bench_quick_json_prints_the_named_figures():
+    result = puppy("bench", "--quick", "--json")
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout)
+    for name in ("mcap_write_samples_per_s", "ingest_samples_per_s"):
+        assert figures[name] > 0
+    assert figures["bench_run_samples"] == 720_000
