@@ -1,0 +1,69 @@
+"""``puppy collect ...``: the collect package's subcommands (entry point ``puppy.commands``)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from puppy_data.errors import PuppyError
+
+from collect.gaits import GaitError
+from collect.grounds import GroundError
+
+
+class CollectError(PuppyError):
+    """A collection was asked for something the simulator cannot do."""
+
+
+def register(subparsers) -> None:
+    collect = subparsers.add_parser("collect", help="produce runs into a dataset")
+    sources = collect.add_subparsers(title="sources", metavar="SOURCE", required=True)
+
+    p = sources.add_parser("sim", help="simulate Puppy in MuJoCo, one run per ground")
+    p.add_argument("--ground", required=True, metavar="NAME|all",
+                   help="a ground of the catalog, a comma-separated list, or 'all'")
+    p.add_argument("--epochs", required=True, type=int, metavar="N", help="2-s epochs per run")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="collection seed (default 0)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J", help="runs simulated in parallel (default 1)")
+    p.add_argument("--agent", default="random", help="gait-choosing agent (default: random)")
+    p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
+    p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
+    p.add_argument("--out", required=True, type=Path, metavar="DATASET")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_collect_sim)
+
+
+def cmd_collect_sim(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from collect.collector import AGENTS, SimRunSpec, collect_sim
+    from collect.gaits import load_gaits
+    from collect.grounds import load_grounds
+
+    try:
+        catalog = load_grounds(args.grounds)
+        load_gaits(args.gaits)
+    except (GaitError, GroundError) as err:
+        raise CollectError(None, str(err)) from err
+    grounds = list(catalog) if args.ground == "all" else args.ground.split(",")
+    unknown = [g for g in grounds if g not in catalog]
+    if unknown:
+        raise CollectError(None, f"unknown ground {', '.join(unknown)}; the catalog has {', '.join(catalog)}")
+    if args.epochs < 1:
+        raise CollectError(None, f"--epochs must be at least 1, got {args.epochs}")
+    if args.jobs < 1:
+        raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
+    if args.agent not in AGENTS:
+        raise CollectError(None, f"unknown agent {args.agent!r}; choose from {', '.join(AGENTS)}")
+    Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
+    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent,
+                        gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
+                        grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
+             for g in grounds]
+    for run_id, added in collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet):
+        print(f"{args.out}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    summary = Dataset(args.out).summary()
+    from puppy_data.cli import format_dataset_info
+
+    print(format_dataset_info(summary))
+    return 0

@@ -1,0 +1,164 @@
+"""The collector: simulated runs written as canonical MCAP files into a dataset.
+
+One run per ground. Each run is written epoch by epoch while it is
+simulated (a crash loses at most the epoch in progress), then ingested into
+the dataset. Runs go to separate processes with ``jobs > 1``; a run's samples
+depend only on its ground, seed and length, never on the number of jobs.
+"""
+
+from __future__ import annotations
+
+import os
+import queue as queue_module
+import zlib
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from puppy_data import __version__
+from puppy_data.dataset import Dataset
+from puppy_data.runfile import RunWriter
+from puppy_data.schema import RunMeta, Source
+
+from collect.agents import RandomAgent
+from collect.gaits import load_gaits
+from collect.runner import PuppySim, RunConfig, run_epochs
+
+#: Agents the collector can run, by command-line name.
+AGENTS = ("random",)
+
+#: Epochs between two progress reports from a worker process.
+PROGRESS_EVERY = 25
+
+
+@dataclass(frozen=True)
+class SimRunSpec:
+    """Everything that determines one simulated run (picklable, for workers).
+
+    ``seed`` is the collection's seed; the run's simulator and agent seeds
+    are derived from it and the ground's name, so that the grounds of one
+    collection get independent gait sequences and terrains.
+    """
+
+    ground: str
+    n_epochs: int
+    seed: int
+    agent: str = "random"
+    gaits_file: str | None = None  #: a user's gait table merged over the built-in one
+    grounds_file: str | None = None  #: a user's ground catalog merged over the built-in one
+
+    @property
+    def run_id(self) -> str:
+        return f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
+
+    def seeds(self) -> tuple[int, int]:
+        """(simulator seed, agent seed), derived from ``seed`` and the ground name."""
+        sim, agent = np.random.SeedSequence([self.seed, zlib.crc32(self.ground.encode())]).generate_state(2)
+        return int(sim), int(agent)
+
+
+def simulate_run(spec: SimRunSpec, path: Path, *, config: RunConfig | None = None,
+                 on_epochs: Callable[[int], None] | None = None) -> RunMeta:
+    """Simulate ``spec`` and write it to the run file ``path``, epoch by epoch.
+
+    ``on_epochs(n)`` is called now and then with the number of epochs done
+    since the last call.
+    """
+    sim_seed, agent_seed = spec.seeds()
+    sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
+                   grounds_file=spec.grounds_file)
+    if spec.agent != "random":
+        raise ValueError(f"unknown agent {spec.agent!r}; choose from {', '.join(AGENTS)}")
+    agent = RandomAgent(list(sim.gaits), seed=agent_seed)
+    meta = RunMeta(
+        run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
+        gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
+        parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
+                    "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
+                    "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
+                    "grounds_file": spec.grounds_file},
+        software_version=__version__,
+    )
+    done = 0
+    with RunWriter(path, meta, truth=True) as writer:
+        for result in run_epochs(sim, agent, spec.n_epochs):
+            for event in result.events:
+                writer.write_event(event)
+            writer.write_block(result.t_ns, {**result.sensors, **result.truth})
+            writer.end_epoch()
+            done += 1
+            if on_epochs is not None and done % PROGRESS_EVERY == 0:
+                on_epochs(PROGRESS_EVERY)
+    if on_epochs is not None and done % PROGRESS_EVERY:
+        on_epochs(done % PROGRESS_EVERY)
+    return meta
+
+
+def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
+                on_epochs: Callable[[int], None] | None = None) -> tuple[str, bool]:
+    """Simulate one run into the dataset; return (run id, whether it was added).
+
+    A run already in the dataset is not simulated again.
+    """
+    dataset = Dataset(dataset_path)
+    if spec.run_id in dataset.run_ids:
+        if on_epochs is not None:
+            on_epochs(spec.n_epochs)
+        return spec.run_id, False
+    path = dataset.incoming_path(spec.run_id)
+    try:
+        simulate_run(spec, path, on_epochs=on_epochs)
+        return dataset.ingest(path, move=True)
+    finally:
+        path.unlink(missing_ok=True)
+
+
+def _worker(spec: SimRunSpec, dataset_path: str, progress) -> tuple[str, bool]:
+    return collect_run(spec, dataset_path, on_epochs=progress.put)
+
+
+def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *, jobs: int = 1,
+                progress: bool = True) -> list[tuple[str, bool]]:
+    """Collect every run of ``specs`` into the dataset, ``jobs`` runs at a time.
+
+    Returns (run id, added) per spec, in the order of ``specs``. Shows a
+    progress bar over all epochs unless ``progress`` is False.
+    """
+    from tqdm import tqdm
+
+    Dataset(dataset_path, create=True)
+    total = sum(s.n_epochs for s in specs)
+    # Longest runs first, so that parallel jobs finish together.
+    order = sorted(range(len(specs)), key=lambda i: -specs[i].n_epochs)
+    results: dict[int, tuple[str, bool]] = {}
+    with tqdm(total=total, unit="epoch", desc="collect", disable=not progress or None, smoothing=0.05) as bar:
+        if jobs <= 1 or len(specs) == 1:
+            for i in order:
+                results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update)
+        else:
+            # spawn: each worker builds its own MuJoCo model from the data
+            # files; nothing but the spec and a progress queue crosses over.
+            context = get_context("spawn")
+            with context.Manager() as manager, \
+                    ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+                updates = manager.Queue()
+                pending = {pool.submit(_worker, specs[i], str(dataset_path), updates): i for i in order}
+                while pending:
+                    done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                    _drain(updates, bar)
+                    for future in done:
+                        results[pending.pop(future)] = future.result()
+                _drain(updates, bar)
+    return [results[i] for i in range(len(specs))]
+
+
+def _drain(updates, bar) -> None:
+    while True:
+        try:
+            bar.update(updates.get_nowait())
+        except queue_module.Empty:
+            return

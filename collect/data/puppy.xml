@@ -1,0 +1,156 @@
+<!--
+  Puppy, the quadruped of Hoffmann et al. (SAB 2012), for MuJoCo.
+
+  Numbers from the lab's Webots model (see shared/reference/puppy-facts.md),
+  restated Z-up, x forward, y left. Lengths in m, masses in kg, angles in rad.
+  Legs in the order FL, FR, HL, HR. The ground and the arena are not in this
+  file: collect.model adds them at load time from the ground catalog, so one
+  robot file serves every ground.
+
+  Joint sign conventions, as in the Webots model (whose servo axis is the
+  robot's right, -y here, hence axis="0 -1 0"):
+    hip  > 0 swings the leg forwards (the foot moves towards +x);
+    knee > 0 bends the tibia so the foot moves forwards; the spring rests at
+         +0.87 rad (the tibia is bent at rest, the foot ahead of the knee),
+         and the knee sensor reads the angle from the straight leg.
+-->
+<mujoco model="puppy">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic">
+    <!-- One small robot makes one constraint island: finding islands costs
+         about a fifth of the step time and gains nothing here. -->
+    <flag island="disable"/>
+  </option>
+
+  <custom>
+    <!-- The servos' speed limit. MuJoCo position actuators have none, so
+         collect.runner rate-limits the hip targets to this before sending. -->
+    <numeric name="hip_max_speed_rad_s" data="6.54"/>
+    <!-- Height above the ground of the lowest foot when the robot is put
+         down (start of a run, reset after a tumble). -->
+    <numeric name="drop_clearance_m" data="0.005"/>
+  </custom>
+
+  <default>
+    <!-- Robot geoms touch the ground and walls (conaffinity 1 there) but not
+         each other: the real legs never collide. The ground's friction wins
+         through its higher contact priority. -->
+    <geom contype="1" conaffinity="0" friction="1 0.005 0.0001" rgba="0.8 0.8 0.85 1"/>
+    <default class="hip">
+      <!-- armature: reflected rotor inertia of the servo gearbox; it also
+           keeps the stiff position loop stable at 2 ms. -->
+      <joint axis="0 -1 0" armature="0.001" damping="0.01" range="-1.6 1.6"/>
+      <position kp="8" kv="0.1" ctrlrange="-1.6 1.6" forcerange="-2.16 2.16"/>
+    </default>
+    <default class="knee">
+      <!-- passive compliant knee: torsional spring with a little damping -->
+      <joint axis="0 -1 0" stiffness="0.5" damping="0.001" springref="0.87"
+             armature="0.00002" range="-0.5 2.4"/>
+    </default>
+    <default class="femur">
+      <!-- no contacts: the femur lies between trunk and tibia, which touch
+           the ground before it in every pose; its collision tests cost time -->
+      <geom type="box" size="0.006 0.002 0.025" pos="0 0 -0.025" mass="0.02" contype="0"/>
+    </default>
+    <default class="tibia">
+      <geom type="box" size="0.0065 0.0085 0.04" pos="0 0 -0.01" mass="0.028"/>
+    </default>
+    <default class="foot">
+      <!-- the foot cylinder lies across the leg (axis along y); its width
+           gives each foot some resistance to rolling sideways -->
+      <geom type="cylinder" size="0.01 0.0085" pos="0.003 0 -0.052" zaxis="0 1 0" mass="0.002"
+            rgba="0.2 0.2 0.2 1"/>
+      <!-- touch sensor volume: encloses the foot, so every foot contact point
+           lies inside it -->
+      <site type="cylinder" size="0.013 0.011" pos="0.003 0 -0.052" zaxis="0 1 0" rgba="1 0 0 0.3"/>
+    </default>
+  </default>
+
+  <worldbody>
+    <body name="trunk" pos="0 0 0.12">
+      <freejoint name="root"/>
+      <!-- trunk + battery: 0.56 kg, centre of mass offset as in Webots;
+           inertia of a uniform 0.20 x 0.075 x 0.04 box -->
+      <inertial pos="0.02 0 -0.01" mass="0.56" diaginertia="0.000337 0.00194 0.00213"/>
+      <geom name="trunk" type="box" size="0.1 0.0375 0.02" mass="0"/>
+      <geom name="battery" type="box" size="0.035 0.035 0.0125" pos="0.065 0 0.0325" mass="0"
+            rgba="0.3 0.3 0.6 1"/>
+      <body name="camera_mount" pos="0.09 0 0.07">
+        <geom name="camera_mount" type="box" size="0.015 0.015 0.015" mass="0.04" rgba="0.2 0.2 0.2 1"/>
+      </body>
+      <!-- accelerometer (and the frame of the truth sensors): where the
+           Webots model has it, at the centre of mass, axes of the trunk -->
+      <site name="imu" pos="0.02 0 -0.01" size="0.005"/>
+
+      <body name="femur_fl" pos="0.07 0.043 0">
+        <joint name="hip_fl" class="hip"/>
+        <geom name="femur_fl" class="femur"/>
+        <body name="tibia_fl" pos="0 0 -0.05">
+          <joint name="knee_fl" class="knee"/>
+          <geom name="tibia_fl" class="tibia"/>
+          <geom name="foot_fl" class="foot"/>
+          <site name="foot_fl" class="foot"/>
+        </body>
+      </body>
+      <body name="femur_fr" pos="0.07 -0.043 0">
+        <joint name="hip_fr" class="hip"/>
+        <geom name="femur_fr" class="femur"/>
+        <body name="tibia_fr" pos="0 0 -0.05">
+          <joint name="knee_fr" class="knee"/>
+          <geom name="tibia_fr" class="tibia"/>
+          <geom name="foot_fr" class="foot"/>
+          <site name="foot_fr" class="foot"/>
+        </body>
+      </body>
+      <body name="femur_hl" pos="-0.07 0.043 0">
+        <joint name="hip_hl" class="hip"/>
+        <geom name="femur_hl" class="femur"/>
+        <body name="tibia_hl" pos="0 0 -0.05">
+          <joint name="knee_hl" class="knee"/>
+          <geom name="tibia_hl" class="tibia"/>
+          <geom name="foot_hl" class="foot"/>
+          <site name="foot_hl" class="foot"/>
+        </body>
+      </body>
+      <body name="femur_hr" pos="-0.07 -0.043 0">
+        <joint name="hip_hr" class="hip"/>
+        <geom name="femur_hr" class="femur"/>
+        <body name="tibia_hr" pos="0 0 -0.05">
+          <joint name="knee_hr" class="knee"/>
+          <geom name="tibia_hr" class="tibia"/>
+          <geom name="foot_hr" class="foot"/>
+          <site name="foot_hr" class="foot"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <position name="hip_fl" joint="hip_fl" class="hip"/>
+    <position name="hip_fr" joint="hip_fr" class="hip"/>
+    <position name="hip_hl" joint="hip_hl" class="hip"/>
+    <position name="hip_hr" joint="hip_hr" class="hip"/>
+  </actuator>
+
+  <!-- Sensor names are the channel names of puppy_data.schema; a sensor of
+       dimension 3 gives <name>_x, _y, _z, and a quaternion <name>_w, _x, _y, _z. -->
+  <sensor>
+    <jointpos name="knee_fl" joint="knee_fl"/>
+    <jointpos name="knee_fr" joint="knee_fr"/>
+    <jointpos name="knee_hl" joint="knee_hl"/>
+    <jointpos name="knee_hr" joint="knee_hr"/>
+    <touch name="foot_fl" site="foot_fl"/>
+    <touch name="foot_fr" site="foot_fr"/>
+    <touch name="foot_hl" site="foot_hl"/>
+    <touch name="foot_hr" site="foot_hr"/>
+    <accelerometer name="acc" site="imu"/>
+    <!-- ground truth -->
+    <framepos name="pos" objtype="site" objname="imu"/>
+    <framequat name="quat" objtype="site" objname="imu"/>
+    <framelinvel name="vel" objtype="site" objname="imu"/>
+    <jointpos name="hip_fl" joint="hip_fl"/>
+    <jointpos name="hip_fr" joint="hip_fr"/>
+    <jointpos name="hip_hl" joint="hip_hl"/>
+    <jointpos name="hip_hr" joint="hip_hr"/>
+  </sensor>
+</mujoco>

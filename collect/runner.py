@@ -1,0 +1,371 @@
+"""The epoch runner: Puppy walking 2-s epochs of one gait each on one ground.
+
+Physics runs at the model's time step (2 ms); the 11 sensor channels and the
+truth channels are sampled at 50 Hz, 100 samples per epoch. Each epoch's hip
+targets follow its gait from phase 0, rate-limited to the servos' speed (the
+MuJoCo position actuator has no speed limit of its own), and the epoch's 1000
+physics steps run in one ``mujoco.rollout`` call (C code, GIL released).
+
+Between epochs the runner watches for tumbles (as the paper: from the
+accelerometer's Z signal), puts a tumbled robot upright where it lies, marks
+the following epochs discarded, and runs the wall reflex. Time is integer
+nanoseconds from the start of the run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, NamedTuple
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from puppy_data.schema import (
+    EPOCH_DURATION_NS,
+    EPOCH_SAMPLES,
+    LEGS,
+    SAMPLE_PERIOD_NS,
+    SENSOR_NAMES,
+    TRUTH_NAMES,
+    Event,
+    EventKind,
+)
+
+from collect.agents import Agent
+from collect.gaits import Gait, GaitError, load_gaits
+from collect.grounds import Arena, Ground, GroundError, load_arena, load_grounds
+from collect.model import PuppyModel
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """How the runner watches and handles the robot. Units in the names.
+
+    tumble_acc_z_max_g
+        The epoch counts as tumbled when the mean of ``acc_z`` over the last
+        ``tumble_window_s`` of the epoch is below this many g (the model's
+        gravity). Upright, the mean is about +1 g (gait accelerations average
+        out over a period); on the side about 0, upside down about -1 g.
+        0.15 is the Webots supervisor's threshold on the up axis' z component.
+    tumble_window_s
+        The last part of the epoch the tumble test looks at (the paper's
+        features use the last second, too).
+    tumble_up_z_max
+        Truth cross-check: z component of the trunk's up axis at the epoch's
+        last sample below this means tumbled. It never decides; whether it
+        agrees is reported by ``PuppySim.tumbled`` and in the TUMBLE event's
+        info (``truth_agrees``).
+    discard_after_tumble
+        How many epochs after a tumble are marked DISCARDED (paper: two).
+    settle_s
+        When the robot is put down (start of the run, reset after a
+        tumble) it is held with hips at 0 for this long, off the record,
+        so that the next epoch starts from rest. Run time does not advance.
+    reflex_wall_distance_m
+        The wall reflex fires when the trunk ends an epoch closer than this
+        to a wall (the robot covers at most about 0.4 m per epoch).
+    reflex_backup_distance_m
+        Facing the nearest wall and closer than this, the reflex backs up
+        (``reflex_gait_backup``); facing it from farther away, it turns away
+        from it (``reflex_gait_turn_left`` or ``_right``, whichever turns the
+        heading away from the wall); with its back to the wall, it walks
+        away (``reflex_gait_away``). Turning away matters: a random agent
+        mostly picks forward gaits and would walk straight back.
+    noise_std
+        Optional Gaussian sensor noise: channel name -> standard deviation
+        in the channel's unit (rad, N, m/s^2). Empty means no noise.
+    """
+
+    tumble_acc_z_max_g: float = 0.15
+    tumble_window_s: float = 1.0
+    tumble_up_z_max: float = 0.15
+    discard_after_tumble: int = 2
+    settle_s: float = 1.0
+    reflex_wall_distance_m: float = 0.5
+    reflex_backup_distance_m: float = 0.25
+    reflex_gait_backup: str = "trot_backwards"
+    reflex_gait_turn_left: str = "bound_left"
+    reflex_gait_turn_right: str = "bound_right"
+    reflex_gait_away: str = "bound_forwards"
+    noise_std: Mapping[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable parameters (for run metadata)."""
+        d = asdict(self)
+        d["noise_std"] = dict(self.noise_std)
+        return d
+
+
+class EpochResult(NamedTuple):
+    """One 2-s epoch as recorded.
+
+    epoch : int
+        Index of the epoch in the run, from 0.
+    gait : str
+        The gait run (after a reflex override).
+    t_ns : np.ndarray of int64, shape (100,)
+        Sample times, ns from the start of the run (multiples of 20 ms).
+    sensors : dict[str, np.ndarray]
+        ``puppy_data.schema.SENSOR_NAMES`` -> float64 (100,), in the schema's units.
+    truth : dict[str, np.ndarray]
+        ``puppy_data.schema.TRUTH_NAMES`` -> float64 (100,).
+    events : list[Event]
+        EPOCH_START at the first sample, then any of RESET, DISCARDED,
+        REFLEX (at the first sample) and TUMBLE (at the last sample).
+    """
+
+    epoch: int
+    gait: str
+    t_ns: np.ndarray
+    sensors: dict[str, np.ndarray]
+    truth: dict[str, np.ndarray]
+    events: list[Event]
+
+    def has(self, kind: EventKind) -> bool:
+        """Whether the epoch carries an event of this kind."""
+        return any(e.kind == kind for e in self.events)
+
+    def motion(self) -> tuple[float, float, float]:
+        """How the trunk moved from the first to the last sample, from truth:
+        (forward m, left m) in the heading frame of the first sample, and the
+        heading change in rad (counter-clockwise positive, within +-pi)."""
+        yaw0, yaw1 = (_yaw(*(self.truth[f"quat_{c}"][i] for c in "wxyz")) for i in (0, -1))
+        dx = self.truth["pos_x"][-1] - self.truth["pos_x"][0]
+        dy = self.truth["pos_y"][-1] - self.truth["pos_y"][0]
+        c, s = np.cos(yaw0), np.sin(yaw0)
+        turn = (yaw1 - yaw0 + np.pi) % (2 * np.pi) - np.pi
+        return float(c * dx + s * dy), float(-s * dx + c * dy), float(turn)
+
+
+def _yaw(w: float, x: float, y: float, z: float) -> float:
+    """Heading of the trunk's x axis in the world's xy plane, rad."""
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def rate_limit(targets: np.ndarray, start: np.ndarray, max_step: float) -> np.ndarray:
+    """Hip targets as a speed-limited servo can follow them.
+
+    Each physics step the target may move at most ``max_step`` rad from the
+    previous one, starting from ``start`` (the last target sent). ``targets``
+    is (n, 4) rad; returns a new (n, 4) array.
+    """
+    n = len(targets)
+    if n and np.abs(np.diff(targets, axis=0)).max(initial=0.0) <= max_step:
+        # The gait itself is slow enough: the limited target ramps straight
+        # towards the gait and follows it once it has caught up.
+        sign = np.sign(targets[0] - start)
+        ramp = start + sign * max_step * np.arange(1, n + 1)[:, None]
+        caught = sign * (targets - ramp) <= 0
+        first = np.where(caught.any(axis=0), caught.argmax(axis=0), n)
+        out = np.where(np.arange(n)[:, None] < first, ramp, targets)
+        return out
+    out = np.empty_like(targets)
+    prev = np.asarray(start, dtype=np.float64)
+    for k in range(n):
+        prev = out[k] = prev + np.clip(targets[k] - prev, -max_step, max_step)
+    return out
+
+
+class PuppySim:
+    """Puppy on one ground: the physics, epoch by epoch.
+
+    Parameters
+    ----------
+    ground : str or Ground
+        A ground of the catalog (name) or a Ground.
+    seed : int
+        Run seed: draws the bumpy terrain and the sensor noise.
+    gaits : dict[str, Gait], optional
+        The repertoire; default ``collect.gaits.load_gaits()``.
+    config : RunConfig, optional
+    grounds_file : path, optional
+        A user's ground catalog merged over the built-in one.
+    """
+
+    def __init__(self, ground: str | Ground = "foil", *, seed: int = 0, gaits: Mapping[str, Gait] | None = None,
+                 config: RunConfig | None = None, grounds_file: str | Path | None = None):
+        if isinstance(ground, str):
+            catalog = load_grounds(grounds_file)
+            if ground not in catalog:
+                raise GroundError(f"unknown ground {ground!r}; the catalog has {', '.join(catalog)}")
+            ground = catalog[ground]
+        self.seed = seed
+        self.config = config or RunConfig()
+        self.gaits = dict(gaits) if gaits is not None else load_gaits()
+        c = self.config
+        for name in (c.reflex_gait_backup, c.reflex_gait_turn_left, c.reflex_gait_turn_right, c.reflex_gait_away):
+            if name not in self.gaits:
+                raise GaitError(f"reflex gait {name!r} is not in the repertoire ({', '.join(self.gaits)})")
+        unknown = set(self.config.noise_std) - set(SENSOR_NAMES)
+        if unknown:
+            raise ValueError(f"noise_std names unknown channels {sorted(unknown)}; sensor channels are {SENSOR_NAMES}")
+        self.arena: Arena = load_arena(grounds_file)
+        self.puppy = PuppyModel(ground, self.arena, seed)
+        self.ground = ground
+        m = self.puppy.model
+        self.model = m
+        self._data = mujoco.MjData(m)
+        self._steps_per_sample = int(round(SAMPLE_PERIOD_NS * 1e-9 / m.opt.timestep))
+        self._nstep = EPOCH_SAMPLES * self._steps_per_sample
+        self._max_step = self.puppy.hip_max_speed_rad_s * m.opt.timestep
+        self._t_s = np.arange(self._nstep) * m.opt.timestep
+        nstate = mujoco.mj_stateSize(m, _STATE)
+        self._state = np.empty(nstate)
+        self._ctrl = np.zeros((1, self._nstep, m.nu))
+        self._out_state = np.empty((1, self._nstep, nstate))
+        self._out_sensor = np.empty((1, self._nstep, m.nsensordata))
+        self._hip_target = np.zeros(len(LEGS))
+        self._noise_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
+        si = self.puppy.sensor_index
+        self._sensor_cols = {n: si[n] for n in SENSOR_NAMES}
+        self._truth_cols = {n: si[n] for n in TRUTH_NAMES if n in si}
+        self._sample_rows = slice(0, self._nstep, self._steps_per_sample)
+        # Single-threaded (nthread=0): one run per process; parallelism is
+        # across runs. Kept for the whole run to avoid setting it up per epoch.
+        self._rollout = mujoco.rollout.Rollout(nthread=0)
+        self.put_down(0.0, 0.0, 0.0)
+
+    # -- state -------------------------------------------------------------
+
+    def put_down(self, x: float, y: float, yaw: float, *, roll: float = 0.0, pitch: float = 0.0) -> None:
+        """Put the robot down at rest at (x, y) m, heading ``yaw`` rad, and let
+        it settle for ``config.settle_s`` (off the record: run time does not advance).
+
+        Upright unless ``roll``/``pitch`` (rad) say otherwise (roll = pi puts
+        it on its back, e.g. to test the tumble handling).
+        """
+        m, d = self.model, self._data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self.puppy.rest_qpos(x, y, yaw, roll, pitch)
+        mujoco.mj_forward(m, d)
+        mujoco.mj_getState(m, d, self._state, _STATE)
+        self._hip_target[:] = 0.0
+        steps = int(round(self.config.settle_s / m.opt.timestep))
+        if steps:
+            state, _ = self._rollout.rollout(m, d, self._state[None], np.zeros((1, steps, m.nu)))
+            self._state[:] = state[0, -1]
+
+    def pose(self) -> tuple[float, float, float, float]:
+        """Trunk (x, y) in m, heading yaw in rad, and the up axis' z component, now."""
+        nq = self.model.nq
+        qpos = self._state[1:1 + nq]  # the state starts with time
+        w, qx, qy, qz = qpos[3:7]
+        yaw = _yaw(w, qx, qy, qz)
+        up_z = float(1 - 2 * (qx * qx + qy * qy))
+        return float(qpos[0]), float(qpos[1]), yaw, up_z
+
+    # -- physics -----------------------------------------------------------
+
+    def hip_targets(self, gait: str) -> np.ndarray:
+        """The (1000, 4) rate-limited hip targets of one epoch of ``gait``, rad, from phase 0."""
+        if gait not in self.gaits:
+            raise GaitError(f"unknown gait {gait!r}; the repertoire has {', '.join(self.gaits)}")
+        return rate_limit(self.gaits[gait].targets(self._t_s), self._hip_target, self._max_step)
+
+    def step_epoch(self, gait: str) -> tuple[np.ndarray, np.ndarray]:
+        """Run one epoch of ``gait``; return the 100 sensor rows (100, nsensordata)
+        and the hip targets sent at the sample times (100, 4)."""
+        targets = self.hip_targets(gait)
+        self._ctrl[0][:, self.puppy.hip_actuators] = targets
+        # sensordata[k] is computed from the state before step k, so row 0 is
+        # the epoch's first sample (the state it starts from).
+        self._rollout.rollout([self.model], [self._data], self._state[None], self._ctrl, skip_checks=True,
+                              nstep=self._nstep, state=self._out_state, sensordata=self._out_sensor)
+        self._state[:] = self._out_state[0, -1]
+        self._hip_target[:] = targets[-1]
+        return self._out_sensor[0, self._sample_rows], targets[self._sample_rows]
+
+    def record_epoch(self, epoch: int, gait: str) -> EpochResult:
+        """Run one epoch and package it (without tumble/reflex handling: see ``run_epochs``)."""
+        rows, targets = self.step_epoch(gait)
+        sensors = {n: rows[:, c].copy() for n, c in self._sensor_cols.items()}
+        for n, std in self.config.noise_std.items():
+            if std > 0:
+                sensors[n] += self._noise_rng.normal(0.0, std, EPOCH_SAMPLES)
+        truth = {n: rows[:, c].copy() for n, c in self._truth_cols.items()}
+        for k, leg in enumerate(LEGS):
+            truth[f"hip_target_{leg}"] = targets[:, k].copy()
+        t0 = epoch * EPOCH_DURATION_NS
+        t_ns = t0 + SAMPLE_PERIOD_NS * np.arange(EPOCH_SAMPLES, dtype=np.int64)
+        return EpochResult(epoch, gait, t_ns, sensors, {n: truth[n] for n in TRUTH_NAMES},
+                           [Event(int(t0), EventKind.EPOCH_START, epoch, gait)])
+
+    # -- watching ----------------------------------------------------------
+
+    def tumbled(self, result: EpochResult) -> tuple[bool, dict[str, Any]]:
+        """The paper's test on the accelerometer's Z signal, with the truth cross-check in the info."""
+        window = int(round(self.config.tumble_window_s * 1e9 / SAMPLE_PERIOD_NS))
+        acc_z = float(result.sensors["acc_z"][-window:].mean())
+        q = [result.truth[f"quat_{c}"][-1] for c in "wxyz"]
+        up_z = float(1 - 2 * (q[1] ** 2 + q[2] ** 2))
+        tumbled = acc_z < self.config.tumble_acc_z_max_g * float(np.linalg.norm(self.model.opt.gravity))
+        truth_tumbled = up_z < self.config.tumble_up_z_max
+        return tumbled, {"acc_z_mean_m_s2": acc_z, "up_z": up_z, "truth_agrees": tumbled == truth_tumbled}
+
+    def reflex_gait(self) -> tuple[str, dict[str, Any]] | None:
+        """The wall reflex's gait for the next epoch, or None when no wall is near."""
+        x, y, yaw, _ = self.pose()
+        half = self.arena.half_m
+        walls = ((half - x, (1.0, 0.0)), (half + x, (-1.0, 0.0)), (half - y, (0.0, 1.0)), (half + y, (0.0, -1.0)))
+        distance, (nx, ny) = min(walls)
+        c = self.config
+        if distance >= c.reflex_wall_distance_m:
+            return None
+        hx, hy = np.cos(yaw), np.sin(yaw)
+        facing = hx * nx + hy * ny > 0
+        if not facing:
+            gait = c.reflex_gait_away
+        elif distance < c.reflex_backup_distance_m:
+            gait = c.reflex_gait_backup
+        else:
+            # the wall's normal left of the heading: turn right, and vice versa
+            gait = c.reflex_gait_turn_right if hx * ny - hy * nx > 0 else c.reflex_gait_turn_left
+        return gait, {"wall_distance_m": float(distance), "facing_wall": bool(facing)}
+
+
+def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
+               on_epoch: Callable[[EpochResult], None] | None = None) -> Iterator[EpochResult]:
+    """Run ``n_epochs`` epochs, yielding each EpochResult as it completes.
+
+    The agent chooses every gait; the runner overrides it with the wall
+    reflex near a wall (the epoch gets a REFLEX event; the agent's choice is
+    in its info). After a tumble (TUMBLE event at the epoch's last sample)
+    the robot is put upright at the same x, y and heading; the next epoch
+    carries a RESET event and it and the one after are DISCARDED. The
+    agent's ``next_gait`` is called at the end of every epoch, before the
+    result is yielded. ``on_epoch`` (optional) is called with each result,
+    for progress.
+    """
+    if n_epochs < 0:
+        raise ValueError(f"n_epochs must be >= 0, got {n_epochs}")
+    config = sim.config
+    gait = agent.first_gait()
+    pending: list[tuple[EventKind, dict[str, Any]]] = []
+    discard_left = 0
+    for epoch in range(n_epochs):
+        reflex = sim.reflex_gait()
+        if reflex is not None:
+            pending.append((EventKind.REFLEX, {**reflex[1], "agent_gait": gait}))
+            gait = reflex[0]
+        if discard_left:
+            pending.append((EventKind.DISCARDED, {}))
+            discard_left -= 1
+        result = sim.record_epoch(epoch, gait)
+        t0, t_last = int(result.t_ns[0]), int(result.t_ns[-1])
+        result.events.extend(Event(t0, kind, epoch, "", info) for kind, info in pending)
+        pending = []
+        tumbled, info = sim.tumbled(result)
+        if tumbled:
+            result.events.append(Event(t_last, EventKind.TUMBLE, epoch, "", info))
+            x, y, yaw, _ = sim.pose()
+            sim.put_down(x, y, yaw)
+            pending.append((EventKind.RESET, {"x_m": x, "y_m": y, "yaw_rad": yaw}))
+            discard_left = config.discard_after_tumble
+        gait = agent.next_gait(result)
+        if on_epoch is not None:
+            on_epoch(result)
+        yield result

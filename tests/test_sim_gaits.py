@@ -1,0 +1,100 @@
+"""Each gait of the simulator moves the way its name says (paper, Section 3.1).
+
+Measured in the trunk's heading frame at the start of each epoch, from the
+truth channels, over a few epochs of one gait on each flat ground; the first
+epoch (starting from rest) is left out.
+"""
+
+import numpy as np
+import pytest
+
+from collect.agents import FixedAgent
+from collect.gaits import GaitError, load_gaits
+from collect.runner import PuppySim, run_epochs
+from puppy_data.schema import EventKind
+
+FLAT_GROUNDS = ("foil", "cardboard", "rubber")
+EPOCHS = 5
+
+# name -> (which motion, sign): forward displacement (m) or heading change (rad)
+EXPECTED = {
+    "bound_forwards": ("forward", +1),
+    "crawl": ("forward", +1),
+    "pace": ("forward", +1),
+    "walk": ("forward", +1),
+    "trot_backwards": ("forward", -1),
+    "bound_left": ("turn", +1),
+    "turn_left": ("turn", +1),
+    "bound_right": ("turn", -1),
+    "turn_right": ("turn", -1),
+}
+MIN_FORWARD_M = 0.005  # per epoch (walk on rubber is slow)
+MIN_TURN_RAD = np.radians(2.0)  # per epoch
+
+
+@pytest.fixture(scope="module")
+def walked():
+    """ground -> gait -> list of EpochResult (EPOCHS epochs of that gait from rest)."""
+    out = {}
+    for ground in FLAT_GROUNDS:
+        sim = PuppySim(ground, seed=0)
+        out[ground] = {}
+        for gait in sim.gaits:
+            sim.put_down(0.0, 0.0, 0.0)
+            out[ground][gait] = list(run_epochs(sim, FixedAgent(gait), EPOCHS))
+    return out
+
+
+def test_the_repertoire_is_the_papers_nine_gaits():
+    assert set(load_gaits()) == set(EXPECTED)
+
+
+@pytest.mark.parametrize("ground", FLAT_GROUNDS)
+@pytest.mark.parametrize("gait", sorted(EXPECTED))
+def test_each_gait_moves_the_way_its_name_says(walked, ground, gait):
+    results = walked[ground][gait][1:]
+    motion = np.array([r.motion() for r in results])  # forward m, left m, turn rad
+    kind, sign = EXPECTED[gait]
+    if kind == "forward":
+        forward = sign * motion[:, 0].mean()
+        assert forward > MIN_FORWARD_M, f"{gait} on {ground}: {motion[:, 0].mean():+.3f} m/epoch forward"
+        assert forward > abs(motion[:, 1].mean()), f"{gait} on {ground} drifts sideways more than it walks"
+    else:
+        turn = sign * motion[:, 2].mean()
+        assert turn > MIN_TURN_RAD, f"{gait} on {ground}: {np.degrees(motion[:, 2].mean()):+.1f} deg/epoch"
+
+
+@pytest.mark.parametrize("ground", FLAT_GROUNDS)
+def test_the_robot_stays_upright_most_of_the_time(walked, ground):
+    epochs = [r for runs in walked[ground].values() for r in runs]
+    tumbles = [r.gait for r in epochs if r.has(EventKind.TUMBLE)]
+    assert len(tumbles) <= 0.1 * len(epochs), f"tumbles on {ground}: {tumbles}"
+
+
+def test_a_user_gait_file_adds_and_overrides_gaits(tmp_path):
+    user = tmp_path / "my_gaits.toml"
+    user.write_text(
+        "[gaits.stand]\nf = 1.0\nA = [0, 0, 0, 0]\nB = [0, 0, 0, 0]\nphi = [0, 0, 0, 0]\n"
+        "[gaits.walk]\nf = 0.5\nA = [0.1, 0.1, 0.1, 0.1]\nB = [0, 0, 0, 0]\nphi = [0, 0.5, 0.5, 0]\n"
+    )
+    gaits = load_gaits(user)
+    assert set(gaits) == set(EXPECTED) | {"stand"}
+    assert gaits["walk"].f == 0.5 and gaits["crawl"] == load_gaits()["crawl"]
+
+
+def test_a_gait_with_three_legs_is_refused(tmp_path):
+    user = tmp_path / "bad.toml"
+    user.write_text("[gaits.limp]\nf = 1.0\nA = [0, 0, 0]\nB = [0, 0, 0, 0]\nphi = [0, 0, 0, 0]\n")
+    with pytest.raises(GaitError, match="A must be a list of 4"):
+        load_gaits(user)
+
+
+def test_every_epoch_starts_at_phase_zero_of_its_gait():
+    gait = load_gaits()["walk"]
+    sim = PuppySim("foil", seed=0)
+    results = list(run_epochs(sim, FixedAgent("walk"), 2))
+    # Once the rate limiter has caught up, the targets are the gait's, with t
+    # counted from each epoch's start.
+    t_s = (results[1].t_ns - results[1].t_ns[0]) * 1e-9
+    for k, leg in enumerate(("fl", "fr", "hl", "hr")):
+        np.testing.assert_allclose(results[1].truth[f"hip_target_{leg}"][5:], gait.targets(t_s)[5:, k])

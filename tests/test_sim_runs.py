@@ -1,0 +1,146 @@
+"""How a simulated run unfolds: determinism, tumbles, resets, the wall reflex
+(paper, Section 4.1: "If the robot tumbled, it was ... automatically returned
+to an upright position at the same location and two epochs following this
+event were discarded. A reflex for backing up from the walls was built in.")."""
+
+import numpy as np
+import pytest
+
+from collect.agents import FixedAgent, RandomAgent
+from collect.grounds import GroundError, load_arena, load_grounds
+from collect.runner import PuppySim, RunConfig, run_epochs
+from puppy_data.schema import EPOCH_DURATION_NS, EventKind
+
+
+def samples(results):
+    return [(r.gait, r.t_ns, r.sensors, r.truth, r.events) for r in results]
+
+
+def same(a, b):
+    for (ga, ta, sa, tra, ea), (gb, tb, sb, trb, eb) in zip(a, b, strict=True):
+        assert ga == gb and ea == eb and np.array_equal(ta, tb)
+        for name in sa:
+            assert np.array_equal(sa[name], sb[name]), name
+        for name in tra:
+            assert np.array_equal(tra[name], trb[name]), name
+
+
+def run(ground, seed, agent_seed, n=6):
+    sim = PuppySim(ground, seed=seed)
+    return samples(run_epochs(sim, RandomAgent(list(sim.gaits), seed=agent_seed), n))
+
+
+@pytest.mark.parametrize("ground", ["foil", "styrofoam"])
+def test_the_same_seeds_give_bit_identical_samples(ground):
+    same(run(ground, 3, 4), run(ground, 3, 4))
+
+
+def test_another_agent_seed_gives_another_gait_sequence():
+    a, b = run("foil", 0, 0, n=8), run("foil", 0, 1, n=8)
+    assert [x[0] for x in a] != [x[0] for x in b]
+
+
+def test_the_styrofoam_bumps_come_from_the_run_seed_and_stay_below_3_cm():
+    ground, arena = load_grounds()["styrofoam"], load_arena()
+    first, again, other = (PuppySim(ground, seed=s).puppy.heights for s in (5, 5, 6))
+    assert np.array_equal(first, again) and not np.array_equal(first, other)
+    assert 0.02 < first.max() <= ground.bumps.height_max_m
+    assert first.shape[0] == round(arena.size_m / ground.bumps.cell_m) + 1
+
+
+def test_epochs_follow_each_other_without_gaps():
+    sim = PuppySim("foil", seed=0)
+    results = list(run_epochs(sim, FixedAgent("crawl"), 3))
+    assert [r.epoch for r in results] == [0, 1, 2]
+    assert [int(r.t_ns[0]) for r in results] == [0, EPOCH_DURATION_NS, 2 * EPOCH_DURATION_NS]
+    for r in results:
+        starts = [e for e in r.events if e.kind == EventKind.EPOCH_START]
+        assert len(starts) == 1 and starts[0].gait == r.gait and starts[0].t_ns == r.t_ns[0]
+
+
+def test_a_tumble_is_seen_on_acc_z_then_the_robot_is_reset_upright_and_two_epochs_discarded():
+    sim = PuppySim("foil", seed=0)
+    sim.put_down(1.0, -2.0, 0.7, roll=np.pi)  # on its back
+    results = list(run_epochs(sim, FixedAgent("bound_forwards"), 4))
+    kinds = [{e.kind for e in r.events} for r in results]
+
+    tumble = next(e for e in results[0].events if e.kind == EventKind.TUMBLE)
+    assert tumble.t_ns == results[0].t_ns[-1]
+    assert tumble.info["acc_z_mean_m_s2"] < RunConfig().tumble_acc_z_max_g * 9.81
+    assert tumble.info["truth_agrees"] and tumble.info["up_z"] < 0
+
+    assert EventKind.RESET in kinds[1] and EventKind.DISCARDED in kinds[1]
+    assert EventKind.DISCARDED in kinds[2] and EventKind.RESET not in kinds[2]
+    assert not kinds[3] & {EventKind.DISCARDED, EventKind.TUMBLE, EventKind.RESET}
+
+    # upright again, at the same place and heading
+    after = results[1]
+    q = {c: after.truth[f"quat_{c}"][0] for c in "wxyz"}
+    assert 1 - 2 * (q["x"] ** 2 + q["y"] ** 2) > 0.9
+    before = results[0]
+    assert after.truth["pos_x"][0] == pytest.approx(before.truth["pos_x"][-1], abs=0.02)
+    assert after.truth["pos_y"][0] == pytest.approx(before.truth["pos_y"][-1], abs=0.02)
+    yaw = np.arctan2(2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2))
+    assert yaw == pytest.approx(0.7, abs=0.05)
+
+
+def test_walking_upright_is_not_a_tumble():
+    sim = PuppySim("foil", seed=0)
+    results = list(run_epochs(sim, FixedAgent("bound_forwards"), 3))
+    assert not any(r.has(EventKind.TUMBLE) for r in results)
+
+
+@pytest.mark.parametrize("distance, yaw, reflex_gait", [
+    (0.2, 0.0, "trot_backwards"),  # facing the wall, close: back up
+    (0.4, 0.5, "bound_left"),  # facing it, the wall to the right: turn left, away from it
+    (0.4, -0.5, "bound_right"),
+    (0.3, np.pi, "bound_forwards"),  # back to the wall: walk away
+])
+def test_near_a_wall_the_reflex_moves_the_robot_away_and_the_epoch_is_kept(distance, yaw, reflex_gait):
+    sim = PuppySim("foil", seed=0)
+    half = sim.arena.half_m
+    sim.put_down(half - distance, 0.0, yaw)  # near the east wall
+    results = list(run_epochs(sim, FixedAgent("crawl"), 2))
+    first = results[0]
+    reflex = next(e for e in first.events if e.kind == EventKind.REFLEX)
+    assert first.gait == reflex_gait and reflex.info["agent_gait"] == "crawl"
+    assert reflex.info["wall_distance_m"] < RunConfig().reflex_wall_distance_m
+    assert not first.has(EventKind.DISCARDED)
+    _, _, turn = first.motion()
+    if reflex_gait in ("bound_left", "bound_right"):
+        assert abs(yaw + turn) > abs(yaw)  # the heading turned away from the wall's normal (yaw 0)
+    else:
+        assert first.truth["pos_x"][-1] < first.truth["pos_x"][0]  # moved away from the east wall
+
+
+def test_far_from_the_walls_the_agent_chooses():
+    sim = PuppySim("foil", seed=0)
+    results = list(run_epochs(sim, FixedAgent("turn_left"), 2))
+    assert [r.gait for r in results] == ["turn_left", "turn_left"]
+    assert not any(r.has(EventKind.REFLEX) for r in results)
+
+
+def test_the_agent_sees_every_epoch_and_progress_is_reported():
+    seen, reported = [], []
+
+    class Recorder(FixedAgent):
+        def next_gait(self, result):
+            seen.append(result.epoch)
+            return super().next_gait(result)
+
+    sim = PuppySim("foil", seed=0)
+    list(run_epochs(sim, Recorder("walk"), 3, on_epoch=lambda r: reported.append(r.epoch)))
+    assert seen == reported == [0, 1, 2]
+
+
+def test_an_unknown_ground_is_refused_with_the_catalog():
+    with pytest.raises(GroundError, match="foil"):
+        PuppySim("ice")
+
+
+def test_a_user_ground_file_adds_grounds(tmp_path):
+    user = tmp_path / "grounds.toml"
+    user.write_text("[grounds.ice]\nfriction = 0.1\n")
+    sim = PuppySim("ice", grounds_file=user)
+    assert sim.model.geom_friction[sim.model.geom("ground").id, 0] == pytest.approx(0.1)
+    assert set(load_grounds(user)) == {"foil", "styrofoam", "cardboard", "rubber", "ice"}
