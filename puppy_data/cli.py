@@ -102,7 +102,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     if args.path.is_dir():
         info = Dataset(args.path).summary()
-        text = _format_dataset_info
+        text = format_dataset_info
     else:
         info = _run_file_info(open_run_file(args.path))
         text = _format_run_info
@@ -139,7 +139,7 @@ def _format_run_info(info: dict) -> str:
     return "\n".join(lines)
 
 
-def _format_dataset_info(info: dict) -> str:
+def format_dataset_info(info: dict) -> str:
     lines = [f"{info['path']}: {info['n_runs']} runs, {info['n_epochs']} epochs, {info['n_samples']} samples, "
              f"{info['duration_s'] / 3600:.2f} h"]
     for r in info["runs"]:

@@ -1,0 +1,56 @@
+"""``puppy collect sim``: simulated runs into a dataset, reproducibly."""
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+from puppy_data.schema import SENSOR_NAMES, TRUTH_NAMES
+
+from conftest import assert_one_line_error, puppy
+
+
+def test_the_same_command_and_seed_give_identical_samples_whatever_the_jobs(tmp_path):
+    one, two = tmp_path / "one", tmp_path / "two"
+    r1 = puppy("collect", "sim", "--ground", "foil,styrofoam", "--epochs", "6", "--seed", "3", "--out", one,
+               "--quiet")
+    r2 = puppy("collect", "sim", "--ground", "foil,styrofoam", "--epochs", "6", "--seed", "3", "--jobs", "2",
+               "--out", two, "--quiet")
+    assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
+    a, b = Dataset(one).samples(), Dataset(two).samples()
+    assert len(a) == 2 * 6 * 100
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+    pd.testing.assert_frame_equal(Dataset(one).epochs(), Dataset(two).epochs(), check_exact=True)
+
+
+def test_a_collected_run_is_a_complete_simulated_run(tmp_path):
+    out = tmp_path / "ds"
+    result = puppy("collect", "sim", "--ground", "rubber", "--epochs", "5", "--seed", "1", "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert "epochs per ground x gait" in result.stdout
+    ds = Dataset(out)
+    (run_id,) = ds.run_ids
+    meta = ds.run_meta(run_id)
+    assert meta.source.value == "sim" and meta.ground == "rubber" and meta.seed == 1
+    assert len(meta.gaits) == 9 and meta.parameters["ground"]["friction"] == 20.0
+    samples = ds.samples()
+    assert samples[list(SENSOR_NAMES + TRUTH_NAMES)].notna().all().all()
+    assert np.array_equal(np.diff(samples["t_ns"]), np.full(len(samples) - 1, 20_000_000))
+    assert ds.epochs()["n_samples"].eq(100).all()
+    assert puppy("validate", out).returncode == 0
+
+    again = puppy("collect", "sim", "--ground", "rubber", "--epochs", "5", "--seed", "1", "--out", out)
+    assert again.returncode == 0 and "unchanged" in again.stdout
+
+
+def test_an_unknown_ground_is_one_line(tmp_path):
+    result = puppy("collect", "sim", "--ground", "lava", "--epochs", "5", "--out", tmp_path / "ds")
+    assert result.returncode == 1 and "unknown ground lava" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "ds").exists()
+
+
+def test_an_output_that_is_a_file_is_refused_before_simulating(tmp_path):
+    target = tmp_path / "out.txt"
+    target.write_text("keep me")
+    assert_one_line_error(puppy("collect", "sim", "--ground", "foil", "--epochs", "5", "--out", target), target,
+                          "is a file")
+    assert target.read_text() == "keep me"
