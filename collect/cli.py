@@ -32,6 +32,16 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_sim)
 
+    p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
+    p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
+    p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
+    p.add_argument("--start", type=float, default=0.0, metavar="S", help="start time in s (default 0)")
+    p.add_argument("--seconds", type=float, default=6.0, metavar="T", help="length in s (default 6)")
+    p.add_argument("--fps", type=float, default=20.0, help="frames per s (default 20)")
+    p.add_argument("--size", default="480x360", metavar="WxH", help="image size in pixels (default 480x360)")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE.gif|FILE.png")
+    p.set_defaults(func=cmd_render)
+
 
 def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
@@ -66,4 +76,33 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.cli import format_dataset_info
 
     print(format_dataset_info(summary))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+    from puppy_data.runfile import read_run
+
+    from collect.render import RenderError, render_frames, save_frames
+
+    if args.out.suffix.lower() not in (".gif", ".png"):
+        raise CollectError(args.out, "write .gif (animation) or .png (still)")
+    try:
+        width, height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        raise CollectError(None, f"--size must look like 480x360, got {args.size!r}") from None
+    if args.source.is_dir():
+        dataset = Dataset(args.source)
+        if not dataset.run_ids:
+            raise CollectError(args.source, "the dataset holds no runs")
+        run = dataset.read_run(args.run or dataset.run_ids[0])
+    else:
+        run = read_run(args.source)
+    try:
+        frames = render_frames(run, start_s=args.start, seconds=args.seconds, fps=args.fps, width=width,
+                               height=height)
+        save_frames(frames, args.out, args.fps)
+    except RenderError as err:
+        raise CollectError(args.source, str(err)) from err
+    print(f"{args.out}: {len(frames)} frame(s) of run {run.meta.run_id} from {args.start:g} s")
     return 0

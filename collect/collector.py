@@ -26,6 +26,7 @@ from puppy_data.schema import RunMeta, Source
 
 from collect.agents import RandomAgent
 from collect.gaits import load_gaits
+from collect.grounds import load_grounds
 from collect.runner import PuppySim, RunConfig, run_epochs
 
 #: Agents the collector can run, by command-line name.
@@ -132,8 +133,11 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
 
     Dataset(dataset_path, create=True)
     total = sum(s.n_epochs for s in specs)
-    # Longest runs first, so that parallel jobs finish together.
-    order = sorted(range(len(specs)), key=lambda i: -specs[i].n_epochs)
+    # Costliest runs first, so that parallel jobs finish together. A bumpy
+    # ground's height-field contacts make its steps about twice as slow.
+    catalogs = {s.grounds_file: load_grounds(s.grounds_file) for s in specs}
+    cost = [s.n_epochs * (2 if catalogs[s.grounds_file][s.ground].bumps else 1) for s in specs]
+    order = sorted(range(len(specs)), key=lambda i: -cost[i])
     results: dict[int, tuple[str, bool]] = {}
     with tqdm(total=total, unit="epoch", desc="collect", disable=not progress or None, smoothing=0.05) as bar:
         if jobs <= 1 or len(specs) == 1:

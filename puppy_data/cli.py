@@ -145,14 +145,19 @@ def format_dataset_info(info: dict) -> str:
     for r in info["runs"]:
         lines.append(f"  {r['run_id']}: {r['source']}, {r['ground']}, seed {r['seed']}, "
                      f"{r['n_epochs']} epochs, {r['duration_s']:.0f} s")
-    table = info["epochs_per_ground_gait"]
+    table, tumbles = info["epochs_per_ground_gait"], info["tumbles_per_ground_gait"]
     if table:
         gaits = sorted({g for row in table.values() for g in row})
         width = max(len(g) for g in gaits)
-        lines.append("  epochs per ground x gait:")
-        lines.append("    " + " " * width + "".join(f"{ground:>11}" for ground in table))
+        lines.append("  epochs (tumbles) per ground x gait:")
+        lines.append("    " + " " * width + "".join(f"{ground:>16}" for ground in table))
         for gait in gaits:
-            lines.append(f"    {gait:<{width}}" + "".join(f"{table[g].get(gait, 0):>11}" for g in table))
+            cells = (f"{table[g].get(gait, 0)} ({tumbles[g].get(gait, 0)})" for g in table)
+            lines.append(f"    {gait:<{width}}" + "".join(f"{c:>16}" for c in cells))
+        flagged = info["flagged_epochs_per_ground"]
+        lines.append("    " + "flagged".ljust(width) + "".join(
+            f"{'%d/%d/%d' % (f['tumbled'], f['reflex'], f['discarded']):>16}" for f in flagged.values()))
+        lines.append("    (flagged: tumbled/reflex/discarded epochs)")
     return "\n".join(lines)
 
 

@@ -63,6 +63,14 @@ FORMAT = "puppy-smc dataset"
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
 
+def _read_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
+
 _GROUND = pa.schema([("ground", pa.string())])
 
 SAMPLES_SCHEMA = pa.schema(
@@ -169,6 +177,9 @@ class Dataset:
         tmp = self.path / TMP_DIR
         tmp.mkdir(exist_ok=True)
         fd, name = tempfile.mkstemp(dir=tmp, suffix=suffix)
+        # mkstemp makes files private (0600); dataset files are shared like
+        # any file the user creates, so give them the umask's permissions.
+        os.fchmod(fd, 0o666 & ~_UMASK)
         os.close(fd)
         return Path(name)
 
@@ -424,10 +435,15 @@ class Dataset:
         return found
 
     def summary(self) -> dict[str, Any]:
-        """Runs, epochs per ground x gait and duration, as plain data."""
+        """Runs, duration, and per ground x gait the epochs and the tumbles, as plain data."""
         runs = self.runs()
         epochs = self.epochs()
-        table = epochs.groupby(["ground", "gait"]).size().unstack(fill_value=0) if len(epochs) else pd.DataFrame()
+
+        def per_ground(values: pd.Series) -> dict[str, dict[str, int]]:
+            return {g: {k: int(v) for k, v in row.items()} for g, row in values.unstack(fill_value=0).iterrows()}
+
+        by = epochs.groupby(["ground", "gait"])
+        flags = epochs.groupby("ground")[["tumbled", "reflex", "discarded"]].sum()
         return {
             "path": str(self.path),
             "schema_version": SCHEMA_VERSION,
@@ -436,7 +452,9 @@ class Dataset:
             "n_samples": int(runs["n_samples"].sum()) if len(runs) else 0,
             "duration_s": float(runs["duration_s"].sum()) if len(runs) else 0.0,
             "runs": runs.drop(columns=["sha256"]).to_dict("records"),
-            "epochs_per_ground_gait": {g: {k: int(v) for k, v in row.items()} for g, row in table.iterrows()},
+            "epochs_per_ground_gait": per_ground(by.size()) if len(epochs) else {},
+            "tumbles_per_ground_gait": per_ground(by["tumbled"].sum()) if len(epochs) else {},
+            "flagged_epochs_per_ground": {g: {k: int(v) for k, v in row.items()} for g, row in flags.iterrows()},
         }
 
 

@@ -26,7 +26,7 @@ def test_a_collected_run_is_a_complete_simulated_run(tmp_path):
     out = tmp_path / "ds"
     result = puppy("collect", "sim", "--ground", "rubber", "--epochs", "5", "--seed", "1", "--out", out)
     assert result.returncode == 0, result.stderr
-    assert "epochs per ground x gait" in result.stdout
+    assert "epochs (tumbles) per ground x gait" in result.stdout
     ds = Dataset(out)
     (run_id,) = ds.run_ids
     meta = ds.run_meta(run_id)

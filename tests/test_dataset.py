@@ -165,8 +165,16 @@ def test_info_reports_runs_and_epochs_per_ground_and_gait(mixed, run_file):
     table = info["epochs_per_ground_gait"]
     assert sum(table["foil"].values()) == 7 and sum(table["rubber"].values()) == 2
     text = puppy("info", mixed.path).stdout
-    assert "epochs per ground x gait" in text and "rubber" in text
+    assert "epochs (tumbles) per ground x gait" in text and "rubber" in text
 
     one = json.loads(puppy("info", run_file, "--json").stdout)
     assert one["complete"] and one["n_samples"] == 400 and one["flags"]["discarded"] == 2
     assert os.fspath(run_file) in one["path"]
+
+
+def test_dataset_files_get_the_users_usual_permissions(mixed):
+    mask = os.umask(0)
+    os.umask(mask)
+    expected = 0o666 & ~mask
+    for path in [mixed.path / MANIFEST, mixed.raw_path("foil-a"), *mixed.path.glob("samples/*/*.parquet")]:
+        assert path.stat().st_mode & 0o777 == expected, path

@@ -1,0 +1,123 @@
+"""Pictures of a logged run: the robot posed from its truth channels, rendered by MuJoCo.
+
+A simulated run logs the trunk's pose (``pos_*``, ``quat_*`` at the
+accelerometer site), the hip angles (``hip_*``) and the knee angles
+(``knee_*``): together the whole joint state, so replaying them through
+``mj_forward`` shows the robot exactly as it was, on the run's own ground
+(the height field is rebuilt from the seed in the run's metadata).
+
+Offscreen rendering needs an OpenGL backend: with no display, importing
+the ``collect`` package sets ``MUJOCO_GL=osmesa`` (Debian's ``libosmesa6``)
+unless another backend was chosen.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from puppy_data.run import Run
+from puppy_data.schema import LEGS, SAMPLE_RATE_HZ
+
+
+class RenderError(RuntimeError):
+    """The run cannot be rendered (no truth channels, no OpenGL backend)."""
+
+
+def _model_for(run: Run):
+    from collect.grounds import Bumps, Ground, load_arena
+    from collect.model import PuppyModel
+
+    params = run.meta.parameters
+    ground_params = params.get("ground")
+    if not run.has_truth or ground_params is None:
+        raise RenderError("only simulated runs with truth channels can be rendered (the trunk pose is needed)")
+    bumps = ground_params.get("bumps")
+    ground = Ground(run.meta.ground, float(ground_params["friction"]), Bumps(**bumps) if bumps else None)
+    return PuppyModel(ground, load_arena(params.get("grounds_file")), int(params.get("sim_seed", 0)))
+
+
+def _qpos(puppy, run: Run, i: int) -> np.ndarray:
+    """Joint positions at sample ``i``: trunk placed so its imu site is at the logged pose."""
+    import mujoco
+
+    m = puppy.model
+    q = m.qpos0.copy()
+    quat = np.array([run.channels[f"quat_{c}"][i] for c in "wxyz"])
+    site = m.site("imu")
+    offset = np.empty(3)
+    mujoco.mju_rotVecQuat(offset, m.site_pos[site.id], quat)
+    q[0:3] = np.array([run.channels[f"pos_{c}"][i] for c in "xyz"]) - offset
+    q[3:7] = quat
+    for leg in LEGS:
+        for joint in ("hip", "knee"):
+            q[m.jnt_qposadr[m.joint(f"{joint}_{leg}").id]] = run.channels[f"{joint}_{leg}"][i]
+    return q
+
+
+def frame_step(fps: float) -> int:
+    """Samples between two frames for about ``fps`` frames per s (frames fall on samples)."""
+    return max(1, int(round(SAMPLE_RATE_HZ / fps)))
+
+
+def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: float = 20.0,
+                  width: int = 480, height: int = 360) -> list[np.ndarray]:
+    """RGB frames (height, width, 3) of the run from ``start_s`` for ``seconds``.
+
+    One frame every :func:`frame_step` samples; the camera follows the
+    trunk from behind and to its left.
+    """
+    import mujoco
+
+    puppy = _model_for(run)
+    m = puppy.model
+    data = mujoco.MjData(m)
+    first = int(round(start_s * SAMPLE_RATE_HZ))
+    step = frame_step(fps)
+    last = min(run.n_samples, first + int(round(seconds * SAMPLE_RATE_HZ)))
+    if first >= run.n_samples:
+        raise RenderError(f"the run lasts {run.duration_s:.1f} s; nothing to show from {start_s} s on")
+    try:
+        renderer = mujoco.Renderer(m, height=height, width=width)
+    except Exception as err:  # MuJoCo raises plain Exceptions for GL set-up failures
+        raise RenderError(f"no OpenGL for offscreen rendering ({err}); on Debian: apt-get install "
+                          "libosmesa6, and run with MUJOCO_GL=osmesa") from err
+    # The arena is 25 m wide, so MuJoCo's default clipping planes (scaled to
+    # the model's extent) would cut the 20-cm robot; its directional light's
+    # shadow map, stretched over the arena, would speckle the ground.
+    m.vis.map.znear, m.vis.map.zfar = 0.0005, 0.5
+    m.light_castshadow[:] = 0
+    options = mujoco.MjvOption()
+    options.sitegroup[:] = 0  # hide the foot sensors' volumes
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+    camera.trackbodyid = m.body("trunk").id
+    camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -20.0
+    frames = []
+    with renderer:
+        for i in range(first, last if last > first else first + 1, step):
+            data.qpos[:] = _qpos(puppy, run, i)
+            mujoco.mj_forward(m, data)
+            renderer.update_scene(data, camera, options)
+            frames.append(renderer.render().copy())
+    return frames
+
+
+def save_frames(frames: list[np.ndarray], path: str | os.PathLike[str], fps: float) -> Path:
+    """Write one frame as PNG, or all frames as a looping GIF, chosen by ``path``'s suffix.
+
+    The GIF plays in real time for frames made by :func:`render_frames` with the same ``fps``.
+    """
+    from PIL import Image
+
+    path = Path(path)
+    images = [Image.fromarray(f) for f in frames]
+    if path.suffix.lower() == ".png":
+        images[0].save(path)
+    elif path.suffix.lower() == ".gif":
+        images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 * frame_step(fps) / SAMPLE_RATE_HZ)), loop=0)
+    else:
+        raise RenderError(f"{path}: write .gif (animation) or .png (still)")
+    return path
