@@ -1,9 +1,11 @@
 """Collection benchmarks for ``puppy bench`` (entry point ``puppy.benchmarks``).
 
 ``collect_vs_rollout_ratio``: the collector's physics-step throughput
-(simulation, MCAP writing and ingest of a whole run) divided by the raw
-``mujoco.rollout`` step rate of the same model under the same hip commands,
-both measured in this call. ``collect_realtime_factor``: simulated seconds
+(simulation, tumble and reflex handling, MCAP writing and ingest of a whole
+run) divided by the raw ``mujoco.rollout`` step rate of the same model under
+the same sequence of gaits in one call, both measured here. The two
+trajectories part after the first tumble or reflex, so the ratio can land
+a little above 1. ``collect_realtime_factor``: simulated seconds
 per wall-clock second of collection.
 """
 
@@ -21,19 +23,28 @@ import numpy as np
 from puppy_data.schema import EPOCH_DURATION_NS
 
 from collect.collector import SimRunSpec, collect_run
-from collect.runner import PuppySim
+from collect.runner import PuppySim, rate_limit
 
 BENCH_GROUND = "foil"
+#: Long enough that setting the model up (compiling, settling) weighs little.
+BENCH_EPOCHS = 300
 
 
-def _raw_rollout_steps_per_s(spec: SimRunSpec) -> tuple[float, int]:
-    """Step rate of one ``mujoco.rollout`` call over all the run's physics
-    steps, walking the first gait; and the number of those steps."""
+def _raw_rollout_steps_per_s(spec: SimRunSpec, gaits: list[str]) -> tuple[float, int]:
+    """Step rate of one ``mujoco.rollout`` call over the hip commands of
+    ``gaits`` epoch after epoch (the collected run's sequence), from the same
+    start; and the number of steps. No sampling, events or files: the
+    physics alone."""
     sim = PuppySim(spec.ground, seed=spec.seeds()[0])
     m = sim.model
-    per_epoch = sim.hip_targets(next(iter(sim.gaits)))
-    control = np.zeros((1, spec.n_epochs * len(per_epoch), m.nu))
-    control[0][:, sim.puppy.hip_actuators] = np.tile(per_epoch, (spec.n_epochs, 1))
+    t_s = np.arange(int(round(EPOCH_DURATION_NS * 1e-9 / m.opt.timestep))) * m.opt.timestep
+    previous = np.zeros(len(sim.puppy.hip_actuators))
+    epochs = []
+    for gait in gaits:
+        epochs.append(rate_limit(sim.gaits[gait].targets(t_s), previous, sim.puppy.hip_max_speed_rad_s * m.opt.timestep))
+        previous = epochs[-1][-1]
+    control = np.zeros((1, sum(len(e) for e in epochs), m.nu))
+    control[0][:, sim.puppy.hip_actuators] = np.concatenate(epochs)
     data = mujoco.MjData(m)
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(m, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -47,16 +58,17 @@ def bench_collect(quick: bool) -> dict[str, float]:
     """Collection against raw rollout on flat ground; medians over 1 or 3 repetitions."""
     from puppy_data.dataset import Dataset
 
-    spec = SimRunSpec(BENCH_GROUND, 100 if quick else 300, seed=0)
+    spec = SimRunSpec(BENCH_GROUND, BENCH_EPOCHS, seed=0)
     ratios, realtime = [], []
     for _ in range(1 if quick else 3):
-        raw_steps_per_s, steps = _raw_rollout_steps_per_s(spec)
         with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
-            dataset = Path(tmp) / "ds"
-            Dataset(dataset, create=True)
+            dataset = Dataset(Path(tmp) / "ds", create=True)
             start = time.perf_counter()
-            collect_run(spec, dataset)
+            collect_run(spec, dataset.path)
             elapsed = time.perf_counter() - start
+            dataset.reload()
+            gaits = dataset.epochs()["gait"].tolist()
+        raw_steps_per_s, steps = _raw_rollout_steps_per_s(spec, gaits)
         ratios.append(steps / elapsed / raw_steps_per_s)
         realtime.append(spec.n_epochs * EPOCH_DURATION_NS / 1e9 / elapsed)
     return {
