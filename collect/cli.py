@@ -28,6 +28,9 @@ def register(subparsers) -> None:
     p.add_argument("--agent", default="random", help="gait-choosing agent (default: random)")
     p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
     p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
+    p.add_argument("--noise", default="", metavar="PREFIX=STD,...",
+                   help="Gaussian sensor noise per channel or channel prefix, std in the channel's unit, "
+                        "e.g. knee=0.005,foot=0.05,acc=0.1 (rad, N, m/s^2); default none")
     p.add_argument("--out", required=True, type=Path, metavar="DATASET")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_sim)
@@ -65,8 +68,9 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
     if args.agent not in AGENTS:
         raise CollectError(None, f"unknown agent {args.agent!r}; choose from {', '.join(AGENTS)}")
+    noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
-    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent,
+    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, noise=noise,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]
@@ -77,6 +81,25 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
 
     print(format_dataset_info(summary))
     return 0
+
+
+def parse_noise(text: str) -> tuple[tuple[str, float], ...]:
+    """``'knee=0.005,acc_z=0.1'`` -> per sensor channel (name, std); a prefix covers its channels."""
+    from puppy_data.schema import SENSOR_NAMES
+
+    noise: dict[str, float] = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        prefix, _, value = item.partition("=")
+        channels = [n for n in SENSOR_NAMES if n == prefix or n.startswith(prefix + "_")]
+        try:
+            std = float(value)
+        except ValueError:
+            std = -1.0
+        if not channels or not std >= 0:
+            raise CollectError(None, f"--noise {item!r}: expected CHANNEL=STD with STD >= 0 and CHANNEL one of "
+                                     f"{', '.join(SENSOR_NAMES)} or a prefix (knee, foot, acc)")
+        noise.update({n: std for n in channels})
+    return tuple(sorted(noise.items()))
 
 
 def cmd_render(args: argparse.Namespace) -> int:

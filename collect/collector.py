@@ -51,10 +51,15 @@ class SimRunSpec:
     agent: str = "random"
     gaits_file: str | None = None  #: a user's gait table merged over the built-in one
     grounds_file: str | None = None  #: a user's ground catalog merged over the built-in one
+    #: Gaussian sensor noise, (channel, std in the channel's unit) pairs; empty for none.
+    noise: tuple[tuple[str, float], ...] = ()
 
     @property
     def run_id(self) -> str:
-        return f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
+        run_id = f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
+        if self.noise:  # noisy samples are another run
+            run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
+        return run_id
 
     def seeds(self) -> tuple[int, int]:
         """(simulator seed, agent seed), derived from ``seed`` and the ground name."""
@@ -62,14 +67,14 @@ class SimRunSpec:
         return int(sim), int(agent)
 
 
-def simulate_run(spec: SimRunSpec, path: Path, *, config: RunConfig | None = None,
-                 on_epochs: Callable[[int], None] | None = None) -> RunMeta:
+def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], None] | None = None) -> RunMeta:
     """Simulate ``spec`` and write it to the run file ``path``, epoch by epoch.
 
     ``on_epochs(n)`` is called now and then with the number of epochs done
     since the last call.
     """
     sim_seed, agent_seed = spec.seeds()
+    config = RunConfig(noise_std=dict(spec.noise))
     sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
                    grounds_file=spec.grounds_file)
     if spec.agent != "random":

@@ -54,3 +54,21 @@ def test_an_output_that_is_a_file_is_refused_before_simulating(tmp_path):
     assert_one_line_error(puppy("collect", "sim", "--ground", "foil", "--epochs", "5", "--out", target), target,
                           "is a file")
     assert target.read_text() == "keep me"
+
+
+def test_sensor_noise_is_optional_seeded_and_recorded(tmp_path):
+    clean, noisy = tmp_path / "clean", tmp_path / "noisy"
+    for out, extra in ((clean, []), (noisy, ["--noise", "knee=0.01,acc_z=0.2"])):
+        result = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--seed", "4", "--out", out,
+                       "--quiet", *extra)
+        assert result.returncode == 0, result.stderr
+    a, b = Dataset(clean).samples(), Dataset(noisy).samples()
+    diff = b["knee_hl"] - a["knee_hl"]
+    assert 0.007 < diff.std() < 0.013  # the noise asked for, in rad
+    assert (b["acc_z"] - a["acc_z"]).std() > 0.1
+    assert (b["foot_fl"] == a["foot_fl"]).all() and (b["pos_x"] == a["pos_x"]).all()  # nothing else changes
+    meta = Dataset(noisy).run_meta(Dataset(noisy).run_ids[0])
+    assert meta.parameters["runner"]["noise_std"]["knee_fr"] == 0.01
+
+    bad = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--noise", "elbow=1", "--out", tmp_path / "x")
+    assert bad.returncode == 1 and "--noise 'elbow=1'" in bad.stderr
