@@ -46,6 +46,7 @@ from .cdr import block_columns, decode_block, encode_block, ros2msg_schema
 from .errors import RunFileError
 from .run import Run
 from .schema import (
+    DEFAULT_ROBOT,
     SCHEMA_VERSION,
     SENSOR_CHANNELS,
     SENSOR_NAMES,
@@ -398,7 +399,7 @@ def _parse_meta(record: Mapping[str, str], parser: _Parser) -> RunMeta:
         seed = record.get("seed", "")
         return RunMeta(
             run_id=record["run_id"], source=record["source"], ground=record["ground"],
-            robot=record.get("robot", "puppy"), seed=int(seed) if seed else None,
+            robot=record.get("robot", DEFAULT_ROBOT), seed=int(seed) if seed else None,
             gaits=orjson.loads(record.get("gaits", "{}")),
             parameters=orjson.loads(record.get("parameters", "{}")),
             software_version=record.get("software_version", ""),

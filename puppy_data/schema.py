@@ -70,7 +70,6 @@ TRUTH_CHANNELS: tuple[Channel, ...] = (
 
 SENSOR_NAMES: tuple[str, ...] = tuple(c.name for c in SENSOR_CHANNELS)
 TRUTH_NAMES: tuple[str, ...] = tuple(c.name for c in TRUTH_CHANNELS)
-CHANNELS_BY_NAME: dict[str, Channel] = {c.name: c for c in SENSOR_CHANNELS + TRUTH_CHANNELS}
 
 
 class Source(str, enum.Enum):
