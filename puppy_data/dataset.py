@@ -6,7 +6,10 @@
     ├── manifest.json                    schema version, channels, rates, runs
     ├── raw/<run_id>.mcap                the record of each run (canonical MCAP)
     ├── samples/ground=<g>/<run_id>.parquet   one row per 50 Hz sample
-    └── epochs/ground=<g>/<run_id>.parquet    one row per 2-s epoch
+    ├── epochs/ground=<g>/<run_id>.parquet    one row per 2-s epoch
+    └── features/                        cache, made on first use (:meth:`Dataset.features`)
+        ├── ground=<g>/<run_id>.parquet  the ten features per epoch, keyed by the raw file's SHA-256
+        └── thresholds.json              the two-level quantization thresholds
 
 Everything but ``raw/`` and the manifest can be rebuilt from ``raw/``. The
 tables are plain Parquet with Hive-style ``ground=`` partitions, so pandas,
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -39,6 +43,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .errors import DatasetError, PuppyError, RunFileError
+from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, FeatureQuantizer, epoch_features
 from .run import Run
 from .runfile import file_sha256, read_run, write_run
 from .schema import (
@@ -57,6 +62,8 @@ RAW_DIR = "raw"
 SAMPLES_DIR = "samples"
 EPOCHS_DIR = "epochs"
 TMP_DIR = ".tmp"
+FEATURES_DIR = "features"
+THRESHOLDS_FILE = "thresholds.json"
 LOCK_FILE = ".lock"
 FORMAT = "puppy-smc dataset"
 
@@ -405,6 +412,98 @@ class Dataset:
     def read_run(self, run_id: str) -> Run:
         """Replay one run from its raw MCAP file."""
         return read_run(self.raw_path(run_id))
+
+    # -- features (a cache derived from the samples) ------------------------------------------
+    def features(self, *, ground=None, gait=None, source=None, run=None) -> pd.DataFrame:
+        """The paper's ten features of every epoch, beside the epoch's row.
+
+        Columns: those of :meth:`epochs`, then
+        :data:`puppy_data.features.FEATURE_NAMES` (NaN for an epoch whose last
+        second is incomplete). Computed from the samples once per run and
+        cached under ``features/``, keyed by the run's raw-file SHA-256 and
+        :data:`~puppy_data.features.FEATURES_VERSION`: a cache made from other
+        samples or by another feature definition is rebuilt. A dataset that
+        cannot be written to gets its features computed in memory, with a warning.
+        """
+        run_ids = self._select(ground, source, run)
+        epochs = self.epochs(ground=ground, gait=gait, source=source, run=run)
+        tables = [self._run_features(r) for r in run_ids]
+        feats = pd.concat(tables, ignore_index=True) if tables else \
+            pd.DataFrame({"run_id": pd.Series(dtype=object), "epoch": pd.Series(dtype=np.int32),
+                          **{n: pd.Series(dtype=np.float64) for n in FEATURE_NAMES}})
+        return epochs.merge(feats, on=["run_id", "epoch"], how="left", validate="one_to_one")
+
+    def _features_path(self, run_id: str) -> Path:
+        ground = self._entry(run_id)["meta"]["ground"]
+        return self._inside(f"{FEATURES_DIR}/ground={ground}/{run_id}.parquet", f"run {run_id}: features")
+
+    def _run_features(self, run_id: str) -> pd.DataFrame:
+        path = self._features_path(run_id)
+        key = {b"puppy.raw_sha256": self._entry(run_id)["sha256"].encode(),
+               b"puppy.features_version": str(FEATURES_VERSION).encode()}
+        try:
+            table = pq.read_table(path)
+            metadata = table.schema.metadata or {}
+            if all(metadata.get(k) == v for k, v in key.items()):
+                return table.to_pandas()
+        except (OSError, pa.ArrowInvalid):
+            pass  # no cache yet, or an unreadable one: rebuild it
+        feats = epoch_features(self.samples(run=run_id, columns=["run_id", "epoch", "t_ns", *FEATURE_CHANNELS]))
+        table = pa.Table.from_pandas(feats, preserve_index=False)
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **key})
+        try:
+            tmp = self._tmp_path(".parquet")
+            try:
+                pq.write_table(table, tmp, compression="zstd")
+                with self._lock():
+                    self._commit(tmp, path)
+            finally:
+                tmp.unlink(missing_ok=True)
+        except (OSError, filelock.Timeout) as err:
+            warnings.warn(f"{path}: cannot cache the features ({err}); computed them in memory", stacklevel=3)
+        return feats
+
+    def feature_quantizer(self) -> FeatureQuantizer:
+        """The features' two-level quantizer, fitted on this dataset and stored with it.
+
+        The threshold of each feature is its median over all epochs of all
+        runs that are not discarded and have complete features. Thresholds
+        are stored in ``features/thresholds.json`` with the SHA-256 of each
+        run they were fitted on, and refitted when the runs differ.
+
+        Raises
+        ------
+        DatasetError
+            If no epoch is left to fit on.
+        """
+        runs = {r: e["sha256"] for r, e in sorted(self._manifest["runs"].items())}
+        path = self.path / FEATURES_DIR / THRESHOLDS_FILE
+        quantizer = FeatureQuantizer()
+        try:
+            stored = orjson.loads(path.read_bytes())
+            if (stored.get("runs") == runs and stored.get("features_version") == FEATURES_VERSION
+                    and stored.get("quantile") == quantizer.quantile):
+                quantizer.thresholds_ = np.array([stored["thresholds"][n] for n in FEATURE_NAMES], dtype=np.float64)
+                quantizer.n_features_in_ = len(FEATURE_NAMES)
+                quantizer.feature_names_in_ = np.array(FEATURE_NAMES, dtype=object)
+                return quantizer
+        except (OSError, orjson.JSONDecodeError, KeyError, TypeError, AttributeError):
+            pass  # none stored yet, or unreadable: fit again
+        feats = self.features()
+        kept = feats.loc[~feats["discarded"], list(FEATURE_NAMES)].dropna()
+        if kept.empty:
+            raise DatasetError(self.path, "no epoch that is not discarded and has complete features: "
+                                          "cannot fit the quantization thresholds")
+        quantizer.fit(kept)
+        record = {"features_version": FEATURES_VERSION, "quantile": quantizer.quantile, "runs": runs,
+                  "n_epochs": len(kept),
+                  "thresholds": {n: float(t) for n, t in zip(FEATURE_NAMES, quantizer.thresholds_)}}
+        try:
+            with self._lock():
+                self._atomic_write_bytes(path, orjson.dumps(record, option=orjson.OPT_INDENT_2))
+        except (OSError, filelock.Timeout) as err:
+            warnings.warn(f"{path}: cannot store the thresholds ({err})", stacklevel=2)
+        return quantizer
 
     # -- checks ----------------------------------------------------------------------------
     def problems(self) -> list[str]:

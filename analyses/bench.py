@@ -1,0 +1,76 @@
+"""Analysis benchmarks for ``puppy bench`` (meant for the ``puppy.benchmarks`` entry-point group).
+
+``features_epochs_per_s``: epochs per second of :meth:`Dataset.features`
+without a cache, on four paper-scale runs (4 x 7,200 epochs, read from the
+samples table and reduced; target: 28,800 epochs in under 1 s).
+``classify_study_s``: seconds for the whole classification study, both CV
+schemes, on a paper-scale feature table (4 grounds x 7,200 epochs, nine
+gaits chosen at random; target <= 60 s on 2 cores).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.bench import benchmark_run
+from puppy_data.dataset import Dataset
+from puppy_data.features import FEATURE_NAMES
+
+from .classification import classification_study
+
+BENCH_GROUNDS = ("foil", "styrofoam", "cardboard", "rubber")
+BENCH_EPOCHS = 7200
+BENCH_GAITS = ("bound_forwards", "bound_left", "bound_right", "crawl", "pace", "trot_backwards", "turn_left",
+               "turn_right", "walk")
+
+
+def paper_scale_features(seed: int = 0) -> pd.DataFrame:
+    """A feature table shaped like the paper's simulator data, with a ground x gait effect."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for g, ground in enumerate(BENCH_GROUNDS):
+        gait = rng.integers(len(BENCH_GAITS), size=BENCH_EPOCHS)
+        values = rng.standard_normal((BENCH_EPOCHS, len(FEATURE_NAMES))) + 0.3 * np.sin(g + gait)[:, None]
+        part = pd.DataFrame(values, columns=list(FEATURE_NAMES))
+        part.insert(0, "run_id", f"bench-{ground}")
+        part.insert(1, "epoch", np.arange(BENCH_EPOCHS, dtype=np.int32))
+        part.insert(2, "gait", np.array(BENCH_GAITS)[gait])
+        part.insert(3, "ground", ground)
+        part.insert(4, "discarded", rng.random(BENCH_EPOCHS) < 0.05)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
+def bench_analyses(quick: bool) -> dict[str, float]:
+    """Feature extraction and the classification study; medians over 1 or 3 repetitions."""
+    repeats = 1 if quick else 3
+    with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
+        dataset = Dataset(Path(tmp) / "ds", create=True)
+        run = benchmark_run(BENCH_EPOCHS)
+        for ground in BENCH_GROUNDS:
+            meta = dataclasses.replace(run.meta, run_id=f"bench-{ground}", ground=ground)
+            dataset.add_run(type(run)(meta, run.t_ns, run.channels, run.events))
+        times = []
+        for _ in range(repeats):
+            shutil.rmtree(dataset.path / "features", ignore_errors=True)
+            start = time.perf_counter()
+            n_epochs = len(dataset.features())
+            times.append(time.perf_counter() - start)
+    feats = paper_scale_features()
+    study = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        classification_study(feats, "both")
+        study.append(time.perf_counter() - start)
+    return {
+        "features_epochs_per_s": n_epochs / statistics.median(times),
+        "classify_study_s": statistics.median(study),
+    }

@@ -1,0 +1,479 @@
+"""The sensorimotor classification study (the paper's Section 4.1 and Fig. 2).
+
+Gaussian naive Bayes (one mean and one variance per class and feature, i.e. a
+per-class diagonal covariance) on the paper's ten features
+(:mod:`puppy_data.features`), with discarded epochs left out. The conditions:
+
+``gait|sensors``
+    the gait from the features of one epoch, grounds pooled;
+``ground|sensors``
+    the ground from the features of one epoch, gaits pooled;
+``ground|sensors+gait``
+    the ground, one classifier per gait; the mean accuracy over gaits and the
+    best gait;
+``ground|sensors+gait2``, ``ground|sensors+gait3``
+    the ground from the concatenated features of 2 (3) consecutive epochs of
+    one run, none of them discarded, one classifier per gait sequence; the
+    mean over sequences and the best one. A sequence whose examples are too
+    few for the folds (fewer than ``n_splits`` CV groups on some ground) is
+    skipped and counted.
+
+Two cross-validation schemes:
+
+``stratified``
+    the paper's: stratified 10-fold over examples. Neighbouring epochs of a
+    run (and overlapping sequences, which share epochs) land on both sides
+    of a split.
+``grouped``
+    :class:`~sklearn.model_selection.StratifiedGroupKFold` with groups that
+    keep neighbours together: runs when every ground has at least
+    ``n_splits`` runs, else time blocks of ``block_epochs`` consecutive
+    epochs of a run. With time blocks, sequences that straddle two blocks
+    and the last epoch of every block are left out, so that no epoch of a
+    test fold is in, or next to an epoch in, the training folds.
+
+For the per-key conditions the classifier is :class:`PerKeyClassifier`
+(one clone of the base estimator per gait or gait sequence) evaluated with
+:func:`~sklearn.model_selection.cross_val_predict` on folds stratified by
+(key, ground), so that each key's examples are split into stratified folds
+just as if each key were studied on its own.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Iterable
+from typing import Any, NamedTuple
+
+import numpy as np
+import pandas as pd
+from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross_val_predict, cross_validate
+from sklearn.naive_bayes import GaussianNB
+from sklearn.utils.multiclass import unique_labels
+from sklearn.utils.validation import check_is_fitted
+
+from puppy_data.dataset import Dataset
+from puppy_data.errors import PuppyError
+from puppy_data.features import FEATURE_NAMES
+
+
+class StudyError(PuppyError):
+    """A dataset cannot carry the classification study (no epochs, one ground, ...)."""
+
+
+class Condition(NamedTuple):
+    """One row of the study: what is predicted from what."""
+
+    name: str
+    target: str  #: "gait" or "ground"
+    n_epochs: int  #: consecutive epochs whose features are concatenated
+    per_key: bool  #: one classifier per gait (sequence)
+
+
+CONDITIONS: tuple[Condition, ...] = (
+    Condition("gait|sensors", "gait", 1, False),
+    Condition("ground|sensors", "ground", 1, False),
+    Condition("ground|sensors+gait", "ground", 1, True),
+    Condition("ground|sensors+gait2", "ground", 2, True),
+    Condition("ground|sensors+gait3", "ground", 3, True),
+)
+CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
+CV_SCHEMES = ("stratified", "grouped")
+
+#: The columns of :func:`classification_study`'s result, in order.
+RESULT_COLUMNS = (
+    "condition", "target", "cv", "cv_groups", "n_splits", "accuracy_mean", "accuracy_std", "spread_over",
+    "fold_accuracy_std", "n_groups", "n_skipped", "best_group", "best_accuracy", "best_n_examples", "chance",
+    "n_examples", "n_features", "seed",
+)
+
+KEY_SEPARATOR = ">"
+
+
+# -- the meta-estimator -----------------------------------------------------------------------------------------
+class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
+    """One clone of a base classifier per value of a key column of X.
+
+    The key (a gait, a gait pair "a>b", ...) travels as a column of X, so the
+    estimator works with :func:`~sklearn.model_selection.cross_val_score`,
+    :func:`~sklearn.model_selection.cross_validate` and
+    :func:`~sklearn.model_selection.cross_val_predict` unchanged: the folds
+    cut X's rows and with them the keys.
+
+    Parameters
+    ----------
+    estimator : classifier, default GaussianNB()
+        The base estimator, cloned for each key value.
+    key : str or int, default "key"
+        The key column: a column name of a DataFrame X, or a column position
+        of an array X. The other columns are the features.
+    unknown_key : {"error"}, default "error"
+        What predicting for a key value not seen in fit does: raise ValueError.
+
+    Attributes
+    ----------
+    estimators_ : dict of key value to fitted estimator
+    keys_ : ndarray of shape (n_keys,)
+        The key values seen in fit, sorted.
+    classes_ : ndarray of shape (n_classes,)
+        All labels seen in fit (a key's estimator may know fewer).
+    n_features_in_ : int
+        Columns of X in fit, the key column included.
+    feature_names_in_ : ndarray of str
+        When X was a DataFrame.
+    """
+
+    def __init__(self, estimator=None, *, key: str | int = "key", unknown_key: str = "error"):
+        self.estimator = estimator
+        self.key = key
+        self.unknown_key = unknown_key
+
+    def _split(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """The key values, shape (n_samples,), and the feature array, shape (n_samples, n_features - 1)."""
+        if hasattr(X, "columns"):
+            columns = list(X.columns)
+            if isinstance(self.key, str):
+                if self.key not in columns:
+                    raise ValueError(f"key column {self.key!r} is not among X's columns {columns}")
+                position = columns.index(self.key)
+            else:
+                position = int(self.key)
+            keys = X.iloc[:, position].to_numpy()
+            features = X.drop(columns=X.columns[position]).to_numpy(dtype=np.float64)
+        else:
+            X = np.asarray(X)
+            if X.ndim != 2:
+                raise ValueError(f"Expected 2D array, got {X.ndim}D array instead: pass the key as a column of X")
+            if isinstance(self.key, str):
+                raise ValueError(f"key={self.key!r} names a column, but X is an array without column names: "
+                                 "pass a DataFrame or an integer key")
+            position = int(self.key)
+            keys = X[:, position]
+            features = np.delete(X, position, axis=1).astype(np.float64)
+        return keys, features
+
+    def fit(self, X, y):
+        """Fit one clone of ``estimator`` per key value.
+
+        Parameters
+        ----------
+        X : DataFrame or array of shape (n_samples, n_features)
+            The features and the key column.
+        y : array-like of shape (n_samples,)
+        """
+        if self.unknown_key != "error":
+            raise ValueError(f"unknown_key must be 'error', got {self.unknown_key!r}")
+        y = np.asarray(y)
+        keys, features = self._split(X)
+        if len(y) != len(keys):
+            raise ValueError(f"X has {len(keys)} rows but y has {len(y)}")
+        base = GaussianNB() if self.estimator is None else self.estimator
+        self.classes_ = unique_labels(y)
+        self.keys_, inverse = np.unique(keys, return_inverse=True)
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(self.keys_) + 1))
+        self.estimators_ = {}
+        for i, value in enumerate(self.keys_):
+            rows = order[bounds[i]:bounds[i + 1]]
+            self.estimators_[value] = clone(base).fit(features[rows], y[rows])
+        self.n_features_in_ = features.shape[1] + 1
+        if hasattr(X, "columns"):
+            self.feature_names_in_ = np.asarray(X.columns, dtype=object)
+        return self
+
+    def _per_key(self, X):
+        check_is_fitted(self, "estimators_")
+        keys, features = self._split(X)
+        if features.shape[1] + 1 != self.n_features_in_:
+            raise ValueError(f"X has {features.shape[1] + 1} columns, but {type(self).__name__} was fitted "
+                             f"with {self.n_features_in_}")
+        values, inverse = np.unique(keys, return_inverse=True)
+        unknown = [v for v in values if v not in self.estimators_]
+        if unknown:
+            raise ValueError(f"key value(s) {unknown[:5]} were not seen in fit; known: {list(self.keys_)[:10]}")
+        for i, value in enumerate(values):
+            rows = np.flatnonzero(inverse == i)
+            yield rows, self.estimators_[value], features[rows]
+
+    def predict(self, X) -> np.ndarray:
+        """Each row's label, from its key's estimator; shape (n_samples,)."""
+        out = None
+        for rows, est, features in self._per_key(X):
+            pred = est.predict(features)
+            if out is None:
+                out = np.empty(len(X), dtype=self.classes_.dtype)
+            out[rows] = pred
+        return np.empty(0, dtype=self.classes_.dtype) if out is None else out
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Class probabilities of shape (n_samples, n_classes), columns as ``classes_``.
+
+        A class that a key's estimator never saw gets probability 0.
+        """
+        out = np.zeros((len(X), len(self.classes_)))
+        for rows, est, features in self._per_key(X):
+            cols = np.searchsorted(self.classes_, est.classes_)
+            out[np.ix_(rows, cols)] = est.predict_proba(features)
+        return out
+
+
+# -- the examples --------------------------------------------------------------------------------------------------
+def _as_features(data: Dataset | str | os.PathLike[str] | pd.DataFrame) -> pd.DataFrame:
+    if isinstance(data, pd.DataFrame):
+        feats = data
+    else:
+        dataset = data if isinstance(data, Dataset) else Dataset(data)
+        feats = dataset.features()
+    needed = ["run_id", "epoch", "gait", "ground", "discarded", *FEATURE_NAMES]
+    missing = [c for c in needed if c not in feats.columns]
+    if missing:
+        raise StudyError(None, f"the feature table lacks the columns {missing}")
+    return feats
+
+
+def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int | None = None) -> pd.DataFrame:
+    """Examples of ``n_epochs`` consecutive, usable epochs of one run.
+
+    An epoch is usable when it is not discarded and its features are complete.
+    Sequences overlap (each usable epoch starts one).
+
+    Parameters
+    ----------
+    feats : DataFrame
+        As :meth:`puppy_data.dataset.Dataset.features` returns.
+    n_epochs : int
+    block_epochs : int, optional
+        Keep only sequences within one time block (``epoch // block_epochs``)
+        that do not use the block's last epoch: that epoch is the gap that
+        keeps two blocks from holding neighbouring epochs.
+
+    Returns
+    -------
+    DataFrame, one row per sequence
+        ``run_id``, ``epoch`` (of the first epoch), ``block``, ``ground``,
+        ``gait`` (of the first epoch), ``key`` (the gaits joined by ">") and
+        the features of each epoch, named ``<feature>@<i>`` for i = 0..n-1
+        (plain feature names when n = 1).
+    """
+    f = feats.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
+    values = f[list(FEATURE_NAMES)].to_numpy(np.float64)
+    usable = ~f["discarded"].to_numpy(bool) & np.isfinite(values).all(axis=1)
+    run = pd.factorize(f["run_id"])[0]
+    epoch = f["epoch"].to_numpy(np.int64)
+    n = len(f)
+    ok = usable.copy()
+    for j in range(1, n_epochs):
+        ok[: max(n - j, 0)] &= (usable[j:] & (run[j:] == run[:-j]) & (epoch[j:] == epoch[:-j] + j))
+        ok[max(n - j, 0):] = False
+    if block_epochs is not None:
+        last = np.minimum(np.arange(n) + n_epochs - 1, n - 1)
+        ok &= ((epoch // block_epochs) == (epoch[last] // block_epochs)) & ((epoch[last] + 1) % block_epochs != 0)
+    start = np.flatnonzero(ok)
+    gaits = f["gait"].astype(str).to_numpy()
+    out = {"run_id": f["run_id"].to_numpy()[start], "epoch": epoch[start],
+           "block": epoch[start] // (block_epochs or 1), "ground": f["ground"].astype(str).to_numpy()[start],
+           "gait": gaits[start],
+           "key": gaits[start] if n_epochs == 1 else
+           np.array([KEY_SEPARATOR.join(t) for t in zip(*(gaits[start + j] for j in range(n_epochs)))], dtype=object)}
+    for j in range(n_epochs):
+        for i, name in enumerate(FEATURE_NAMES):
+            out[name if n_epochs == 1 else f"{name}@{j}"] = values[start + j, i]
+    return pd.DataFrame(out)
+
+
+def _cv_groups(examples: pd.DataFrame, scheme: str, n_splits: int, block_epochs: int,
+               runs_per_ground: int) -> tuple[np.ndarray, str]:
+    if scheme == "stratified":
+        return np.arange(len(examples)), "none"
+    if runs_per_ground >= n_splits:
+        return pd.factorize(examples["run_id"])[0], "run"
+    return pd.factorize(examples["run_id"].astype(str) + "/" + examples["block"].astype(str))[0], \
+        f"time block of {block_epochs} epochs"
+
+
+def _splitter(scheme: str, n_splits: int, seed: int):
+    if scheme == "stratified":
+        return StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    return StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+
+
+def _majority_share(y: pd.Series | np.ndarray) -> float:
+    counts = pd.Series(y).value_counts()
+    return float(counts.iloc[0] / counts.sum()) if len(counts) else float("nan")
+
+
+# -- one condition -----------------------------------------------------------------------------------------------
+def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
+                     n_splits: int = 10, seed: int = 0) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """The examples a condition uses and its folds.
+
+    Returns
+    -------
+    keep : ndarray of bool, shape (n_examples,)
+        The examples used: all, or for a per-key condition those of the keys
+        that have at least ``n_splits`` CV groups on every ground.
+    splits : list of (train, test) index arrays into ``examples[keep]``
+        Stratified by the target (per-key: by key and target); with
+        ``scheme="grouped"`` no group is on both sides.
+    """
+    y = examples[condition.target].astype(str).to_numpy()
+    cv = _splitter(scheme, n_splits, seed)
+    use_groups = None if scheme == "stratified" else groups
+    if not condition.per_key:
+        return np.ones(len(y), dtype=bool), list(cv.split(np.zeros((len(y), 1)), y, use_groups))
+    classes = np.unique(y)
+    table = pd.DataFrame({"key": examples["key"].to_numpy(), "y": y, "g": groups})
+    per_class = table.groupby(["key", "y"])["g"].nunique().unstack(fill_value=0).reindex(columns=classes,
+                                                                                      fill_value=0)
+    kept_keys = per_class.index[(per_class >= n_splits).all(axis=1)]
+    keep = table["key"].isin(kept_keys).to_numpy()
+    if not keep.any():
+        return keep, []
+    keys, yk = table["key"].to_numpy()[keep].astype(str), y[keep]
+    strata = np.char.add(np.char.add(keys, "|"), yk.astype(str))
+    return keep, list(cv.split(np.zeros((len(yk), 1)), strata, None if use_groups is None else use_groups[keep]))
+
+
+def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
+                       n_splits: int = 10, seed: int = 0, estimator=None) -> dict[str, Any]:
+    """Cross-validate one condition on prepared examples (see :func:`sequence_examples`).
+
+    Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
+    bookkeeping (cv, cv_groups, seed) filled by the caller.
+    """
+    base = GaussianNB() if estimator is None else estimator
+    features = [c for c in examples.columns if c.split("@")[0] in FEATURE_NAMES]
+    y = examples[condition.target].astype(str).to_numpy()
+    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed)
+    row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits}
+    if not condition.per_key:
+        scores = cross_validate(clone(base), examples[features].to_numpy(np.float64), y, cv=splits,
+                                scoring="accuracy")["test_score"]
+        row.update(accuracy_mean=float(scores.mean()), accuracy_std=float(scores.std()), spread_over="folds",
+                   fold_accuracy_std=float(scores.std()), n_groups=1, n_skipped=0, best_group="all",
+                   best_accuracy=float(scores.mean()), best_n_examples=len(y), chance=_majority_share(y),
+                   n_examples=len(y))
+        return row
+
+    n_keys = examples["key"].nunique()
+    n_kept = examples.loc[keep, "key"].nunique()
+    row.update(n_groups=n_kept, n_skipped=n_keys - n_kept)
+    if not n_kept:
+        row.update(accuracy_mean=np.nan, accuracy_std=np.nan, spread_over="groups", fold_accuracy_std=np.nan,
+                   best_group="", best_accuracy=np.nan, best_n_examples=0, chance=np.nan, n_examples=0)
+        return row
+    X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
+    yk, keys = y[keep], X["key"].to_numpy()
+    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, yk, cv=splits)
+    correct = pd.Series(pred == yk)
+    per_key = correct.groupby(keys).agg(["mean", "size"])
+    chance = pd.Series(yk).groupby(keys).agg(_majority_share)
+    fold_scores = np.array([correct.iloc[test].mean() for _, test in splits])
+    best = per_key.sort_values(["mean", "size"], ascending=False).index[0]
+    row.update(accuracy_mean=float(per_key["mean"].mean()), accuracy_std=float(per_key["mean"].std(ddof=0)),
+               spread_over="groups", fold_accuracy_std=float(fold_scores.std()), best_group=str(best),
+               best_accuracy=float(per_key.loc[best, "mean"]), best_n_examples=int(per_key.loc[best, "size"]),
+               chance=float(chance.mean()), n_examples=int(keep.sum()))
+    return row
+
+
+# -- the study -----------------------------------------------------------------------------------------------------
+def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
+                         conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
+                         block_epochs: int = 60, progress: bool = False) -> pd.DataFrame:
+    """Run the paper's classification study on a dataset.
+
+    Parameters
+    ----------
+    data : Dataset, path or DataFrame
+        A dataset, or a feature table as :meth:`Dataset.features` returns.
+    cv : {"stratified", "grouped", "both"}
+    conditions : names from :data:`CONDITION_NAMES`, default all
+    n_splits : int, default 10
+    seed : int, default 0
+        Seeds the fold shuffling (GaussianNB itself is deterministic).
+    block_epochs : int, default 60
+        Length of a time block (2 min) for grouped folds when runs are too
+        few to group by.
+    progress : bool
+        Show a progress bar (on a terminal).
+
+    Returns
+    -------
+    DataFrame
+        One row per condition and CV scheme, columns :data:`RESULT_COLUMNS`;
+        accuracies and chance as fractions in [0, 1].
+
+    Raises
+    ------
+    StudyError
+        If the data hold no usable epochs, fewer than two grounds or gaits,
+        or an unknown condition or scheme is asked for.
+    """
+    from tqdm import tqdm
+
+    schemes = CV_SCHEMES if cv == "both" else (cv,)
+    if any(s not in CV_SCHEMES for s in schemes):
+        raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
+    names = CONDITION_NAMES if conditions is None else tuple(conditions)
+    unknown = [n for n in names if n not in CONDITION_NAMES]
+    if unknown:
+        raise StudyError(None, f"unknown condition(s) {unknown}: choose from {', '.join(CONDITION_NAMES)}")
+    if n_splits < 2:
+        raise StudyError(None, f"n_splits must be at least 2, got {n_splits}")
+    path = None if isinstance(data, pd.DataFrame) else getattr(data, "path", data)
+    feats = _as_features(data)
+    if feats.empty:
+        raise StudyError(path, "the dataset holds no epochs")
+    usable = feats.loc[~feats["discarded"].astype(bool)].dropna(subset=list(FEATURE_NAMES))
+    if usable.empty:
+        raise StudyError(path, "every epoch is discarded or lacks complete features")
+    for what in ("ground", "gait"):
+        values = usable[what].astype(str).unique()
+        if len(values) < 2:
+            raise StudyError(path, f"the study needs at least two {what}s, the dataset has only "
+                                   f"{', '.join(values)}")
+    per_ground = usable.groupby(usable["ground"].astype(str))
+    too_few = per_ground.size()[lambda s: s < n_splits]
+    if len(too_few):
+        raise StudyError(path, f"ground {too_few.index[0]} has only {too_few.iloc[0]} usable epochs, fewer than "
+                               f"the {n_splits} folds")
+    runs_per_ground = int(per_ground["run_id"].nunique().min())
+    if "grouped" in schemes and runs_per_ground < n_splits:
+        blocks = per_ground.apply(lambda g: (g["run_id"].astype(str) + "/" + (g["epoch"] // block_epochs).astype(str))
+                                  .nunique(), include_groups=False)
+        if blocks.min() < n_splits:
+            raise StudyError(path, f"grouped CV: ground {blocks.idxmin()} has only {blocks.min()} time blocks of "
+                                   f"{block_epochs} epochs (and {runs_per_ground} run(s)), fewer than the "
+                                   f"{n_splits} folds; use shorter blocks or more epochs")
+
+    chosen = [c for c in CONDITIONS if c.name in names]
+    rows = []
+    bar = tqdm(total=len(chosen) * len(schemes), desc="classify", unit="condition",
+               disable=None if progress else True, leave=False)
+    with bar, warnings.catch_warnings():
+        # Small per-key subsets make StratifiedGroupKFold warn that it cannot
+        # balance them exactly; the skip rule already guards the folds.
+        warnings.filterwarnings("ignore", message=".*least populated class.*")
+        for scheme in schemes:
+            block = None if scheme == "stratified" or runs_per_ground >= n_splits else block_epochs
+            cache: dict[int, pd.DataFrame] = {}
+            for condition in chosen:
+                bar.set_postfix_str(f"{scheme} {condition.name}")
+                if condition.n_epochs not in cache:
+                    cache[condition.n_epochs] = sequence_examples(feats, condition.n_epochs, block_epochs=block)
+                examples = cache[condition.n_epochs]
+                groups, described = _cv_groups(examples, scheme, n_splits, block_epochs, runs_per_ground)
+                row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits,
+                                         seed=seed)
+                row.update(condition=condition.name, target=condition.target, cv=scheme, cv_groups=described,
+                           seed=seed)
+                rows.append(row)
+                bar.update()
+    return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+
+
+__all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "PerKeyClassifier", "RESULT_COLUMNS",
+           "StudyError", "classification_study", "condition_splits", "evaluate_condition", "sequence_examples"]

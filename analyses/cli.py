@@ -1,0 +1,81 @@
+"""``puppy analyze ...``: the analyses' subcommands (entry point ``puppy.commands``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from puppy_data.errors import PuppyError
+
+
+class AnalysisError(PuppyError):
+    """An analysis command was given input it cannot use."""
+
+
+def register(subparsers) -> None:
+    analyze = subparsers.add_parser("analyze", help="studies over a dataset")
+    studies = analyze.add_subparsers(title="studies", metavar="STUDY", required=True)
+
+    p = studies.add_parser("classify", help="gait and ground classification with action context (Fig. 2)")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="folder for classification.json, classification.csv and fig2.png")
+    p.add_argument("--cv", choices=("stratified", "grouped", "both"), default="both",
+                   help="cross-validation: the paper's stratified folds, folds grouped by run or time block, "
+                        "or both (default)")
+    p.add_argument("--folds", type=int, default=10, metavar="K", help="number of folds (default 10)")
+    p.add_argument("--block-epochs", type=int, default=60, metavar="N",
+                   help="epochs per time block for grouped folds (default 60, i.e. 2 min)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fold shuffling (default 0)")
+    p.set_defaults(func=cmd_classify)
+
+
+def cmd_classify(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from .classification import classification_study
+    from .figures import plot_fig2
+    from .paper_results import load_paper_results
+
+    if args.folds < 2:
+        raise AnalysisError(None, f"--folds must be at least 2, got {args.folds}")
+    if args.block_epochs < 1:
+        raise AnalysisError(None, f"--block-epochs must be at least 1, got {args.block_epochs}")
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
+    dataset = Dataset(args.dataset)
+    if not dataset.run_ids:
+        raise AnalysisError(args.dataset, "the dataset holds no runs")
+    results = classification_study(dataset, args.cv, n_splits=args.folds, seed=args.seed,
+                                   block_epochs=args.block_epochs, progress=True)
+    paper = load_paper_results("sim")
+    # The paper's simulator figures beside ours, for the reader of the files.
+    results = results.merge(paper.drop(columns="robot").rename(columns={"accuracy_mean": "paper_accuracy_mean",
+                                                                        "best_accuracy": "paper_best_accuracy"}),
+                            on="condition", how="left")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        rows = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+                for row in results.to_dict("records")]
+        (args.out / "classification.json").write_text(json.dumps(rows, indent=2, default=_plain) + "\n")
+        results.to_csv(args.out / "classification.csv", index=False)
+        plot_fig2(results, paper, args.out / "fig2.png")
+    except OSError as err:
+        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    for r in results.itertuples():
+        best = "" if r.best_group == "all" else \
+            f", best {r.best_group} {100 * r.best_accuracy:.1f}% (n={r.best_n_examples})"
+        groups = "" if r.best_group == "all" else f", {r.n_groups} groups used, {r.n_skipped} skipped"
+        print(f"{r.cv:>10}  {r.condition:<22} {100 * r.accuracy_mean:5.1f}% +- {100 * r.accuracy_std:4.1f} "
+              f"(chance {100 * r.chance:.1f}%{groups}{best})")
+    print(f"{args.out}: classification.json, classification.csv, fig2.png")
+    return 0
+
+
+def _plain(value):
+    """numpy scalars to JSON."""
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")

@@ -1,0 +1,95 @@
+"""Figures of the studies, drawn with matplotlib's Agg backend (no display needed)."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+_LABELS = {
+    "gait|sensors": "gait | sensors\n(grounds pooled)",
+    "ground|sensors": "ground | sensors\n(gaits pooled)",
+    "ground|sensors+gait": "ground | sensors + gait",
+    "ground|sensors+gait2": "ground | sensors + 2 gaits",
+    "ground|sensors+gait3": "ground | sensors + 3 gaits",
+}
+_COLOURS = {"stratified": "#1f77b4", "grouped": "#ff7f0e", "paper": "#7f7f7f"}
+
+
+def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLike[str], *,
+              title: str = "Classification accuracy with action context (cf. the paper's Fig. 2, simulator)") -> None:
+    """Horizontal bars per condition, top to bottom as in the paper's Fig. 2.
+
+    For each condition: our mean accuracy per CV scheme (error bar: the
+    spread, across folds or across gaits/sequences), the paper's figure in
+    grey, a diamond at the best gait (sequence) and a tick at chance level.
+
+    Parameters
+    ----------
+    results : DataFrame
+        :func:`analyses.classification.classification_study`'s rows.
+    paper : DataFrame
+        :func:`analyses.paper_results.load_paper_results`'s rows.
+    path : path-like
+        The PNG to write.
+    """
+    conditions = [c for c in _LABELS if c in set(results["condition"])]
+    schemes = [s for s in ("stratified", "grouped") if s in set(results["cv"])]
+    series = schemes + ["paper"]
+    height = 0.8 / len(series)
+    fig, ax = plt.subplots(figsize=(8.5, 1.6 + 1.0 * len(conditions)))
+    labelled: set[str] = set()
+
+    def once(label: str) -> str | None:
+        if label in labelled:
+            return None
+        labelled.add(label)
+        return label
+    for i, condition in enumerate(conditions):
+        for j, name in enumerate(series):
+            y = i + (j - (len(series) - 1) / 2) * height
+            if name == "paper":
+                rows = paper[paper["condition"] == condition]
+                if rows.empty:
+                    ax.text(0.01, y, "not stated in the paper's text", va="center", fontsize=7, color="0.4")
+                    continue
+                mean, spread, best = rows["accuracy_mean"].iloc[0], None, rows["best_accuracy"].iloc[0]
+                chance = np.nan
+            else:
+                rows = results[(results["condition"] == condition) & (results["cv"] == name)]
+                if rows.empty:
+                    continue
+                r = rows.iloc[0]
+                mean, spread, best, chance = r["accuracy_mean"], r["accuracy_std"], r["best_accuracy"], r["chance"]
+                if r["best_group"] == "all":
+                    best = np.nan
+            err = spread if spread is not None and np.isfinite(spread) else 0.0
+            if np.isfinite(mean):
+                ax.barh(y, mean, height=height * 0.9, color=_COLOURS[name],
+                        label=once("paper (simulator)" if name == "paper" else f"ours, {name} CV"),
+                        xerr=err or None, error_kw={"elinewidth": 0.8, "capsize": 2})
+                ax.text(min(mean + err, 1.0) + 0.01, y, f"{100 * mean:.1f}%", va="center", fontsize=7)
+            if np.isfinite(best):
+                ax.plot(best, y, marker="D", color="k", markersize=4, linestyle="none",
+                        label=once("best gait (sequence)"))
+            if np.isfinite(chance):
+                ax.plot([chance, chance], [y - height / 2, y + height / 2], color="crimson", lw=1.2,
+                        label=once("chance (majority class)"))
+    ax.set_yticks(range(len(conditions)), [_LABELS[c] for c in conditions], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1.08)
+    ax.set_xlabel("accuracy (mean; error bar: spread across folds or across gaits/sequences)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(axis="x", alpha=0.3)
+    fig.legend(fontsize=7, loc="lower center", ncol=5, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+__all__ = ["plot_fig2"]

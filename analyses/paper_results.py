@@ -1,0 +1,36 @@
+"""The paper's published figures, read from ``analyses/data/paper_results.toml``."""
+
+from __future__ import annotations
+
+import tomllib
+from importlib.resources import files
+
+import pandas as pd
+
+PAPER_RESULTS_FILE = "paper_results.toml"
+
+
+def load_paper_results(robot: str | None = "sim") -> pd.DataFrame:
+    """The paper's accuracies as fractions in [0, 1].
+
+    Parameters
+    ----------
+    robot : {"sim", "real"} or None
+        Which robot's figures; None for both.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``robot``, ``condition``, ``accuracy_mean``, ``best_accuracy``
+        (NaN where the paper states no figure).
+    """
+    text = files("analyses").joinpath("data", PAPER_RESULTS_FILE).read_text(encoding="utf-8")
+    rows = tomllib.loads(text)["result"]
+    table = pd.DataFrame(rows).reindex(columns=["robot", "condition", "accuracy_mean", "best_accuracy"])
+    table[["accuracy_mean", "best_accuracy"]] = table[["accuracy_mean", "best_accuracy"]].astype(float) / 100.0
+    if robot is not None:
+        table = table[table["robot"] == robot].reset_index(drop=True)
+    return table
+
+
+__all__ = ["load_paper_results"]

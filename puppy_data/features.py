@@ -1,0 +1,234 @@
+"""The paper's ten sensory features per epoch, and their two-level quantization.
+
+Hoffmann et al. (2012), Section 3.2: the features are computed from the last
+second of each 2-s epoch (samples 50..99, the second gait period), because
+the gait change at the start of an epoch disturbs the first period.
+
+====  ======================  ======  =============================================
+ #    name                    unit    definition over samples 50..99 of the epoch
+====  ======================  ======  =============================================
+ 1    ``knee_amplitude_sum``  rad     sum over the four legs of (max - min) knee angle
+ 2    ``knee_std_sum``        rad     sum over the legs of the knee angle's std
+ 3    ``foot_mean_sum``       N       sum over the legs of the mean foot pressure
+ 4    ``foot_std_sum``        N       sum over the legs of the foot pressure's std
+ 5-7  ``acc_{x,y,z}_mean``    m/s^2   mean trunk acceleration along x, y, z
+ 8-10 ``acc_{x,y,z}_std``     m/s^2   std of the trunk acceleration along x, y, z
+====  ======================  ======  =============================================
+
+The paper does not define "amplitude"; here it is the peak-to-peak range
+(max - min) within the period, which for a sine of amplitude A is 2A. Standard
+deviations are population ones (``ddof=0``). An epoch whose last second is
+not complete (fewer than 100 samples) gets NaN features.
+
+Everything is vectorised over epochs: the samples are arranged into an array
+of shape (n_epochs, 50) per channel and reduced along the last axis.
+
+For the eSMC model each feature is quantized to two levels (paper, Section
+3.2); :class:`FeatureQuantizer` learns one threshold per feature (by default
+the median over the epochs it is fitted on) and maps a value to 1 when it is
+above the threshold, else 0.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from .schema import EPOCH_SAMPLES, LEGS
+
+#: Bump when the definition of a feature changes: cached features of an
+#: older version are recomputed.
+FEATURES_VERSION = 1
+
+#: Samples of an epoch used for the features: the second 1-s period.
+WINDOW_START = EPOCH_SAMPLES // 2
+WINDOW_SAMPLES = EPOCH_SAMPLES - WINDOW_START
+
+KNEES = tuple(f"knee_{leg}" for leg in LEGS)
+FEET = tuple(f"foot_{leg}" for leg in LEGS)
+ACCS = ("acc_x", "acc_y", "acc_z")
+#: The sensor channels the features are made of.
+FEATURE_CHANNELS = KNEES + FEET + ACCS
+
+
+class Feature(NamedTuple):
+    """One per-epoch feature."""
+
+    name: str
+    unit: str
+    description: str
+
+
+FEATURES: tuple[Feature, ...] = (
+    Feature("knee_amplitude_sum", "rad", "sum over legs of the knee angle range (max - min) in the last second"),
+    Feature("knee_std_sum", "rad", "sum over legs of the knee angle standard deviation in the last second"),
+    Feature("foot_mean_sum", "N", "sum over legs of the mean foot pressure in the last second"),
+    Feature("foot_std_sum", "N", "sum over legs of the foot pressure standard deviation in the last second"),
+    *(Feature(f"{a}_mean", "m/s^2", f"mean trunk acceleration {a[-1]} in the last second") for a in ACCS),
+    *(Feature(f"{a}_std", "m/s^2", f"standard deviation of trunk acceleration {a[-1]} in the last second")
+      for a in ACCS),
+)
+FEATURE_NAMES: tuple[str, ...] = tuple(f.name for f in FEATURES)
+
+
+def epoch_windows(samples: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, np.ndarray]]:
+    """Arrange each epoch's last second as a row.
+
+    Parameters
+    ----------
+    samples : DataFrame
+        Columns ``run_id``, ``epoch``, ``t_ns`` and the :data:`FEATURE_CHANNELS`,
+        of one or several runs, in any row order.
+
+    Returns
+    -------
+    keys : DataFrame, shape (n_epochs, 2)
+        ``run_id`` and ``epoch`` of each row, sorted by run then epoch.
+    windows : dict of str to ndarray of shape (n_epochs, 50)
+        Per channel, the samples 50..99 of each epoch; NaN where an epoch has
+        fewer than 100 samples.
+    """
+    missing = [c for c in ("run_id", "epoch", "t_ns", *FEATURE_CHANNELS) if c not in samples.columns]
+    if missing:
+        raise ValueError(f"samples lack the columns {missing}; got {list(samples.columns)}")
+    run_codes, run_names = pd.factorize(samples["run_id"], sort=True)
+    epoch = samples["epoch"].to_numpy(np.int64)
+    t_ns = samples["t_ns"].to_numpy(np.int64)
+    n = len(samples)
+    # Runs are stored in time order and epochs follow time, so sorting is
+    # usually not needed; check rather than assume.
+    d_run, d_t = np.diff(run_codes), np.diff(t_ns)
+    in_order = bool(np.all((d_run > 0) | ((d_run == 0) & (d_t > 0))))
+    order = None if in_order else np.lexsort((t_ns, run_codes))
+    if order is not None:
+        run_codes, epoch = run_codes[order], epoch[order]
+    seg_key = run_codes.astype(np.int64) * (int(epoch.max(initial=0)) + 1) + epoch
+    boundary = np.empty(n, dtype=bool)
+    boundary[:1] = True
+    np.not_equal(seg_key[1:], seg_key[:-1], out=boundary[1:])
+    starts = np.flatnonzero(boundary)
+    n_epochs = len(starts)
+    keys = pd.DataFrame({"run_id": np.asarray(run_names)[run_codes[starts]] if n else np.array([], dtype=object),
+                         "epoch": epoch[starts].astype(np.int32)})
+
+    def column(name: str) -> np.ndarray:
+        values = samples[name].to_numpy(np.float64)
+        return values if order is None else values[order]
+
+    windows: dict[str, np.ndarray] = {}
+    if n == n_epochs * EPOCH_SAMPLES and np.all(np.diff(starts) == EPOCH_SAMPLES):
+        # Every epoch complete: a plain reshape.
+        for name in FEATURE_CHANNELS:
+            windows[name] = column(name).reshape(n_epochs, EPOCH_SAMPLES)[:, WINDOW_START:]
+        return keys, windows
+    segment = np.cumsum(boundary) - 1
+    pos = np.arange(n) - starts[segment]
+    inside = (pos >= WINDOW_START) & (pos < EPOCH_SAMPLES)
+    rows, cols = segment[inside], pos[inside] - WINDOW_START
+    counts = np.bincount(segment, minlength=n_epochs)
+    short = counts < EPOCH_SAMPLES
+    for name in FEATURE_CHANNELS:
+        w = np.full((n_epochs, WINDOW_SAMPLES), np.nan)
+        w[rows, cols] = column(name)[inside]
+        w[short] = np.nan
+        windows[name] = w
+    return keys, windows
+
+
+def features_from_windows(windows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The ten features from per-channel windows of shape (n_epochs, n_window)."""
+    knee = np.stack([windows[c] for c in KNEES])  # (4, n_epochs, 50)
+    foot = np.stack([windows[c] for c in FEET])
+    acc = np.stack([windows[c] for c in ACCS])
+    out = {
+        "knee_amplitude_sum": (knee.max(axis=2) - knee.min(axis=2)).sum(axis=0),
+        "knee_std_sum": knee.std(axis=2).sum(axis=0),
+        "foot_mean_sum": foot.mean(axis=2).sum(axis=0),
+        "foot_std_sum": foot.std(axis=2).sum(axis=0),
+    }
+    acc_mean, acc_std = acc.mean(axis=2), acc.std(axis=2)
+    for i, a in enumerate(ACCS):
+        out[f"{a}_mean"] = acc_mean[i]
+    for i, a in enumerate(ACCS):
+        out[f"{a}_std"] = acc_std[i]
+    return {name: out[name] for name in FEATURE_NAMES}
+
+
+def epoch_features(samples: pd.DataFrame) -> pd.DataFrame:
+    """The ten features of every epoch in ``samples``.
+
+    Parameters
+    ----------
+    samples : DataFrame
+        As :meth:`puppy_data.dataset.Dataset.samples` returns (at least
+        ``run_id``, ``epoch``, ``t_ns`` and the knee, foot and acc channels).
+
+    Returns
+    -------
+    DataFrame, shape (n_epochs, 2 + 10)
+        ``run_id``, ``epoch`` and the :data:`FEATURE_NAMES` columns (float64,
+        units as in :data:`FEATURES`), sorted by run and epoch.
+    """
+    keys, windows = epoch_windows(samples)
+    with np.errstate(invalid="ignore"):
+        values = features_from_windows(windows)
+    return pd.concat([keys, pd.DataFrame(values)], axis=1)
+
+
+class FeatureQuantizer(TransformerMixin, BaseEstimator):
+    """Two-level quantization of each feature, for the eSMC model.
+
+    A value becomes 1 when it is strictly above its feature's threshold, else 0.
+
+    Parameters
+    ----------
+    quantile : float, default 0.5
+        The threshold of each feature is this quantile of the values it is
+        fitted on (0.5: the median, so that both levels are about equally
+        frequent, the most informative split of one bit).
+
+    Attributes
+    ----------
+    thresholds_ : ndarray of shape (n_features,)
+        The learned thresholds, in the features' units.
+    n_features_in_ : int
+    feature_names_in_ : ndarray of str, shape (n_features,)
+        Set when fitted on a DataFrame.
+    """
+
+    def __init__(self, *, quantile: float = 0.5):
+        self.quantile = quantile
+
+    def fit(self, X, y=None):
+        """Learn the thresholds from X of shape (n_epochs, n_features); NaN rows are ignored."""
+        if not 0.0 < self.quantile < 1.0:
+            raise ValueError(f"quantile must lie strictly between 0 and 1, got {self.quantile!r}")
+        X = validate_data(self, X, ensure_all_finite="allow-nan", reset=True)
+        finite = np.isfinite(X).all(axis=1)
+        if not finite.any():
+            raise ValueError(f"no row of X of shape {X.shape} is free of NaN: cannot fit thresholds")
+        self.thresholds_ = np.quantile(X[finite], self.quantile, axis=0)
+        return self
+
+    def transform(self, X):
+        """Levels 0/1 (int8) of shape (n_epochs, n_features)."""
+        check_is_fitted(self, "thresholds_")
+        X = validate_data(self, X, ensure_all_finite="allow-nan", reset=False)
+        return (X > self.thresholds_).astype(np.int8)
+
+    def get_feature_names_out(self, input_features=None):
+        check_is_fitted(self, "thresholds_")
+        names = getattr(self, "feature_names_in_", None)
+        if input_features is not None:
+            names = np.asarray(input_features, dtype=object)
+        if names is None:
+            names = np.array([f"x{i}" for i in range(self.n_features_in_)], dtype=object)
+        return np.asarray([f"{n}_level" for n in names], dtype=object)
+
+
+__all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature", "FeatureQuantizer",
+           "epoch_features", "epoch_windows", "features_from_windows"]

@@ -1,0 +1,215 @@
+"""The classification study: per-key classifiers, leakage-safe folds, and the paper's comparisons."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from sklearn.base import clone
+from sklearn.model_selection import StratifiedKFold, cross_val_predict, cross_val_score
+from sklearn.naive_bayes import GaussianNB
+
+from analyses.classification import (
+    CONDITIONS,
+    PerKeyClassifier,
+    StudyError,
+    classification_study,
+    condition_splits,
+    sequence_examples,
+)
+from conftest import assert_one_line_error, puppy
+from puppy_data.dataset import Dataset
+from puppy_data.features import FEATURE_NAMES
+from signals import make_run
+
+BY_NAME = {c.name: c for c in CONDITIONS}
+
+
+def synthetic_features(n_epochs: int = 300, *, grounds=("foil", "rubber"), gaits=("crawl", "walk"),
+                       gait_p=None, seed: int = 0) -> pd.DataFrame:
+    """A feature table, one run per ground, where the ground moves feature 0 one way under
+    the first gait and the other way under the others: invisible when gaits are pooled."""
+    rng = np.random.default_rng(seed)
+    parts = []
+    for g, ground in enumerate(grounds):
+        gait = rng.choice(gaits, size=n_epochs, p=gait_p)
+        values = rng.standard_normal((n_epochs, len(FEATURE_NAMES)))
+        sign = np.where((gait == gaits[0]) == (g == 0), 1.0, -1.0)
+        values[:, 0] += 1.5 * sign
+        values[:, 1] += 3.0 * np.searchsorted(np.array(sorted(gaits)), gait)  # the gait shows plainly
+        part = pd.DataFrame(values, columns=list(FEATURE_NAMES))
+        part.insert(0, "run_id", f"run-{ground}")
+        part.insert(1, "epoch", np.arange(n_epochs, dtype=np.int32))
+        part.insert(2, "gait", gait)
+        part.insert(3, "ground", ground)
+        part.insert(4, "discarded", rng.random(n_epochs) < 0.03)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
+def keyed_data(seed=0):
+    rng = np.random.default_rng(seed)
+    n = 240
+    X = pd.DataFrame(rng.standard_normal((n, 3)), columns=["a", "b", "c"])
+    X.insert(1, "gait", rng.choice(["crawl", "pace", "walk"], size=n))
+    y = np.where(X["a"] + 0.5 * (X["gait"] == "pace") > 0, "foil", "rubber")
+    return X, y
+
+
+def test_per_key_classifier_equals_one_gaussian_nb_per_key():
+    X, y = keyed_data()
+    model = PerKeyClassifier(GaussianNB(), key="gait").fit(X, y)
+    assert list(model.keys_) == ["crawl", "pace", "walk"] and list(model.classes_) == ["foil", "rubber"]
+    pred, proba = model.predict(X), model.predict_proba(X)
+    for gait in model.keys_:
+        rows = (X["gait"] == gait).to_numpy()
+        alone = GaussianNB().fit(X.loc[rows, ["a", "b", "c"]].to_numpy(), y[rows])
+        np.testing.assert_allclose(model.estimators_[gait].theta_, alone.theta_)
+        np.testing.assert_allclose(model.estimators_[gait].var_, alone.var_)
+        np.testing.assert_array_equal(pred[rows], alone.predict(X.loc[rows, ["a", "b", "c"]].to_numpy()))
+        np.testing.assert_allclose(proba[rows], alone.predict_proba(X.loc[rows, ["a", "b", "c"]].to_numpy()))
+    # an array with the key's position works the same
+    arr = PerKeyClassifier(key=1).fit(X.to_numpy(dtype=object), y)
+    np.testing.assert_array_equal(arr.predict(X.to_numpy(dtype=object)), pred)
+
+
+def test_per_key_classifier_works_with_sklearn_cross_validation():
+    X, y = keyed_data(1)
+    model = PerKeyClassifier(GaussianNB(), key="gait")
+    assert clone(model).get_params()["key"] == "gait"
+    cv = StratifiedKFold(5, shuffle=True, random_state=0)
+    scores = cross_val_score(model, X, y, cv=cv)
+    manual = []
+    for train, test in cv.split(X, y):
+        right = 0
+        for gait in X["gait"].unique():
+            tr, te = train[X["gait"].to_numpy()[train] == gait], test[X["gait"].to_numpy()[test] == gait]
+            nb = GaussianNB().fit(X.iloc[tr][["a", "b", "c"]].to_numpy(), y[tr])
+            right += (nb.predict(X.iloc[te][["a", "b", "c"]].to_numpy()) == y[te]).sum()
+        manual.append(right / len(test))
+    np.testing.assert_allclose(scores, manual)
+    assert len(cross_val_predict(model, X, y, cv=cv)) == len(y)
+
+
+def test_per_key_classifier_refuses_unknown_keys_and_arrays_without_names():
+    X, y = keyed_data()
+    model = PerKeyClassifier(key="gait").fit(X, y)
+    other = X.assign(gait="gallop")
+    with pytest.raises(ValueError, match="not seen in fit"):
+        model.predict(other)
+    with pytest.raises(ValueError, match="names a column"):
+        PerKeyClassifier(key="gait").fit(X.to_numpy(), y)
+    with pytest.raises(ValueError, match="not among"):
+        PerKeyClassifier(key="ground").fit(X, y)
+
+
+@pytest.mark.parametrize("condition", ["ground|sensors", "ground|sensors+gait2", "ground|sensors+gait3"])
+def test_grouped_folds_never_put_a_block_or_an_epoch_in_training_and_test(condition):
+    feats = synthetic_features(400, seed=3)
+    cond = BY_NAME[condition]
+    examples = sequence_examples(feats, cond.n_epochs, block_epochs=20)
+    groups = pd.factorize(examples["run_id"] + "/" + examples["block"].astype(str))[0]
+    keep, splits = condition_splits(examples, cond, scheme="grouped", groups=groups, n_splits=5, seed=0)
+    used = examples[keep].reset_index(drop=True)
+    assert len(splits) == 5
+    for train, test in splits:
+        assert not set(groups[keep][train]) & set(groups[keep][test])
+        covered = [{(r, e + j) for r, e in zip(used["run_id"].iloc[idx], used["epoch"].iloc[idx])
+                    for j in range(cond.n_epochs)} for idx in (train, test)]
+        neighbours = {(r, e + d) for r, e in covered[1] for d in (-1, 0, 1)}
+        assert not covered[0] & neighbours
+
+
+def test_stratified_folds_of_overlapping_sequences_share_epochs():
+    # The paper's scheme: why the grouped one exists.
+    feats = synthetic_features(200, seed=4)
+    examples = sequence_examples(feats, 2)
+    _, splits = condition_splits(examples, BY_NAME["ground|sensors+gait2"], scheme="stratified",
+                                 groups=np.arange(len(examples)), n_splits=5, seed=0)
+    train, test = splits[0]
+    first = set(zip(examples["run_id"].iloc[train], examples["epoch"].iloc[train] + 1))
+    assert first & set(zip(examples["run_id"].iloc[test], examples["epoch"].iloc[test]))
+
+
+def test_sequences_are_consecutive_undiscarded_epochs_of_one_run():
+    feats = synthetic_features(50, seed=5)
+    examples = sequence_examples(feats, 3)
+    by_epoch = feats.set_index(["run_id", "epoch"])
+    for _, row in examples.iterrows():
+        rows = [by_epoch.loc[(row["run_id"], row["epoch"] + j)] for j in range(3)]
+        assert not any(r["discarded"] for r in rows)
+        assert row["key"] == ">".join(r["gait"] for r in rows)
+        assert row["knee_amplitude_sum@2"] == rows[2]["knee_amplitude_sum"]
+    n_ok = sum(1 for _, f in feats.groupby("run_id") for i in range(len(f) - 2)
+               if not f["discarded"].iloc[i:i + 3].any())
+    assert len(examples) == n_ok
+
+
+@pytest.mark.parametrize("cv", ["stratified", "grouped"])
+def test_the_ground_shows_given_the_gait_where_pooled_gaits_hide_it(cv):
+    result = classification_study(synthetic_features(600, seed=6), cv, n_splits=5, block_epochs=20)
+    acc = result.set_index("condition")["accuracy_mean"]
+    assert acc["ground|sensors"] < 0.62
+    assert acc["ground|sensors+gait"] > 0.85
+    assert acc["gait|sensors"] > 0.9
+    assert acc["ground|sensors+gait2"] > acc["ground|sensors+gait"]
+    assert result["chance"].between(0.4, 0.6).all()
+
+
+def test_sequences_too_few_for_the_folds_are_skipped_and_counted():
+    feats = synthetic_features(500, gaits=("crawl", "walk", "pace"), gait_p=(0.6, 0.36, 0.04), seed=7)
+    result = classification_study(feats, "stratified", conditions=["ground|sensors+gait3"], n_splits=5).iloc[0]
+    examples = sequence_examples(feats, 3)
+    counts = examples.groupby(["key", "ground"]).size().unstack(fill_value=0)
+    enough = (counts >= 5).all(axis=1)
+    assert result["n_groups"] == enough.sum() and result["n_skipped"] == (~enough).sum() > 0
+    best = examples[examples["key"] == result["best_group"]]
+    assert result["best_n_examples"] == len(best)
+
+
+def test_the_study_is_seeded():
+    feats = synthetic_features(300, seed=8)
+    a = classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1)
+    pd.testing.assert_frame_equal(a, classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1))
+
+
+def test_the_study_refuses_a_single_ground_and_an_empty_dataset(tmp_path):
+    with pytest.raises(StudyError, match="two grounds"):
+        classification_study(synthetic_features(100, grounds=("foil",)), n_splits=5)
+    with pytest.raises(StudyError, match="no epochs"):
+        classification_study(Dataset(tmp_path / "empty", create=True))
+    with pytest.raises(StudyError, match="time blocks"):
+        classification_study(synthetic_features(100), "grouped", n_splits=10, block_epochs=60)
+
+
+@pytest.fixture(scope="module")
+def two_ground_dataset(tmp_path_factory):
+    ds = Dataset(tmp_path_factory.mktemp("cls") / "ds", create=True)
+    for seed, ground in enumerate(("foil", "rubber")):
+        ds.add_run(make_run(120, run_id=f"run-{ground}", ground=ground, seed=seed, tumble_every=9))
+    return ds
+
+
+def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path):
+    out = tmp_path / "out"
+    result = puppy("analyze", "classify", two_ground_dataset.path, "--out", out, "--folds", "5",
+                   "--block-epochs", "10")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads((out / "classification.json").read_text())
+    assert [(r["condition"], r["cv"]) for r in rows] == [(c.name, cv) for cv in ("stratified", "grouped")
+                                                         for c in CONDITIONS]
+    for r in rows:
+        for field in ("condition", "target", "cv", "accuracy_mean", "accuracy_std", "n_groups", "n_skipped",
+                      "best_group", "best_accuracy", "chance"):
+            assert field in r
+        assert 0.0 <= r["accuracy_mean"] <= 1.0
+    assert len(pd.read_csv(out / "classification.csv")) == len(rows)
+    assert (out / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_says_in_one_line_what_is_wrong(tmp_path):
+    ds = Dataset(tmp_path / "one", create=True)
+    ds.add_run(make_run(30, run_id="only-foil"))
+    assert_one_line_error(puppy("analyze", "classify", ds.path, "--out", tmp_path / "o"), ds.path, "two grounds")
+    assert_one_line_error(puppy("analyze", "classify", tmp_path / "none", "--out", tmp_path / "o"),
+                          tmp_path / "none", "no such dataset")
