@@ -1,0 +1,759 @@
+"""The eSMC Markov model: counts of action-observation sequences and the values that followed them.
+
+Hoffmann et al. (2012), Sections 3.3 and 3.4. After every 2-s epoch the robot
+has an *action-observation pair* ao(t): the gait it ran and the ten features
+of that epoch, each quantized to one bit. For each history length
+h = 0 .. ``max_history`` the model counts how often each ao(t+1) followed each
+*context* c^h(t) = [ao(t), ao(t-1), ..., ao(t-h)] -- the h + 1 most recent
+pairs, the current one included -- which gives the paper's
+P^h(ao(t+1) | c^h(t)). For each context and each next action (the gait of
+ao(t+1)) it also keeps the number of times n that action was taken in that
+context and the sum of the resulting values v(t+1), so that the mean value
+of the action is exact (sum / n, not a moving average).
+
+Conventions used throughout the module:
+
+- A context is stored and passed **oldest first**, ``(ao(t-h), ..., ao(t))``,
+  so that it is a plain slice of a logged sequence, ``aos[t - h : t + 1]``.
+  (The paper writes it newest first; the content is the same.)
+- A *history* argument is a sequence of pairs in logged order (oldest first,
+  the last one is ao(t)); only its last h + 1 pairs matter for length h.
+- Feature i of the quantized vector is bit i of :attr:`AO.bits` (value
+  ``2**i``), in the order of :data:`puppy_data.features.FEATURE_NAMES`.
+- A *break* (after a tumble and reset, or where discarded epochs were
+  dropped) clears the history: no context spans it, and the first epoch after
+  it only starts the new history. The tumbled epoch itself is a normal epoch
+  before the break: its ao and its (low) value are counted.
+
+Memory grows with the contexts actually seen: every table is a dict keyed by
+the context tuples met in the stream, so at most ``max_history + 1`` new
+contexts per epoch, however large the space of possible ones (9 gaits x 2^10
+observations per pair).
+
+The file format (JSON, optionally gzip-compressed) is described in
+:meth:`EsmcModel.save` and in ``docs/esmc.md``.
+"""
+
+from __future__ import annotations
+
+import gzip
+import math
+import numbers
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import orjson
+
+from .errors import PuppyError
+
+#: Written in every model file; a file of another version is refused.
+FORMAT_NAME = "puppy-esmc"
+FORMAT_VERSION = 1
+
+#: The first bytes of a gzip stream, to read compressed and plain files alike.
+_GZIP_MAGIC = b"\x1f\x8b"
+
+
+class EsmcError(PuppyError, ValueError):
+    """An eSMC model file cannot be read, or data given to the model break its contract.
+
+    Also a :class:`ValueError`, so that code written against scikit-learn's
+    habit of raising ``ValueError`` on bad input catches it too.
+    """
+
+    def __init__(self, problem: str, path: str | os.PathLike[str] | None = None):
+        super().__init__(path, problem)
+
+
+class AO(NamedTuple):
+    """One action-observation pair ao(t): the epoch's gait and its quantized features.
+
+    Attributes
+    ----------
+    gait : str
+        The action: the gait run during the epoch.
+    bits : int
+        The observation: feature i's level (0 or 1) is bit i (value ``2**i``).
+    """
+
+    gait: str
+    bits: int
+
+    @classmethod
+    def from_levels(cls, gait: str, levels: Sequence[int] | np.ndarray) -> AO:
+        """The pair of ``gait`` and the levels (0/1) of shape (n_features,)."""
+        return cls(gait, pack_bits(levels))
+
+    def levels(self, n_features: int = 10) -> np.ndarray:
+        """The feature levels as an int8 array of shape (n_features,)."""
+        return unpack_bits(self.bits, n_features)
+
+
+class Expected(NamedTuple):
+    """The recorded value of one action in the current context.
+
+    Attributes
+    ----------
+    value : float
+        Mean of the values v(t+1) (the paper's unitless value, at most 0) of
+        the epochs that followed this action in the context.
+    h : int
+        The history length of the context it came from (the longest that
+        matched and held a record of the action).
+    n : int
+        How many valued epochs the mean is over.
+    """
+
+    value: float
+    h: int
+    n: int
+
+
+class ActionRecord(NamedTuple):
+    """The value record of one next action in one context: count and mean."""
+
+    n: int
+    mean: float
+
+
+def pack_bits(levels: Sequence[int] | np.ndarray) -> int:
+    """Pack feature levels of shape (n_features,) into one int, feature i as bit i."""
+    arr = np.asarray(levels)
+    if arr.ndim != 1:
+        raise EsmcError(f"expected feature levels of shape (n_features,), got shape {arr.shape}")
+    if arr.size > 62:
+        raise EsmcError(f"at most 62 features can be packed into one int, got {arr.size}")
+    if not np.isin(arr, (0, 1)).all():
+        raise EsmcError(f"feature levels must be 0 or 1, got {np.unique(arr).tolist()}")
+    return int(arr.astype(np.int64) @ (np.int64(1) << np.arange(arr.size, dtype=np.int64)))
+
+
+def unpack_bits(bits: int, n_features: int = 10) -> np.ndarray:
+    """The levels (int8, shape (n_features,)) packed in ``bits`` by :func:`pack_bits`."""
+    return ((int(bits) >> np.arange(n_features)) & 1).astype(np.int8)
+
+
+def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]]) -> list[AO]:
+    """The pairs of a run: gaits of shape (n_epochs,), levels of shape (n_epochs, n_features).
+
+    ``levels`` is what :meth:`puppy_data.features.FeatureQuantizer.transform`
+    returns: 0/1, one column per feature in the order of ``FEATURE_NAMES``.
+    """
+    lv = np.asarray(levels)
+    if lv.ndim != 2:
+        raise EsmcError(f"expected levels of shape (n_epochs, n_features), got shape {lv.shape}; "
+                        "for one epoch use AO.from_levels")
+    if len(gaits) != lv.shape[0]:
+        raise EsmcError(f"got {len(gaits)} gaits but {lv.shape[0]} rows of levels")
+    if lv.shape[1] > 62:
+        raise EsmcError(f"at most 62 features can be packed into one int, got {lv.shape[1]}")
+    if lv.size and not np.isin(lv, (0, 1)).all():
+        raise EsmcError(f"feature levels must be 0 or 1, got {np.unique(lv).tolist()}")
+    weights = np.int64(1) << np.arange(lv.shape[1], dtype=np.int64)
+    packed = lv.astype(np.int64) @ weights
+    return [AO(str(g), int(b)) for g, b in zip(gaits, packed.tolist())]
+
+
+Context = tuple[AO, ...]
+
+
+class EsmcModel:
+    """Extended sensorimotor contingencies of one robot: a variable-order Markov model with values.
+
+    Consumes the stream of epochs one at a time (:meth:`update`) or a whole
+    logged run at once (:meth:`fit`, :meth:`partial_fit`); both go through one
+    step function, so replaying a log rebuilds exactly the model an online
+    agent held.
+
+    Parameters
+    ----------
+    max_history : int, default 4
+        H: contexts of lengths h = 0 .. H are counted, i.e. of 1 .. H + 1
+        pairs (the paper's h = 0 ... 4).
+    n_features : int, default 10
+        Bits per observation; a pair's ``bits`` must lie in [0, 2**n_features).
+
+    Attributes
+    ----------
+    transitions_ : list of dict, length max_history + 1
+        ``transitions_[h][context][next_ao]``: how often ``next_ao`` followed
+        ``context`` (a tuple of h + 1 :class:`AO`, oldest first).
+    values_ : list of dict, length max_history + 1
+        ``values_[h][context][gait]``: ``[n, sum]``, the number of valued epochs
+        in which ``gait`` was the next action after ``context``, and the sum
+        of their values v(t+1).
+    history_ : tuple of AO
+        The last up to max_history + 1 pairs since the start or the last
+        break, oldest first; the context of the next update.
+    last_value_ : float or None
+        v(t) of the most recent epoch (None at the start, after a break, or
+        when the epoch came without a value); the action-selection rule gives
+        it to the most recent action.
+    n_updates_ : int
+        Epochs consumed.
+    """
+
+    def __init__(self, *, max_history: int = 4, n_features: int = 10):
+        self.max_history = max_history
+        self.n_features = n_features
+
+    # -- parameters and state -------------------------------------------------
+
+    def _check_params(self) -> None:
+        for name, low, high in (("max_history", 0, None), ("n_features", 0, 62)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise EsmcError(f"{name} must be an int, got {value!r}")
+            if value < low or (high is not None and value > high):
+                bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+                raise EsmcError(f"{name} must be {bound}, got {value!r}")
+
+    def _init_state(self) -> None:
+        self._check_params()
+        n_levels = self.max_history + 1
+        self.transitions_: list[dict[Context, dict[AO, int]]] = [{} for _ in range(n_levels)]
+        self.values_: list[dict[Context, dict[str, list]]] = [{} for _ in range(n_levels)]
+        self.history_: tuple[AO, ...] = ()
+        self.last_value_: float | None = None
+        self.n_updates_ = 0
+
+    def _ensure_state(self) -> None:
+        if not hasattr(self, "transitions_"):
+            self._init_state()
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor's parameters, as scikit-learn's ``get_params``."""
+        return {"max_history": self.max_history, "n_features": self.n_features}
+
+    def __repr__(self) -> str:
+        return f"EsmcModel(max_history={self.max_history!r}, n_features={self.n_features!r})"
+
+    # -- input checks -----------------------------------------------------------
+
+    def _check_ao(self, ao: Any) -> AO:
+        try:
+            gait, bits = ao
+        except (TypeError, ValueError):
+            raise EsmcError(f"expected an action-observation pair (gait, bits), got {ao!r}") from None
+        if not isinstance(gait, str) or not gait:
+            raise EsmcError(f"the gait of a pair must be a non-empty str, got {gait!r}")
+        if isinstance(bits, (bool, np.bool_)) or not isinstance(bits, numbers.Integral):
+            raise EsmcError(f"the bits of a pair must be an int (features packed with pack_bits), got {bits!r}")
+        bits = int(bits)
+        if not 0 <= bits < (1 << self.n_features):
+            raise EsmcError(f"bits {bits} do not fit n_features={self.n_features} "
+                            f"(expected 0 <= bits < {1 << self.n_features})")
+        # Plain str and int, so that numpy scalars from a table hash, compare and serialise like the rest.
+        return ao if type(ao) is AO and type(gait) is str and type(ao.bits) is int else AO(str(gait), bits)
+
+    @staticmethod
+    def _check_value(value: Any) -> float | None:
+        if value is None:
+            return None
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            raise EsmcError(f"a value must be a real number or None, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise EsmcError(f"a value must be finite, got {value!r}; pass None for an epoch without a value")
+        return value
+
+    def _check_history(self, history: Sequence[Any] | None) -> tuple[AO, ...]:
+        self._ensure_state()
+        if history is None:
+            return self.history_
+        if isinstance(history, (str, bytes)) or isinstance(history, AO):
+            raise EsmcError("history must be a sequence of pairs (oldest first), "
+                            f"got {type(history).__name__}; wrap a single pair as [ao]")
+        return tuple(self._check_ao(ao) for ao in list(history)[-(self.max_history + 1):])
+
+    def _check_h(self, h: Any) -> int:
+        if isinstance(h, bool) or not isinstance(h, numbers.Integral) or not 0 <= h <= self.max_history:
+            raise EsmcError(f"h must be an int in [0, {self.max_history}], got {h!r}")
+        return int(h)
+
+    # -- learning -------------------------------------------------------------
+
+    def _step(self, ao: AO, value: float | None) -> None:
+        # The one place the model learns: update, partial_fit and fit all end here.
+        hist = self.history_
+        for h in range(min(len(hist), self.max_history + 1)):
+            context = hist[len(hist) - h - 1:]
+            nexts = self.transitions_[h].setdefault(context, {})
+            nexts[ao] = nexts.get(ao, 0) + 1
+            if value is not None:
+                record = self.values_[h].setdefault(context, {}).setdefault(ao.gait, [0, 0.0])
+                record[0] += 1
+                record[1] += value
+        hist = hist + (ao,)
+        self.history_ = hist[-(self.max_history + 1):]
+        self.last_value_ = value
+        self.n_updates_ += 1
+
+    def update(self, ao: AO | tuple[str, int], value: float | None = None) -> EsmcModel:
+        """Consume one epoch: its pair ao(t+1) and its value v(t+1).
+
+        Counts ao(t+1) after each context c^h(t) of the current history and
+        adds v(t+1) to the record of ao(t+1)'s gait in those contexts; then
+        ao(t+1) joins the history.
+
+        Parameters
+        ----------
+        ao : AO or (str, int)
+            The epoch's gait and packed feature bits.
+        value : float or None
+            The epoch's value v (unitless, at most 0 in the paper); None for an
+            epoch without one: its pair is counted, no value is recorded.
+
+        Returns
+        -------
+        self
+        """
+        self._ensure_state()
+        self._step(self._check_ao(ao), self._check_value(value))
+        return self
+
+    def observe(self, gait: str, levels: Sequence[int] | np.ndarray, value: float | None = None) -> EsmcModel:
+        """:meth:`update` from a gait and the epoch's feature levels of shape (n_features,)."""
+        levels = np.asarray(levels)
+        if levels.shape != (self.n_features,):
+            raise EsmcError(f"expected {self.n_features} feature levels, got shape {levels.shape}")
+        return self.update(AO.from_levels(gait, levels), value)
+
+    def reset_history(self) -> EsmcModel:
+        """Mark a break in the stream: the next epoch continues no context.
+
+        Call it after a tumble and reset, or where epochs were discarded. The
+        learned counts and values stay; only the history and the last value
+        are cleared.
+        """
+        self._ensure_state()
+        self.history_ = ()
+        self.last_value_ = None
+        return self
+
+    def partial_fit(self, aos: Sequence[Any], values: Sequence[float] | np.ndarray | None = None,
+                    breaks: Sequence[int] | np.ndarray | None = None) -> EsmcModel:
+        """Consume a chunk of the stream, continuing the current history.
+
+        Parameters
+        ----------
+        aos : sequence of AO, length n_epochs
+            The pairs in the order they were experienced.
+        values : array-like of shape (n_epochs,), optional
+            v of each epoch (unitless; the value of epoch i belongs to
+            ``aos[i]``). A None entry marks an epoch without a value (its pair
+            is counted, no value recorded); ``values=None``: count pairs only.
+        breaks : array-like of int, or of bool with shape (n_epochs,), optional
+            Epochs that start a new stretch: the history is cleared before
+            epoch i is consumed (as :meth:`reset_history`). A boolean mask
+            marks those epochs with True.
+
+        Returns
+        -------
+        self
+        """
+        self._ensure_state()
+        aos = [self._check_ao(ao) for ao in aos]
+        n = len(aos)
+        if values is None:
+            vals: list[float | None] = [None] * n
+        else:
+            if isinstance(values, np.ndarray) and values.ndim != 1:
+                raise EsmcError(f"expected values of shape (n_epochs,), got shape {values.shape}")
+            vals = [self._check_value(v) for v in values]
+            if len(vals) != n:
+                raise EsmcError(f"got {n} pairs but {len(vals)} values; each epoch needs one value")
+        starts = self._break_set(breaks, n)
+        for i, (ao, value) in enumerate(zip(aos, vals)):
+            if i in starts:
+                self.reset_history()
+            self._step(ao, value)
+        return self
+
+    @staticmethod
+    def _break_set(breaks: Sequence[int] | np.ndarray | None, n: int) -> set[int]:
+        if breaks is None:
+            return set()
+        arr = np.asarray(breaks)
+        if arr.dtype == bool:
+            if arr.shape != (n,):
+                raise EsmcError(f"a boolean breaks mask must have shape ({n},), got {arr.shape}")
+            return set(np.flatnonzero(arr).tolist())
+        if arr.size == 0:
+            return set()
+        if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
+            raise EsmcError(f"breaks must be epoch indices (ints) or a boolean mask, got {breaks!r}")
+        if arr.min() < 0 or arr.max() >= n:
+            raise EsmcError(f"break indices must lie in [0, {n}), got {arr.min()}..{arr.max()}")
+        return set(arr.tolist())
+
+    def fit(self, aos: Sequence[Any], values: Sequence[float] | np.ndarray | None = None,
+            breaks: Sequence[int] | np.ndarray | None = None) -> EsmcModel:
+        """Learn from a whole logged run, forgetting anything learned before.
+
+        Same parameters as :meth:`partial_fit`. The result equals a fresh
+        model fed ``update(aos[i], values[i])`` epoch by epoch with
+        ``reset_history()`` before each break.
+        """
+        self._init_state()
+        return self.partial_fit(aos, values, breaks)
+
+    # -- queries --------------------------------------------------------------
+
+    def _longest_h(self, hist: tuple[AO, ...]) -> int | None:
+        for h in range(min(len(hist), self.max_history + 1) - 1, -1, -1):
+            if hist[len(hist) - h - 1:] in self.transitions_[h]:
+                return h
+        return None
+
+    def transition_counts(self, history: Sequence[AO] | None = None, h: int | None = None) -> dict[AO, int]:
+        """Counts of each next pair after the context c^h of ``history``.
+
+        Parameters
+        ----------
+        history : sequence of AO, optional
+            Oldest first, the last one is ao(t); default: the model's own
+            :attr:`history_`.
+        h : int, optional
+            History length; default: the longest one whose context was seen.
+
+        Returns
+        -------
+        dict
+            next AO -> count; empty when the context was never seen (or the
+            history is shorter than h + 1).
+        """
+        hist = self._check_history(history)
+        h = self._longest_h(hist) if h is None else self._check_h(h)
+        if h is None or len(hist) < h + 1:
+            return {}
+        return dict(self.transitions_[h].get(hist[len(hist) - h - 1:], {}))
+
+    def next_distribution(self, history: Sequence[AO] | None = None, h: int | None = None) -> dict[AO, float]:
+        """P^h(ao(t+1) | c^h(t)): the probability of each next pair seen after the context.
+
+        Same parameters as :meth:`transition_counts`. Returns next AO ->
+        probability, most probable first (ties by gait, then bits); the
+        probabilities sum to 1, or the dict is empty when the context was never
+        seen. Pairs never seen after the context are left out (probability 0).
+        """
+        counts = self.transition_counts(history, h)
+        total = sum(counts.values())
+        ranked = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+        return {ao: c / total for ao, c in ranked}
+
+    def most_likely_next(self, history: Sequence[AO] | None = None, h: int | None = None) -> AO | None:
+        """The most frequent next pair after the context, or None when it was never seen.
+
+        Ties go to the smallest (gait, bits), so the answer does not depend
+        on the order in which the experience came.
+        """
+        dist = self.next_distribution(history, h)
+        return next(iter(dist), None)
+
+    def action_values(self, history: Sequence[AO] | None = None, h: int = 0) -> dict[str, ActionRecord]:
+        """The value record of every action tried after the context c^h: gait -> (n, mean)."""
+        hist = self._check_history(history)
+        h = self._check_h(h)
+        if len(hist) < h + 1:
+            return {}
+        records = self.values_[h].get(hist[len(hist) - h - 1:], {})
+        return {g: ActionRecord(n, s / n) for g, (n, s) in sorted(records.items())}
+
+    def expected_values(self, history: Sequence[AO] | None = None,
+                        actions: Iterable[str] | None = None) -> dict[str, Expected | None]:
+        """Each action's recorded mean value, from the longest matching history that tried it.
+
+        For each action, h runs from the longest the history allows down to
+        0; the first context c^h(t) in which the action was taken (with a
+        value) gives its mean. This is what the paper's action selection
+        needs; it then fills in the None entries itself (random values, or the
+        last epoch's value for the most recent action, see :attr:`last_value_`).
+
+        Parameters
+        ----------
+        history : sequence of AO, optional
+            Oldest first, the last one is ao(t); default: :attr:`history_`.
+        actions : iterable of str, optional
+            The gaits to evaluate, e.g. the repertoire; default: every gait the
+            model has a value for, sorted.
+
+        Returns
+        -------
+        dict
+            gait -> :class:`Expected` (value, h, n), or None when the action was
+            never taken in any matching context. In the order of ``actions``.
+        """
+        hist = self._check_history(history)
+        if actions is None:
+            actions = sorted({g for table in self.values_ for recs in table.values() for g in recs})
+        out: dict[str, Expected | None] = {}
+        top = min(len(hist), self.max_history + 1) - 1
+        records = [self.values_[h].get(hist[len(hist) - h - 1:], {}) for h in range(top, -1, -1)]
+        for gait in actions:
+            out[gait] = None
+            for h, recs in zip(range(top, -1, -1), records):
+                rec = recs.get(gait)
+                if rec is not None:
+                    out[gait] = Expected(rec[1] / rec[0], h, rec[0])
+                    break
+        return out
+
+    def n_contexts(self, h: int | None = None) -> int:
+        """How many distinct contexts are stored, of length h or (default) of all lengths."""
+        self._ensure_state()
+        if h is None:
+            return sum(len(t) for t in self.transitions_)
+        return len(self.transitions_[self._check_h(h)])
+
+    def contexts(self, h: int) -> list[Context]:
+        """The contexts of length h seen so far (tuples of h + 1 AO, oldest first), in order of first sight."""
+        self._ensure_state()
+        return list(self.transitions_[self._check_h(h)])
+
+    def state_equal(self, other: EsmcModel) -> bool:
+        """Whether two models learned exactly the same: parameters, counts, value sums, history, last value."""
+        for model in (self, other):
+            model._ensure_state()
+        return (self.get_params() == other.get_params() and self.transitions_ == other.transitions_
+                and self.values_ == other.values_ and self.history_ == other.history_
+                and self.last_value_ == other.last_value_ and self.n_updates_ == other.n_updates_)
+
+    # -- file format ----------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model as the JSON document :meth:`save` writes (plain lists, ints, floats, str)."""
+        self._ensure_state()
+        index: dict[AO, int] = {}
+
+        def ref(ao: AO) -> int:
+            return index.setdefault(ao, len(index))
+
+        levels = []
+        for h in range(self.max_history + 1):
+            rows = []
+            for context, nexts in self.transitions_[h].items():
+                row: dict[str, Any] = {
+                    "context": [ref(a) for a in context],
+                    "next": [[ref(a), c] for a, c in nexts.items()],
+                }
+                recs = self.values_[h].get(context)
+                if recs:
+                    row["values"] = [[g, n, s] for g, (n, s) in recs.items()]
+                rows.append(row)
+            levels.append(rows)
+        history = [ref(a) for a in self.history_]
+        return {
+            "format": FORMAT_NAME,
+            "format_version": FORMAT_VERSION,
+            "params": self.get_params(),
+            "pairs": [[a.gait, a.bits] for a in index],
+            "history": history,
+            "last_value": self.last_value_,
+            "n_updates": self.n_updates_,
+            "levels": levels,
+        }
+
+    @classmethod
+    def from_dict(cls, doc: Any, path: str | os.PathLike[str] | None = None) -> EsmcModel:
+        """The model from a document written by :meth:`to_dict`; :class:`EsmcError` if it is not one."""
+        try:
+            return cls._from_dict(doc, path)
+        except EsmcError:
+            raise
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as err:
+            # The checks below name the usual problems; this catches the shapes they did not foresee.
+            raise EsmcError(f"not a valid eSMC model file: {type(err).__name__}: {err}", path) from err
+
+    @classmethod
+    def _from_dict(cls, doc: Any, path: str | os.PathLike[str] | None) -> EsmcModel:
+        def fail(problem: str) -> EsmcError:
+            return EsmcError(problem, path)
+
+        def is_int(x: Any) -> bool:
+            return isinstance(x, int) and not isinstance(x, bool)
+
+        def field(obj: dict, key: str, kind: type, where: str) -> Any:
+            if key not in obj:
+                raise fail(f"{where} has no field {key!r}")
+            if not isinstance(obj[key], kind):
+                raise fail(f"{key!r} in {where} must be a {kind.__name__}, got {type(obj[key]).__name__}")
+            return obj[key]
+
+        def entry_of(item: Any, size: int, what: str) -> list:
+            if not isinstance(item, list) or len(item) != size:
+                raise fail(f"each {what} must be a list of {size}, got {item!r}")
+            return item
+
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT_NAME:
+            raise fail(f"not an eSMC model file (expected a JSON object with \"format\": \"{FORMAT_NAME}\")")
+        version = doc.get("format_version")
+        if version != FORMAT_VERSION:
+            raise fail(f"eSMC model file format version {version!r} is not supported "
+                       f"(this puppy-smc reads version {FORMAT_VERSION}); "
+                       "rebuild the model from the run with EsmcModel.fit")
+        params = field(doc, "params", dict, "the file")
+        if set(params) != {"max_history", "n_features"}:
+            raise fail(f"\"params\" must hold exactly max_history and n_features, got {params!r}")
+        model = cls(**params)
+        try:
+            model._init_state()
+        except EsmcError as err:
+            raise fail(f"bad params: {err.problem}") from None
+
+        pairs = []
+        for item in field(doc, "pairs", list, "the file"):
+            entry_of(item, 2, "entry of \"pairs\" ([gait, bits])")
+            try:
+                pairs.append(model._check_ao(tuple(item)))
+            except EsmcError as err:
+                raise fail(f"bad pair {item!r}: {err.problem}") from None
+        if len(set(pairs)) != len(pairs):
+            raise fail("\"pairs\" lists a pair twice")
+
+        def deref(i: Any) -> AO:
+            if not is_int(i) or not 0 <= i < len(pairs):
+                raise fail(f"pair index {i!r} out of range [0, {len(pairs)})")
+            return pairs[i]
+
+        levels = field(doc, "levels", list, "the file")
+        if len(levels) != model.max_history + 1:
+            raise fail(f"\"levels\" must be a list of max_history + 1 = {model.max_history + 1} lists")
+        for h, rows in enumerate(levels):
+            if not isinstance(rows, list):
+                raise fail(f"levels[{h}] must be a list of contexts")
+            for j, row in enumerate(rows):
+                where = f"levels[{h}][{j}]"
+                if not isinstance(row, dict):
+                    raise fail(f"{where} must be an object {{context, next, values}}, got {row!r}")
+                context = tuple(deref(i) for i in field(row, "context", list, where))
+                if len(context) != h + 1:
+                    raise fail(f"a context of levels[{h}] must hold {h + 1} pairs, got {len(context)}")
+                if context in model.transitions_[h]:
+                    raise fail(f"levels[{h}] lists a context twice")
+                nexts: dict[AO, int] = {}
+                for entry in field(row, "next", list, where):
+                    ref, count = entry_of(entry, 2, f"next-pair count of levels[{h}] ([pair, count])")
+                    ao = deref(ref)
+                    if not is_int(count) or count < 1 or ao in nexts:
+                        raise fail(f"bad next-pair count {entry!r} in levels[{h}]")
+                    nexts[ao] = count
+                if not nexts:
+                    raise fail(f"a context of levels[{h}] has no next pairs")
+                model.transitions_[h][context] = nexts
+                recs: dict[str, list] = {}
+                for entry in field(row, "values", list, where) if "values" in row else []:
+                    gait, n, total = entry_of(entry, 3, f"value record of levels[{h}] ([gait, n, sum])")
+                    if (not isinstance(gait, str) or gait in recs or not is_int(n) or n < 1
+                            or isinstance(total, bool) or not isinstance(total, (int, float))
+                            or not math.isfinite(total)):
+                        raise fail(f"bad value record {entry!r} in levels[{h}]; expected [gait, n >= 1, sum]")
+                    tried = sum(c for a, c in nexts.items() if a.gait == gait)
+                    if n > tried:
+                        raise fail(f"value record {entry!r} in levels[{h}] counts more epochs than the "
+                                   f"{tried} in which {gait!r} followed the context")
+                    recs[gait] = [n, float(total)]
+                if recs:
+                    model.values_[h][context] = recs
+
+        history = tuple(deref(i) for i in field(doc, "history", list, "the file"))
+        if len(history) > model.max_history + 1:
+            raise fail(f"\"history\" holds {len(history)} pairs, more than max_history + 1")
+        if "last_value" not in doc:
+            raise fail("the file has no field 'last_value'")
+        last_value = doc["last_value"]
+        if last_value is not None and (isinstance(last_value, bool) or not isinstance(last_value, (int, float))
+                                       or not math.isfinite(last_value)):
+            raise fail(f"\"last_value\" must be a finite number or null, got {last_value!r}")
+        n_updates = field(doc, "n_updates", int, "the file")
+        if not is_int(n_updates) or n_updates < len(history):
+            raise fail(f"\"n_updates\" must be an int >= the history's length, got {n_updates!r}")
+        model.history_ = history
+        model.last_value_ = None if last_value is None else float(last_value)
+        model.n_updates_ = n_updates
+        return model
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the model to ``path`` as JSON (gzip-compressed when the name ends in ``.gz``).
+
+        The document (format version 1)::
+
+            {"format": "puppy-esmc", "format_version": 1,
+             "params": {"max_history": H, "n_features": F},
+             "pairs": [[gait, bits], ...],        # every pair the model refers to
+             "history": [i, ...],                 # history_, oldest first, indexes into pairs
+             "last_value": v or null,
+             "n_updates": int,
+             "levels": [                          # one list per h = 0 .. H
+               [{"context": [i, ...],             # h + 1 pair indexes, oldest first
+                 "next": [[i, count], ...],       # counts of the next pair
+                 "values": [[gait, n, sum], ...]  # optional: value records
+                }, ...], ...]}
+
+        Floats are written in their shortest exact decimal form, so loading
+        gives back the very same sums. The file is written to a temporary
+        name and renamed, so a crash never leaves half a model.
+
+        Returns
+        -------
+        Path
+            The path written.
+
+        Raises
+        ------
+        EsmcError
+            When the file cannot be written (e.g. its folder does not exist).
+        """
+        path = Path(path)
+        data = orjson.dumps(self.to_dict())
+        if path.name.endswith(".gz"):
+            # mtime=0: the same model always gives the same bytes.
+            data = gzip.compress(data, mtime=0)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        except OSError as err:
+            raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)
+        except OSError as err:
+            Path(tmp).unlink(missing_ok=True)
+            raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> EsmcModel:
+        """Read a model written by :meth:`save` (plain or gzip-compressed JSON).
+
+        Raises
+        ------
+        EsmcError
+            When the file is missing, unreadable, of another format version, or
+            malformed in any way.
+        """
+        try:
+            data = Path(path).read_bytes()
+        except OSError as err:
+            raise EsmcError(f"cannot read the eSMC model file: {err.strerror or err}", path) from err
+        if data[:2] == _GZIP_MAGIC:
+            try:
+                data = gzip.decompress(data)
+            except (OSError, EOFError, ValueError) as err:
+                raise EsmcError(f"corrupt gzip data: {err}", path) from err
+        try:
+            doc = orjson.loads(data)
+        except orjson.JSONDecodeError as err:
+            raise EsmcError(f"not an eSMC model file (not JSON: {err})", path) from err
+        return cls.from_dict(doc, path)
+
+
+__all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
+           "ao_pairs", "pack_bits", "unpack_bits"]
