@@ -221,7 +221,7 @@ class PuppySim:
         self._hip_target = np.zeros(len(LEGS))
         self._noise_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[1])
         si = self.puppy.sensor_index
-        self._sensor_cols = {n: si[n] for n in SENSOR_NAMES}
+        self._sensor_cols = {n: si[n] for n in SENSOR_NAMES if n in si}  # the feet come from foot_pressures
         self._truth_cols = {n: si[n] for n in TRUTH_NAMES if n in si}
         self._sample_rows = slice(0, self._nstep, self._steps_per_sample)
         # Single-threaded (nthread=0): one run per process; parallelism is
@@ -283,6 +283,8 @@ class PuppySim:
         """Run one epoch and package it (without tumble/reflex handling: see ``run_epochs``)."""
         rows, targets = self.step_epoch(gait)
         sensors = {n: rows[:, c].copy() for n, c in self._sensor_cols.items()}
+        sensors.update(self.puppy.foot_pressures(rows))
+        sensors = {n: sensors[n] for n in SENSOR_NAMES}
         for n, std in self.config.noise_std.items():
             if std > 0:
                 sensors[n] += self._noise_rng.normal(0.0, std, EPOCH_SAMPLES)
