@@ -64,13 +64,12 @@ class PuppyModel:
             name, adr, dim = m.sensor(i).name, int(m.sensor_adr[i]), int(m.sensor_dim[i])
             names = [name] if dim == 1 else [f"{name}_{s}" for s in _SUFFIXES[dim]]
             self.sensor_index.update({n: adr + k for k, n in enumerate(names)})
-        # Foot pressure is not one sensor value: it is the vertical part of a
-        # 3-D force (see the robot file), made by foot_pressures().
+        # Foot pressure is the vertical part of a 3-D net contact force (see
+        # the robot file), made by foot_pressures().
         self.foot_force_columns = {}
         for leg in LEGS:
-            force = [self.sensor_index.pop(f"foot_{leg}_force_{c}") for c in "xyz"]
-            up = [self.sensor_index.pop(f"foot_{leg}_up_{c}") for c in "xyz"]
-            self.foot_force_columns[f"foot_{leg}"] = (np.array(force), np.array(up))
+            force = [self.sensor_index.pop(f"foot_{leg}_{c}") for c in "xyz"]
+            self.foot_force_columns[f"foot_{leg}"] = force[2]
         needed = [n for n in SENSOR_NAMES + TRUTH_NAMES
                   if not n.startswith("hip_target_") and n not in self.foot_force_columns]
         missing = [n for n in needed if n not in self.sensor_index]
@@ -87,13 +86,10 @@ class PuppyModel:
         """Foot pressure channels (N) from rows of sensordata, shape (n, nsensordata).
 
         The support the ground gives each foot: the vertical component of the
-        force between foot and tibia, clipped at 0 (a foot cannot be pulled).
+        net contact force on the foot (MuJoCo reports the force the foot
+        exerts, hence the sign), clipped at 0 (a foot cannot be pulled).
         """
-        out = {}
-        for name, (force, up) in self.foot_force_columns.items():
-            vertical = -np.einsum("ij,ij->i", sensordata[:, force], sensordata[:, up])
-            out[name] = np.maximum(vertical, 0.0)
-        return out
+        return {name: np.maximum(-sensordata[:, z], 0.0) for name, z in self.foot_force_columns.items()}
 
     def _depth_below_trunk(self, qpos: np.ndarray) -> float:
         """How far the robot's lowest point lies below the trunk origin in pose ``qpos``, m."""

@@ -58,9 +58,10 @@
     <default class="foot">
       <!-- the foot cylinder lies across the leg (axis along y); its width
            gives each foot some resistance to rolling sideways -->
-      <geom type="cylinder" size="0.01 0.0085" zaxis="0 1 0" mass="0.002" rgba="0.2 0.2 0.2 1"/>
-      <!-- where the foot's force sensor sits -->
-      <site type="sphere" size="0.003" rgba="1 0 0 0.3"/>
+      <geom type="cylinder" size="0.01 0.0085" pos="0.003 0 -0.052" zaxis="0 1 0" mass="0.002"
+            rgba="0.2 0.2 0.2 1"/>
+      <!-- marks the foot (the pressure sensor is the foot geom's contact sensor) -->
+      <site type="cylinder" size="0.013 0.011" pos="0.003 0 -0.052" zaxis="0 1 0" rgba="1 0 0 0.3"/>
     </default>
   </default>
 
@@ -86,10 +87,8 @@
         <body name="tibia_fl" pos="0 0 -0.05">
           <joint name="knee_fl" class="knee"/>
           <geom name="tibia_fl" class="tibia"/>
-          <body name="foot_fl" pos="0.003 0 -0.052">
-            <geom name="foot_fl" class="foot"/>
-            <site name="foot_fl" class="foot"/>
-          </body>
+          <geom name="foot_fl" class="foot"/>
+          <site name="foot_fl" class="foot"/>
         </body>
       </body>
       <body name="femur_fr" pos="0.07 -0.043 0">
@@ -98,10 +97,8 @@
         <body name="tibia_fr" pos="0 0 -0.05">
           <joint name="knee_fr" class="knee"/>
           <geom name="tibia_fr" class="tibia"/>
-          <body name="foot_fr" pos="0.003 0 -0.052">
-            <geom name="foot_fr" class="foot"/>
-            <site name="foot_fr" class="foot"/>
-          </body>
+          <geom name="foot_fr" class="foot"/>
+          <site name="foot_fr" class="foot"/>
         </body>
       </body>
       <body name="femur_hl" pos="-0.07 0.043 0">
@@ -110,10 +107,8 @@
         <body name="tibia_hl" pos="0 0 -0.05">
           <joint name="knee_hl" class="knee"/>
           <geom name="tibia_hl" class="tibia"/>
-          <body name="foot_hl" pos="0.003 0 -0.052">
-            <geom name="foot_hl" class="foot"/>
-            <site name="foot_hl" class="foot"/>
-          </body>
+          <geom name="foot_hl" class="foot"/>
+          <site name="foot_hl" class="foot"/>
         </body>
       </body>
       <body name="femur_hr" pos="-0.07 -0.043 0">
@@ -122,10 +117,8 @@
         <body name="tibia_hr" pos="0 0 -0.05">
           <joint name="knee_hr" class="knee"/>
           <geom name="tibia_hr" class="tibia"/>
-          <body name="foot_hr" pos="0.003 0 -0.052">
-            <geom name="foot_hr" class="foot"/>
-            <site name="foot_hr" class="foot"/>
-          </body>
+          <geom name="foot_hr" class="foot"/>
+          <site name="foot_hr" class="foot"/>
         </body>
       </body>
     </body>
@@ -145,23 +138,16 @@
     <jointpos name="knee_fr" joint="knee_fr"/>
     <jointpos name="knee_hl" joint="knee_hl"/>
     <jointpos name="knee_hr" joint="knee_hr"/>
-    <!-- Foot pressure: the vertical part of the force between tibia and foot
-         (the force sensor, in the foot site's frame, projected on the world's
-         up axis as seen from that frame; collect.model combines them). Not a
-         touch sensor: touch adds up the
-         normal forces of every contact in its volume, and on the bumpy
-         height field a foot wedged between prisms takes large opposing
-         contact forces that cancel in the foot but add up in touch, reading
-         hundreds of newtons under a 0.8-kg robot. The foot's own 2 g weigh
-         0.02 N less than what the ground carries. -->
-    <force name="foot_fl_force" site="foot_fl"/>
-    <framezaxis name="foot_fl_up" objtype="body" objname="world" reftype="site" refname="foot_fl"/>
-    <force name="foot_fr_force" site="foot_fr"/>
-    <framezaxis name="foot_fr_up" objtype="body" objname="world" reftype="site" refname="foot_fr"/>
-    <force name="foot_hl_force" site="foot_hl"/>
-    <framezaxis name="foot_hl_up" objtype="body" objname="world" reftype="site" refname="foot_hl"/>
-    <force name="foot_hr_force" site="foot_hr"/>
-    <framezaxis name="foot_hr_up" objtype="body" objname="world" reftype="site" refname="foot_hr"/>
+    <!-- Foot pressure: the net contact force on each foot geom (vector sum,
+         world frame; collect.model takes its vertical part). Not a touch
+         sensor: touch adds up the normal forces of every contact in its
+         volume, and on the bumpy height field a foot wedged between prisms
+         takes large opposing contact forces that cancel in the foot but add
+         up in touch, reading hundreds of newtons under a 0.8-kg robot. -->
+    <contact name="foot_fl" geom1="foot_fl" data="force" reduce="netforce"/>
+    <contact name="foot_fr" geom1="foot_fr" data="force" reduce="netforce"/>
+    <contact name="foot_hl" geom1="foot_hl" data="force" reduce="netforce"/>
+    <contact name="foot_hr" geom1="foot_hr" data="force" reduce="netforce"/>
     <accelerometer name="acc" site="imu"/>
     <!-- ground truth -->
     <framepos name="pos" objtype="site" objname="imu"/>
