@@ -3,9 +3,9 @@
 ``collect_vs_rollout_ratio``: the collector's physics-step throughput
 (simulation, tumble and reflex handling, MCAP writing and ingest of a whole
 run) divided by the raw ``mujoco.rollout`` step rate of the same model under
-the same sequence of gaits in one call, both measured here. The two
-trajectories part after the first tumble or reflex, so the ratio can land
-a little above 1. ``collect_realtime_factor``: simulated seconds
+the same sequence of gaits in one call from the same settled start, both
+measured here. The two trajectories part after the first tumble or reflex
+(the raw rollout has no resets), so the ratio is approximate. ``collect_realtime_factor``: simulated seconds
 per wall-clock second of collection.
 """
 
@@ -23,7 +23,7 @@ import numpy as np
 from puppy_data.schema import EPOCH_DURATION_NS
 
 from collect.collector import SimRunSpec, collect_run
-from collect.runner import PuppySim, rate_limit
+from collect.runner import PuppySim
 
 BENCH_GROUND = "foil"
 #: Long enough that setting the model up (compiling, settling) weighs little.
@@ -35,22 +35,18 @@ def _raw_rollout_steps_per_s(spec: SimRunSpec, gaits: list[str]) -> tuple[float,
     ``gaits`` epoch after epoch (the collected run's sequence), from the same
     start; and the number of steps. No sampling, events or files: the
     physics alone."""
-    sim = PuppySim(spec.ground, seed=spec.seeds()[0])
+    sim = PuppySim(spec.ground, seed=spec.seeds()[0])  # put down and settled, as the collector starts
     m = sim.model
-    t_s = np.arange(int(round(EPOCH_DURATION_NS * 1e-9 / m.opt.timestep))) * m.opt.timestep
     previous = np.zeros(len(sim.puppy.hip_actuators))
     epochs = []
     for gait in gaits:
-        epochs.append(rate_limit(sim.gaits[gait].targets(t_s), previous, sim.puppy.hip_max_speed_rad_s * m.opt.timestep))
+        epochs.append(sim.hip_targets(gait, previous))
         previous = epochs[-1][-1]
     control = np.zeros((1, sum(len(e) for e in epochs), m.nu))
     control[0][:, sim.puppy.hip_actuators] = np.concatenate(epochs)
-    data = mujoco.MjData(m)
-    state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-    mujoco.mj_getState(m, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     rollout = mujoco.rollout.Rollout(nthread=0)
     start = time.perf_counter()
-    rollout.rollout([m], [data], state[None], control)
+    rollout.rollout([m], [mujoco.MjData(m)], sim.state[None], control)
     return control.shape[1] / (time.perf_counter() - start), control.shape[1]
 
 

@@ -249,6 +249,11 @@ class PuppySim:
             state, _ = self._rollout.rollout(m, d, self._state[None], np.zeros((1, steps, m.nu)))
             self._state[:] = state[0, -1]
 
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the full physics state now (``mjSTATE_FULLPHYSICS``)."""
+        return self._state.copy()
+
     def pose(self) -> tuple[float, float, float, float]:
         """Trunk (x, y) in m, heading yaw in rad, and the up axis' z component, now."""
         nq = self.model.nq
@@ -260,11 +265,16 @@ class PuppySim:
 
     # -- physics -----------------------------------------------------------
 
-    def hip_targets(self, gait: str) -> np.ndarray:
-        """The (1000, 4) rate-limited hip targets of one epoch of ``gait``, rad, from phase 0."""
+    def hip_targets(self, gait: str, start: np.ndarray | None = None) -> np.ndarray:
+        """The (1000, 4) rate-limited hip targets of one epoch of ``gait``, rad, from phase 0.
+
+        The limiter starts from ``start`` (rad, one per hip), by default the
+        last target sent.
+        """
         if gait not in self.gaits:
             raise GaitError(f"unknown gait {gait!r}; the repertoire has {', '.join(self.gaits)}")
-        return rate_limit(self.gaits[gait].targets(self._t_s), self._hip_target, self._max_step)
+        start = self._hip_target if start is None else start
+        return rate_limit(self.gaits[gait].targets(self._t_s), start, self._max_step)
 
     def step_epoch(self, gait: str) -> tuple[np.ndarray, np.ndarray]:
         """Run one epoch of ``gait``; return the 100 sensor rows (100, nsensordata)
