@@ -88,7 +88,8 @@ SAMPLES_SCHEMA = pa.schema(
 EPOCHS_SCHEMA = pa.schema(
     [("run_id", pa.string()), ("epoch", pa.int32()), ("t_start_ns", pa.int64()), ("n_samples", pa.int32()),
      ("gait", pa.string()), ("tumbled", pa.bool_()), ("reset", pa.bool_()), ("reflex", pa.bool_()),
-     ("discarded", pa.bool_())]
+     ("discarded", pa.bool_()), ("value", pa.float64()), ("value_tumbled", pa.float64()),
+     ("irregularity", pa.float64()), ("speed", pa.float64())]
 )
 
 

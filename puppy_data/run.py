@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .schema import (
+    EPOCH_SAMPLES,
     SAMPLE_PERIOD_NS,
     SAMPLE_RATE_HZ,
     SENSOR_NAMES,
@@ -21,6 +22,7 @@ from .schema import (
     EventKind,
     RunMeta,
 )
+from .value import VALUE_CHANNELS, ValueFunction
 
 #: Epoch flags, one boolean column each in the epochs table, set by the event
 #: of the same name.
@@ -129,8 +131,39 @@ class Run:
         frame.update(self.channels)
         return pd.DataFrame(frame)
 
+    def epoch_arrays(self, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """Per channel, the samples of each epoch as a row: shape (n_epochs, 100).
+
+        Rows follow the epoch starts in time order; an epoch with other than
+        100 samples gets a row of NaN.
+        """
+        starts = self.epoch_starts()
+        epoch_of_sample = self.sample_epochs()
+        counts = np.bincount(epoch_of_sample[epoch_of_sample >= 0],
+                             minlength=max((e.epoch for e in starts), default=-1) + 1)
+        first = np.searchsorted(self.t_ns, np.array([e.t_ns for e in starts], dtype=np.int64))
+        complete = np.array([counts[e.epoch] == EPOCH_SAMPLES for e in starts], dtype=bool)
+        # Samples are in time order, so a complete epoch is the 100 samples from its start.
+        index = np.where(complete[:, None], first[:, None] + np.arange(EPOCH_SAMPLES), 0)
+        out = {}
+        for name in names:
+            rows = self.channels[name][index] if self.n_samples else np.full(index.shape, np.nan)
+            rows[~complete] = np.nan
+            out[name] = rows
+        return out
+
+    def value_function(self) -> ValueFunction:
+        """The value function the run was recorded with (its parameters), else the paper's."""
+        recorded = self.meta.parameters.get("value_function")
+        return ValueFunction.from_dict(recorded) if recorded else ValueFunction()
+
     def epochs(self) -> pd.DataFrame:
-        """The epochs table: one row per epoch start, with its gait and flags."""
+        """The epochs table: one row per epoch start, with its gait, flags and value.
+
+        The value columns (``value``, ``value_tumbled``, ``irregularity``,
+        ``speed``; see :mod:`puppy_data.value`) are NaN where the run has no
+        global coordinates (no truth channels) or the epoch is incomplete.
+        """
         starts = self.epoch_starts()
         epoch_of_sample = self.sample_epochs()
         counts = np.bincount(epoch_of_sample[epoch_of_sample >= 0],
@@ -145,6 +178,10 @@ class Run:
         flagged = {kind: {e.epoch for e in self.events if e.kind is kind} for kind in EPOCH_FLAGS}
         for kind in EPOCH_FLAGS:
             rows[_FLAG_COLUMNS[kind]] = np.array([e.epoch in flagged[kind] for e in starts], dtype=bool)
+        names = VALUE_CHANNELS if self.has_truth else VALUE_CHANNELS[:5]
+        value = self.value_function().components(self.epoch_arrays(names))
+        rows.update({"value": value["value"], "value_tumbled": value["tumbled"],
+                     "irregularity": value["irregularity"], "speed": value["speed"]})
         return pd.DataFrame(rows)
 
     # -- checks ----------------------------------------------------------------

@@ -1,0 +1,178 @@
+"""The robot's internal value of an epoch (Hoffmann et al. 2012, Section 3.4).
+
+    v(t) = -tumbled - 0.4 * irregularity + 0.1 * speed - 0.1
+
+computed from one 2-s epoch (100 samples at 50 Hz) as follows.
+
+``tumbled`` (0 or 1)
+    1 when the mean of ``acc_z`` over the epoch's last second is below
+    0.15 g: upright the accelerometer reads about +1 g on Z, on its side
+    about 0, on its back about -1 g. This is the very test the simulator's
+    runner uses for its TUMBLE events (``collect.runner`` takes its defaults
+    from here), so with default settings ``tumbled`` equals the epoch's
+    tumble flag.
+``irregularity`` (in [0, 1])
+    How much the knee pattern of the second gait period (samples 50..99)
+    differs from that of the first (samples 0..49). With x1 and x2 the four
+    knee angles over each period (4 x 50 values each) and m each knee's mean
+    over the whole epoch::
+
+        irregularity = |x2 - x1| / (|x1 - m| + |x2 - m|)
+
+    (Euclidean norms). It is 0 for identical periods and, by the triangle
+    inequality, never above 1 (reached when the second period mirrors the
+    first about the mean); it does not depend on the knees' amplitude. An
+    epoch whose knees do not move at all counts as regular (0).
+``speed`` (in [0, 1])
+    The trunk's horizontal velocity from its global coordinates (the truth
+    channels ``pos_x``, ``pos_y``): the straight-line distance from the
+    epoch's first to its last sample over the 1.98 s between them, divided
+    by ``speed_max_m_s`` and clipped to 1. The default 0.25 m/s is about the
+    fastest this robot model walks: on foil the fastest gait
+    (``bound_forwards``) covers at most 0.24 m/s over an epoch.
+
+So v lies in [-1.5, 0]: 0 only for a perfectly regular epoch at full speed,
+-0.1 for a regular epoch standing still, below -1 after a tumble.
+
+Runs without global coordinates (most real-robot logs) have no speed and
+hence no value (NaN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from .schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS
+
+#: Standard gravity, m/s^2 (MuJoCo's default gravity, too).
+STANDARD_GRAVITY_M_S2 = 9.81
+#: The tumble test's defaults (see the module docstring).
+TUMBLE_ACC_Z_MAX_G = 0.15
+TUMBLE_WINDOW_S = 1.0
+
+KNEES = tuple(f"knee_{leg}" for leg in LEGS)
+#: The channels the value is computed from.
+VALUE_CHANNELS = (*KNEES, "acc_z", "pos_x", "pos_y")
+
+_PERIOD = EPOCH_SAMPLES // 2
+
+
+def tumbled_from_acc_z(acc_z_window_mean: np.ndarray | float, *,
+                       acc_z_max_g: float = TUMBLE_ACC_Z_MAX_G,
+                       gravity_m_s2: float = STANDARD_GRAVITY_M_S2) -> np.ndarray:
+    """Whether the robot lies tipped over, from the mean ``acc_z`` (m/s^2) of an epoch's last part."""
+    return np.asarray(acc_z_window_mean) < acc_z_max_g * gravity_m_s2
+
+
+@dataclass(frozen=True)
+class ValueFunction:
+    """v = -tumble_weight * tumbled - irregularity_weight * irregularity + speed_weight * speed + offset.
+
+    The defaults are the paper's weights; see the module docstring for the
+    three components. All parameters are recorded with the runs that use them.
+
+    Parameters
+    ----------
+    tumble_weight, irregularity_weight, speed_weight, offset : float
+        Unitless; the paper's 1, 0.4, 0.1 and -0.1.
+    speed_max_m_s : float
+        Trunk speed (m/s) that counts as speed 1.
+    tumble_acc_z_max_g : float
+        Tumbled when the mean ``acc_z`` over the last ``tumble_window_s`` is below this many g.
+    tumble_window_s : float
+        The last part of the epoch the tumble test averages over, s.
+    """
+
+    tumble_weight: float = 1.0
+    irregularity_weight: float = 0.4
+    speed_weight: float = 0.1
+    offset: float = -0.1
+    speed_max_m_s: float = 0.25
+    tumble_acc_z_max_g: float = TUMBLE_ACC_Z_MAX_G
+    tumble_window_s: float = TUMBLE_WINDOW_S
+
+    def __post_init__(self) -> None:
+        if not self.speed_max_m_s > 0:
+            raise ValueError(f"speed_max_m_s must be > 0, got {self.speed_max_m_s!r}")
+        window = self.tumble_window_s * 1e9 / SAMPLE_PERIOD_NS
+        if not 1 <= round(window) <= EPOCH_SAMPLES:
+            raise ValueError(f"tumble_window_s must cover 1 to {EPOCH_SAMPLES} samples, got {self.tumble_window_s!r}")
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The lowest and the highest value the function can give."""
+        low = self.offset - abs(self.tumble_weight) - abs(self.irregularity_weight) - max(0.0, -self.speed_weight)
+        high = self.offset + max(0.0, self.speed_weight)
+        return low, high
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    def components(self, epochs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The value of each epoch and its three components.
+
+        Parameters
+        ----------
+        epochs : mapping of str to ndarray of shape (n_epochs, 100)
+            Per channel of :data:`VALUE_CHANNELS`, each epoch's 100 samples
+            (rad, m/s^2, m). NaN rows (incomplete epochs) give NaN.
+
+        Returns
+        -------
+        dict with ``tumbled`` (float 0/1), ``irregularity``, ``speed`` and
+        ``value``, each of shape (n_epochs,). Without ``pos_x``/``pos_y``,
+        ``speed`` and ``value`` are NaN.
+        """
+        missing = [c for c in VALUE_CHANNELS[:5] if c not in epochs]
+        if missing:
+            raise ValueError(f"the value needs the channels {missing}")
+        acc_z = np.asarray(epochs["acc_z"], dtype=np.float64)
+        if acc_z.ndim != 2 or acc_z.shape[1] != EPOCH_SAMPLES:
+            raise ValueError(f"expected arrays of shape (n_epochs, {EPOCH_SAMPLES}), got {acc_z.shape}")
+        n = acc_z.shape[0]
+        window = int(round(self.tumble_window_s * 1e9 / SAMPLE_PERIOD_NS))
+        acc_mean = acc_z[:, -window:].mean(axis=1)
+        tumbled = np.where(np.isnan(acc_mean), np.nan,
+                           tumbled_from_acc_z(acc_mean, acc_z_max_g=self.tumble_acc_z_max_g).astype(np.float64))
+
+        # Sums over the legs in leg order, so that one epoch and a table of
+        # epochs give bit-identical values (an online agent and a replay agree).
+        diff = first = second = 0.0
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite samples give a NaN value
+            for name in KNEES:
+                knee = np.asarray(epochs[name], dtype=np.float64)
+                mean = knee.mean(axis=1, keepdims=True)
+                a, b = knee[:, :_PERIOD], knee[:, _PERIOD:]
+                diff = diff + ((b - a) ** 2).sum(axis=1)
+                first = first + ((a - mean) ** 2).sum(axis=1)
+                second = second + ((b - mean) ** 2).sum(axis=1)
+        scale = np.sqrt(first) + np.sqrt(second)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            irregularity = np.where(scale > 0, np.minimum(np.sqrt(diff) / scale, 1.0), 0.0)
+        irregularity = np.where(np.isnan(scale), np.nan, irregularity)
+
+        if "pos_x" in epochs and "pos_y" in epochs:
+            x, y = np.asarray(epochs["pos_x"], np.float64), np.asarray(epochs["pos_y"], np.float64)
+            seconds = (EPOCH_SAMPLES - 1) * SAMPLE_PERIOD_NS * 1e-9
+            velocity = np.hypot(x[:, -1] - x[:, 0], y[:, -1] - y[:, 0]) / seconds
+            speed = np.minimum(velocity / self.speed_max_m_s, 1.0)
+        else:
+            speed = np.full(n, np.nan)
+        value = (-self.tumble_weight * tumbled - self.irregularity_weight * irregularity
+                 + self.speed_weight * speed + self.offset)
+        return {"tumbled": tumbled, "irregularity": irregularity, "speed": speed, "value": value}
+
+    def __call__(self, epoch: Mapping[str, np.ndarray]) -> float:
+        """The value of one epoch: per channel an array of its 100 samples."""
+        return float(self.components({k: np.asarray(v)[None, :] for k, v in epoch.items()})["value"][0])
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ValueFunction:
+        return cls(**{k: float(v) for k, v in d.items()})
+
+
+__all__ = ["STANDARD_GRAVITY_M_S2", "TUMBLE_ACC_Z_MAX_G", "TUMBLE_WINDOW_S", "VALUE_CHANNELS", "ValueFunction",
+           "tumbled_from_acc_z"]
