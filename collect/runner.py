@@ -32,6 +32,7 @@ from puppy_data.schema import (
     Event,
     EventKind,
 )
+from puppy_data.value import TUMBLE_ACC_Z_MAX_G, TUMBLE_WINDOW_S, tumbled_from_acc_z
 
 from collect.agents import Agent
 from collect.gaits import Gait, GaitError, load_gaits
@@ -51,6 +52,8 @@ class RunConfig:
         gravity). Upright, the mean is about +1 g (gait accelerations average
         out over a period); on the side about 0, upside down about -1 g.
         0.15 is the Webots supervisor's threshold on the up axis' z component.
+        The defaults are those of ``puppy_data.value``, so that the value's
+        ``tumbled`` component and the TUMBLE events agree.
     tumble_window_s
         The last part of the epoch the tumble test looks at (the paper's
         features use the last second, too).
@@ -75,18 +78,24 @@ class RunConfig:
         heading away from the wall); with its back to the wall, it walks
         away (``reflex_gait_away``). Turning away matters: a random agent
         mostly picks forward gaits and would walk straight back.
+    reflex_min_backup_m
+        A backup that took the robot less than this far from the wall (the
+        backup gait hardly moves on bumpy ground) is followed by a turn away
+        instead of another backup, so the robot never sits at a wall backing
+        up for ever.
     noise_std
         Optional Gaussian sensor noise: channel name -> standard deviation
         in the channel's unit (rad, N, m/s^2). Empty means no noise.
     """
 
-    tumble_acc_z_max_g: float = 0.15
-    tumble_window_s: float = 1.0
+    tumble_acc_z_max_g: float = TUMBLE_ACC_Z_MAX_G
+    tumble_window_s: float = TUMBLE_WINDOW_S
     tumble_up_z_max: float = 0.15
     discard_after_tumble: int = 2
     settle_s: float = 1.0
     reflex_wall_distance_m: float = 0.5
     reflex_backup_distance_m: float = 0.25
+    reflex_min_backup_m: float = 0.02
     reflex_gait_backup: str = "trot_backwards"
     reflex_gait_turn_left: str = "bound_left"
     reflex_gait_turn_right: str = "bound_right"
@@ -240,6 +249,7 @@ class PuppySim:
         """
         m, d = self.model, self._data
         mujoco.mj_resetData(m, d)
+        self._backup_from: float | None = None  # wall distance when the reflex last backed up
         d.qpos[:] = self.puppy.rest_qpos(x, y, yaw, roll, pitch)
         mujoco.mj_forward(m, d)
         mujoco.mj_getState(m, d, self._state, _STATE)
@@ -314,7 +324,8 @@ class PuppySim:
         acc_z = float(result.sensors["acc_z"][-window:].mean())
         q = [result.truth[f"quat_{c}"][-1] for c in "wxyz"]
         up_z = float(1 - 2 * (q[1] ** 2 + q[2] ** 2))
-        tumbled = acc_z < self.config.tumble_acc_z_max_g * float(np.linalg.norm(self.model.opt.gravity))
+        tumbled = bool(tumbled_from_acc_z(acc_z, acc_z_max_g=self.config.tumble_acc_z_max_g,
+                                          gravity_m_s2=float(np.linalg.norm(self.model.opt.gravity))))
         truth_tumbled = up_z < self.config.tumble_up_z_max
         return tumbled, {"acc_z_mean_m_s2": acc_z, "up_z": up_z, "truth_agrees": tumbled == truth_tumbled}
 
@@ -325,18 +336,23 @@ class PuppySim:
         walls = ((half - x, (1.0, 0.0)), (half + x, (-1.0, 0.0)), (half - y, (0.0, 1.0)), (half + y, (0.0, -1.0)))
         distance, (nx, ny) = min(walls)
         c = self.config
+        backed_up_from, self._backup_from = self._backup_from, None
         if distance >= c.reflex_wall_distance_m:
             return None
         hx, hy = np.cos(yaw), np.sin(yaw)
         facing = hx * nx + hy * ny > 0
+        # A backup that did not get the robot away from the wall (a gait that
+        # hardly moves on this ground) would be repeated for ever: turn instead.
+        stuck = backed_up_from is not None and distance < backed_up_from + c.reflex_min_backup_m
         if not facing:
             gait = c.reflex_gait_away
-        elif distance < c.reflex_backup_distance_m:
+        elif distance < c.reflex_backup_distance_m and not stuck:
             gait = c.reflex_gait_backup
+            self._backup_from = distance
         else:
             # the wall's normal left of the heading: turn right, and vice versa
             gait = c.reflex_gait_turn_right if hx * ny - hy * nx > 0 else c.reflex_gait_turn_left
-        return gait, {"wall_distance_m": float(distance), "facing_wall": bool(facing)}
+        return gait, {"wall_distance_m": float(distance), "facing_wall": bool(facing), "stuck": bool(stuck)}
 
 
 def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
@@ -349,7 +365,9 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
     the robot is put upright at the same x, y and heading; the next epoch
     carries a RESET event and it and the one after are DISCARDED. The
     agent's ``next_gait`` is called at the end of every epoch, before the
-    result is yielded. ``on_epoch`` (optional) is called with each result,
+    result is yielded; an agent with a ``decision_info()`` method (returning
+    a JSON-serialisable dict, or None) gets it logged as a DECISION event at
+    the epoch's last sample. ``on_epoch`` (optional) is called with each result,
     for progress.
     """
     if n_epochs < 0:
@@ -378,6 +396,9 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
             pending.append((EventKind.RESET, {"x_m": x, "y_m": y, "yaw_rad": yaw}))
             discard_left = config.discard_after_tumble
         gait = agent.next_gait(result)
+        decision = getattr(agent, "decision_info", None)
+        if decision is not None and (info := decision()) is not None:
+            result.events.append(Event(t_last, EventKind.DECISION, epoch, "", info))
         if on_epoch is not None:
             on_epoch(result)
         yield result

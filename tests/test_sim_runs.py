@@ -113,6 +113,18 @@ def test_near_a_wall_the_reflex_moves_the_robot_away_and_the_epoch_is_kept(dista
         assert first.truth["pos_x"][-1] < first.truth["pos_x"][0]  # moved away from the east wall
 
 
+def test_a_backup_that_gets_nowhere_is_followed_by_a_turn_away_from_the_wall():
+    # On styrofoam trot_backwards hardly moves: backing up alone kept a robot at this wall for ever.
+    sim = PuppySim("styrofoam", seed=0)
+    half = sim.arena.half_m
+    sim.put_down(half - 0.15, 7.0, -0.94)  # facing the east wall at 54 degrees, the wall to its left
+    results = list(run_epochs(sim, FixedAgent("crawl"), 8))
+    reflex = [next((e.info for e in r.events if e.kind == EventKind.REFLEX), None) for r in results]
+    assert results[0].gait == "trot_backwards" and not reflex[0]["stuck"]
+    assert reflex[1]["stuck"] and results[1].gait == "bound_right"  # turned away, not backed up again
+    assert half - results[-1].truth["pos_x"][-1] > 0.17  # and got away from the wall
+
+
 def test_far_from_the_walls_the_agent_chooses():
     sim = PuppySim("foil", seed=0)
     results = list(run_epochs(sim, FixedAgent("turn_left"), 2))
