@@ -17,6 +17,11 @@ from typing import TYPE_CHECKING, Protocol, Sequence
 
 import numpy as np
 
+from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, EsmcLearner
+from puppy_data.features import epoch_feature_vector
+from puppy_data.schema import EventKind
+from puppy_data.value import ValueFunction
+
 if TYPE_CHECKING:
     from collect.runner import EpochResult
 
@@ -66,3 +71,50 @@ class FixedAgent:
 
     def next_gait(self, result: "EpochResult") -> str:
         return self.gait
+
+
+class EsmcAgent:
+    """The paper's adaptive agent (Sections 3.3, 3.4): learns eSMCs online and
+    picks the gait with the best expected value.
+
+    A thin adapter from the runner's epochs to
+    :class:`puppy_data.esmc_agent.EsmcLearner`, which holds the model and the
+    action selection (so that replaying a logged run rebuilds the very same
+    model). After every epoch it computes the epoch's features and value
+    from the logged channels, lets the learner observe them and decide, and
+    keeps the decision for the run's DECISION event (:meth:`decision_info`).
+
+    Parameters
+    ----------
+    gaits : sequence of str
+        The repertoire.
+    seed : int
+        Seed of the learner's generator.
+    value_function : ValueFunction, optional
+        Default: the paper's.
+    calibration_epochs, max_history
+        Passed to the learner.
+    """
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4):
+        self.value_function = value_function or ValueFunction()
+        self.learner = EsmcLearner(
+            gaits, seed=seed, max_history=max_history, value_range=self.value_function.bounds,
+            calibration_epochs=calibration_epochs)
+        self._decision: dict | None = None
+
+    def first_gait(self) -> str:
+        return self.learner.decide().gait
+
+    def next_gait(self, result: "EpochResult") -> str:
+        value = self.value_function({**result.sensors, **result.truth})
+        self.learner.observe(result.gait, epoch_feature_vector(result.sensors), value,
+                             reset=result.has(EventKind.RESET), discarded=result.has(EventKind.DISCARDED))
+        decision = self.learner.decide()
+        self._decision = {"value": value, **decision.to_dict()}
+        return decision.gait
+
+    def decision_info(self) -> dict | None:
+        """How the last gait was chosen: the epoch's value and the decision (JSON-serialisable)."""
+        return self._decision

@@ -25,7 +25,12 @@ def register(subparsers) -> None:
     p.add_argument("--epochs", required=True, type=int, metavar="N", help="2-s epochs per run")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="collection seed (default 0)")
     p.add_argument("--jobs", type=int, default=1, metavar="J", help="runs simulated in parallel (default 1)")
-    p.add_argument("--agent", default="random", help="gait-choosing agent (default: random)")
+    p.add_argument("--agent", default="random", choices=("random", "esmc"),
+                   help="gait-choosing agent: random gaits (the paper's data collection) or the adaptive "
+                        "eSMC agent (the paper's Section 4.2); default random")
+    p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
+                   help="eSMC agent: random-gait epochs before the feature thresholds are fixed and "
+                        "learning starts (default 500)")
     p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
     p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
     p.add_argument("--noise", default="", metavar="PREFIX=STD,...",
@@ -48,8 +53,9 @@ def register(subparsers) -> None:
 
 def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
+    from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 
-    from collect.collector import AGENTS, SimRunSpec, collect_sim
+    from collect.collector import SimRunSpec, collect_sim
     from collect.gaits import load_gaits
     from collect.grounds import load_grounds
 
@@ -66,11 +72,14 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--epochs must be at least 1, got {args.epochs}")
     if args.jobs < 1:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
-    if args.agent not in AGENTS:
-        raise CollectError(None, f"unknown agent {args.agent!r}; choose from {', '.join(AGENTS)}")
+    if args.calibration_epochs is not None and args.agent != "esmc":
+        raise CollectError(None, "--calibration-epochs applies to --agent esmc only")
+    calibration = DEFAULT_CALIBRATION_EPOCHS if args.calibration_epochs is None else args.calibration_epochs
+    if calibration < 1:
+        raise CollectError(None, f"--calibration-epochs must be at least 1, got {calibration}")
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
-    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, noise=noise,
+    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, noise=noise, calibration_epochs=calibration,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]

@@ -18,19 +18,26 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import orjson
 
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
+from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 from puppy_data.runfile import RunWriter
 from puppy_data.schema import RunMeta, Source
+from puppy_data.value import ValueFunction
 
-from collect.agents import RandomAgent
+from collect.agents import EsmcAgent, RandomAgent
 from collect.gaits import load_gaits
 from collect.grounds import load_grounds
 from collect.runner import PuppySim, RunConfig, run_epochs
 
-#: Agents the collector can run, by command-line name.
-AGENTS = ("random",)
+#: Agents the collector can run, by command-line name: the paper's random
+#: gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2).
+AGENTS = ("random", "esmc")
+
+#: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
+ESMC_MODEL_ATTACHMENT = "esmc_model.json"
 
 #: Epochs between two progress reports from a worker process.
 PROGRESS_EVERY = 25
@@ -53,10 +60,18 @@ class SimRunSpec:
     grounds_file: str | None = None  #: a user's ground catalog merged over the built-in one
     #: Gaussian sensor noise, (channel, std in the channel's unit) pairs; empty for none.
     noise: tuple[tuple[str, float], ...] = ()
+    #: eSMC agent only: random-gait epochs before the quantization thresholds are fixed.
+    calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS
+
+    def __post_init__(self) -> None:
+        if self.agent not in AGENTS:
+            raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}")
 
     @property
     def run_id(self) -> str:
         run_id = f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
+        if self.agent == "esmc" and self.calibration_epochs != DEFAULT_CALIBRATION_EPOCHS:
+            run_id += f"-c{self.calibration_epochs}"
         if self.noise:  # noisy samples are another run
             run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
         return run_id
@@ -77,16 +92,22 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     config = RunConfig(noise_std=dict(spec.noise))
     sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
                    grounds_file=spec.grounds_file)
-    if spec.agent != "random":
-        raise ValueError(f"unknown agent {spec.agent!r}; choose from {', '.join(AGENTS)}")
-    agent = RandomAgent(list(sim.gaits), seed=agent_seed)
+    value_function = ValueFunction()
+    agent_parameters: dict = {}
+    if spec.agent == "esmc":
+        agent = EsmcAgent(list(sim.gaits), seed=agent_seed, value_function=value_function,
+                          calibration_epochs=spec.calibration_epochs)
+        agent_parameters = {"learner": agent.learner.get_params()}
+    else:
+        agent = RandomAgent(list(sim.gaits), seed=agent_seed)
     meta = RunMeta(
         run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
         gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
         parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
                     "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
                     "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
-                    "grounds_file": spec.grounds_file},
+                    "grounds_file": spec.grounds_file, "value_function": value_function.to_dict(),
+                    **agent_parameters},
         software_version=__version__,
     )
     done = 0
@@ -99,6 +120,9 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
             done += 1
             if on_epochs is not None and done % PROGRESS_EVERY == 0:
                 on_epochs(PROGRESS_EVERY)
+        if isinstance(agent, EsmcAgent):
+            # The model the agent holds at the end; a replay of the log rebuilds it.
+            writer.add_attachment(ESMC_MODEL_ATTACHMENT, orjson.dumps(agent.learner.model_.to_dict()))
     if on_epochs is not None and done % PROGRESS_EVERY:
         on_epochs(done % PROGRESS_EVERY)
     return meta

@@ -45,7 +45,7 @@ from . import __version__
 from .errors import DatasetError, PuppyError, RunFileError
 from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, FeatureQuantizer, epoch_features
 from .run import Run
-from .runfile import file_sha256, read_run, write_run
+from .runfile import file_sha256, open_run_file, read_run, write_run
 from .schema import (
     EPOCH_SAMPLES,
     SAMPLE_RATE_HZ,
@@ -413,6 +413,10 @@ class Dataset:
     def read_run(self, run_id: str) -> Run:
         """Replay one run from its raw MCAP file."""
         return read_run(self.raw_path(run_id))
+
+    def attachments(self, run_id: str) -> dict[str, bytes]:
+        """The files attached to a run's raw MCAP file (e.g. ``esmc_model.json``): name -> bytes."""
+        return dict(open_run_file(self.raw_path(run_id)).attachments)
 
     # -- features (a cache derived from the samples) ------------------------------------------
     def features(self, *, ground=None, gait=None, source=None, run=None) -> pd.DataFrame:

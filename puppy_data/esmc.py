@@ -235,6 +235,10 @@ class EsmcModel:
     # -- input checks -----------------------------------------------------------
 
     def _check_ao(self, ao: Any) -> AO:
+        if type(ao) is AO and type(ao.gait) is str and type(ao.bits) is int and ao.gait:
+            # The agent's per-epoch path: only the range is left to check.
+            if 0 <= ao.bits < (1 << self.n_features):
+                return ao
         try:
             gait, bits = ao
         except (TypeError, ValueError):
@@ -254,6 +258,8 @@ class EsmcModel:
     def _check_value(value: Any) -> float | None:
         if value is None:
             return None
+        if type(value) is float and math.isfinite(value):
+            return value
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
             raise EsmcError(f"a value must be a real number or None, got {value!r}")
         value = float(value)
@@ -491,16 +497,17 @@ class EsmcModel:
         hist = self._check_history(history)
         if actions is None:
             actions = sorted({g for table in self.values_ for recs in table.values() for g in recs})
-        out: dict[str, Expected | None] = {}
-        top = min(len(hist), self.max_history + 1) - 1
-        records = [self.values_[h].get(hist[len(hist) - h - 1:], {}) for h in range(top, -1, -1)]
-        for gait in actions:
-            out[gait] = None
-            for h, recs in zip(range(top, -1, -1), records):
-                rec = recs.get(gait)
-                if rec is not None:
-                    out[gait] = Expected(rec[1] / rec[0], h, rec[0])
-                    break
+        out: dict[str, Expected | None] = dict.fromkeys(actions)
+        missing = len(out)
+        # Longest context first; a long context holds records of few actions,
+        # so walking its records beats asking it for every action.
+        for h in range(min(len(hist), self.max_history + 1) - 1, -1, -1):
+            if not missing:
+                break
+            for gait, (n, total) in self.values_[h].get(hist[len(hist) - h - 1:], {}).items():
+                if gait in out and out[gait] is None:
+                    out[gait] = Expected(total / n, h, n)
+                    missing -= 1
         return out
 
     def n_contexts(self, h: int | None = None) -> int:

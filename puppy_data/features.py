@@ -31,7 +31,7 @@ above the threshold, else 0.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Mapping, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -158,6 +158,19 @@ def features_from_windows(windows: dict[str, np.ndarray]) -> dict[str, np.ndarra
     return {name: out[name] for name in FEATURE_NAMES}
 
 
+def epoch_feature_vector(epoch: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The ten features of one epoch, shape (10,), in the order of :data:`FEATURE_NAMES`.
+
+    ``epoch`` maps each of :data:`FEATURE_CHANNELS` to the epoch's 100
+    samples. Bit for bit what :func:`epoch_features` gives for the same
+    samples in a table (an online agent and a replay of its log agree).
+    """
+    windows = {c: np.asarray(epoch[c], dtype=np.float64)[None, WINDOW_START:EPOCH_SAMPLES] for c in FEATURE_CHANNELS}
+    with np.errstate(invalid="ignore"):
+        values = features_from_windows(windows)
+    return np.array([values[n][0] for n in FEATURE_NAMES])
+
+
 def epoch_features(samples: pd.DataFrame) -> pd.DataFrame:
     """The ten features of every epoch in ``samples``.
 
@@ -231,4 +244,4 @@ class FeatureQuantizer(TransformerMixin, BaseEstimator):
 
 
 __all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature", "FeatureQuantizer",
-           "epoch_features", "epoch_windows", "features_from_windows"]
+           "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows"]

@@ -36,7 +36,7 @@ import numpy as np
 import orjson
 import zstandard
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.records import Chunk as ChunkRecord
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
@@ -134,6 +134,7 @@ class RunWriter:
         self._events = self._channel(EVENTS_TOPIC, EVENT_SCHEMA, "jsonschema", "json",
                                      orjson.dumps(EVENT_JSON_SCHEMA))
         self._sequence = 0
+        self._last_t_ns = 0
         self._closed = False
 
     def _channel(self, topic: str, schema: str, schema_encoding: str, encoding: str, text: bytes) -> int:
@@ -149,6 +150,7 @@ class RunWriter:
         t_ns = np.asarray(t_ns, dtype=np.int64)
         if t_ns.size == 0:
             return
+        self._last_t_ns = int(t_ns[-1])
         columns = {"t_ns": t_ns, **channels}
         self._add(self._samples, t_ns[0], encode_block(self._fields, columns))
 
@@ -156,6 +158,11 @@ class RunWriter:
         record = {"t_ns": int(event.t_ns), "kind": EventKind(event.kind).value,
                   "epoch": int(event.epoch), "gait": event.gait, "info": dict(event.info)}
         self._add(self._events, event.t_ns, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY))
+
+    def add_attachment(self, name: str, data: bytes, media_type: str = "application/json") -> None:
+        """Attach a file to the run (e.g. an agent's final model), stamped at the last sample written."""
+        t_ns = max(self._last_t_ns, 0)
+        self._writer.add_attachment(t_ns, t_ns, name, media_type, data)
 
     def end_epoch(self) -> None:
         """Close the chunk in progress and flush it to the file."""
@@ -216,11 +223,13 @@ class RunFile(NamedTuple):
 
     ``complete`` is False for a file cut off mid-write (no summary section);
     its run then holds every sample up to the last complete chunk.
+    ``attachments`` maps each attached file's name to its bytes.
     """
 
     path: Path
     run: Run
     complete: bool
+    attachments: Mapping[str, bytes] = {}
 
 
 def open_run_file(path: str | os.PathLike[str]) -> RunFile:
@@ -268,7 +277,7 @@ def open_run_file(path: str | os.PathLike[str]) -> RunFile:
                 raise RunFileError(path, f"corrupt at byte {f.tell()} of {size}: {err}") from err
             # Cut off: keep what the complete chunks held.
             complete = False
-    return RunFile(path, reader.build(cut_off=not complete), complete)
+    return RunFile(path, reader.build(cut_off=not complete), complete, dict(reader.attachments))
 
 
 def read_run(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> Run:
@@ -298,6 +307,7 @@ class _Parser:
         self.blocks: list[np.ndarray] = []
         self.fields: Fields | None = None
         self.events: list[Event] = []
+        self.attachments: dict[str, bytes] = {}
 
     def fail(self, problem: str) -> RunFileError:
         return RunFileError(self.path, problem)
@@ -313,6 +323,8 @@ class _Parser:
             self._add_channel(record)
         elif isinstance(record, Message):
             self._add_message(record)
+        elif isinstance(record, Attachment):
+            self.attachments[record.name] = bytes(record.data)
 
     def _add_channel(self, channel: Channel) -> None:
         if channel.topic == SAMPLES_TOPIC:

@@ -87,6 +87,7 @@ class EventKind(str, enum.Enum):
     RESET = "reset"  #: the robot was put upright again (at the same place)
     REFLEX = "reflex"  #: the wall reflex backed the robot up during this epoch
     DISCARDED = "discarded"  #: this epoch is not to be used for learning/classification
+    DECISION = "decision"  #: an agent chose the next gait at the end of this epoch; info says how
 
 
 class Event(NamedTuple):

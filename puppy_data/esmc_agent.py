@@ -1,0 +1,252 @@
+"""The eSMC agent's mind: learning from epochs and choosing the next gait (paper, Sections 3.3 and 3.4).
+
+:class:`EsmcLearner` consumes the robot's epochs one at a time -- gait, the
+ten features (:mod:`puppy_data.features`), the value (:mod:`puppy_data.value`)
+and the epoch's flags -- and keeps an :class:`~puppy_data.esmc.EsmcModel` of
+them; :meth:`EsmcLearner.decide` picks the next gait by the paper's action
+selection. It knows nothing of the simulator: the online agent in
+``collect.agents`` feeds it from the running simulation, and
+:func:`replay_epochs` feeds it from a logged run, through the same
+:meth:`~EsmcLearner.observe`, so that a replay rebuilds exactly the model the
+agent held.
+
+Reading of the paper (see also ``docs/esmc.md``):
+
+- **Quantization.** Each feature is quantized to one bit (paper, Section
+  3.2) at a threshold the paper does not give. Here the robot first
+  *calibrates*: it walks ``calibration_epochs`` usable epochs with random
+  gaits, takes each feature's median over them as its threshold
+  (:class:`~puppy_data.features.FeatureQuantizer`), and only then learns:
+  the calibration epochs are fed to the model first, in order, so nothing is
+  lost. The thresholds stay fixed afterwards, so a pair means the same thing
+  for the whole run.
+- **Which epochs are learned.** Epochs marked DISCARDED (the two after a
+  tumble's reset) and epochs without complete features are not learned, and
+  they break the history (no context spans them); an epoch with a RESET
+  flag starts a new history too. The tumbled epoch itself is learned, with
+  its low value. Epochs of the wall reflex are learned with the gait the
+  reflex ran: that is what the robot did.
+- **Expected values** (Section 3.4): each action's mean recorded value in the
+  current context, taken from the longest matching history that tried it
+  (:meth:`~puppy_data.esmc.EsmcModel.expected_values`); else, for the action
+  of the last epoch, that epoch's value v(t); else a random value, uniform
+  over the value function's range (``value_range``, by default [-1.5, 0]).
+  Random values are drawn afresh at every decision.
+- **Choice.** The action with the highest expected value (ties: the first in
+  repertoire order) is executed with probability p = v + 1 clipped to
+  [0, 1]; otherwise one of the *other* actions, uniformly.
+- Every draw comes from one generator seeded at construction, in a fixed
+  order (the random values for all actions, then the coin, then the other
+  action), so the same epochs and seed give the same choices.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple, Sequence
+
+import numpy as np
+import pandas as pd
+
+from .esmc import AO, EsmcModel
+from .features import FEATURE_NAMES, FeatureQuantizer
+
+#: Usable epochs walked with random gaits before the quantization thresholds
+#: are fixed and learning starts (about 17 minutes of walking).
+DEFAULT_CALIBRATION_EPOCHS = 500
+
+
+class Decision(NamedTuple):
+    """One choice of the next gait.
+
+    Attributes
+    ----------
+    gait : str
+        The gait chosen for the next epoch.
+    best : str
+        The action with the highest expected value, a-hat.
+    p_best : float
+        The probability a-hat was given, v(a-hat) + 1 clipped to [0, 1].
+    explored : bool
+        True when another action than a-hat was drawn (or while calibrating).
+    expected : dict of str to float
+        Every action's expected value (unitless).
+    source : dict of str to str
+        Where each expected value came from: ``"h0"`` .. ``"h4"`` (the
+        recorded mean in the context of that history length), ``"last"`` (the
+        last epoch's value) or ``"random"``; all ``"calibrating"`` before
+        learning starts.
+    """
+
+    gait: str
+    best: str
+    p_best: float
+    explored: bool
+    expected: dict[str, float]
+    source: dict[str, str]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form (for the run's DECISION events)."""
+        return {"gait": self.gait, "best": self.best, "p_best": self.p_best, "explored": self.explored,
+                "expected": dict(self.expected), "source": dict(self.source)}
+
+
+class EsmcLearner:
+    """Learns eSMCs from a stream of epochs and chooses gaits to maximise the value.
+
+    Parameters
+    ----------
+    gaits : sequence of str
+        The repertoire (the actions), in a fixed order.
+    seed : int
+        Seed of the generator behind every random choice.
+    max_history : int, default 4
+        Longest history h of the eSMC model (contexts of h + 1 epochs).
+    calibration_epochs : int, default 500
+        Usable epochs with random gaits before the thresholds are fixed.
+    value_range : (float, float), default (-1.5, 0.0)
+        Range of the random values given to untried actions: the range of
+        the value function (:attr:`puppy_data.value.ValueFunction.bounds`).
+
+    Attributes
+    ----------
+    model_ : EsmcModel
+    quantizer_ : FeatureQuantizer or None
+        None while calibrating.
+    n_observed_ : int
+        Epochs observed, usable or not.
+    """
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, max_history: int = 4,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
+                 value_range: tuple[float, float] = (-1.5, 0.0)):
+        if not gaits:
+            raise ValueError("the learner needs at least one gait, got an empty repertoire")
+        if len(set(gaits)) != len(gaits):
+            raise ValueError(f"the repertoire names a gait twice: {list(gaits)}")
+        if calibration_epochs < 1:
+            raise ValueError(f"calibration_epochs must be >= 1, got {calibration_epochs!r}")
+        low, high = value_range
+        if not low < high:
+            raise ValueError(f"value_range must be (low, high) with low < high, got {value_range!r}")
+        self.gaits = tuple(gaits)
+        self.seed = seed
+        self.max_history = max_history
+        self.calibration_epochs = calibration_epochs
+        self.value_range = (float(low), float(high))
+        self._rng = np.random.default_rng(seed)
+        self.model_ = EsmcModel(max_history=max_history, n_features=len(FEATURE_NAMES))
+        self.quantizer_: FeatureQuantizer | None = None
+        self._weights = np.int64(1) << np.arange(len(FEATURE_NAMES), dtype=np.int64)
+        self._buffer: list[tuple[str, np.ndarray, float | None, bool]] = []
+        self._break = False
+        self.n_observed_ = 0
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        return {"gaits": list(self.gaits), "seed": self.seed, "max_history": self.max_history,
+                "calibration_epochs": self.calibration_epochs, "value_range": list(self.value_range)}
+
+    @property
+    def calibrated(self) -> bool:
+        return self.quantizer_ is not None
+
+    # -- learning -----------------------------------------------------------------
+
+    def observe(self, gait: str, features: Sequence[float] | np.ndarray, value: float | None, *,
+                reset: bool = False, discarded: bool = False) -> None:
+        """Learn from one finished epoch.
+
+        Parameters
+        ----------
+        gait : str
+            The gait the epoch ran.
+        features : array of shape (10,)
+            Its features, in the order and units of :data:`FEATURE_NAMES`.
+        value : float or None
+            Its value v (unitless); None or NaN for none.
+        reset, discarded : bool
+            The epoch's RESET and DISCARDED flags.
+        """
+        self.n_observed_ += 1
+        x = np.asarray(features, dtype=np.float64)
+        if x.shape != (len(FEATURE_NAMES),):
+            raise ValueError(f"expected {len(FEATURE_NAMES)} features, got shape {x.shape}")
+        if reset:
+            self._break = True
+        if discarded or not np.isfinite(x).all():
+            self._break = True
+            return
+        v = None if value is None or not math.isfinite(value) else float(value)
+        entry = (str(gait), x, v, self._break)
+        self._break = False
+        if self.quantizer_ is not None:
+            self._learn(*entry)
+            return
+        self._buffer.append(entry)
+        if len(self._buffer) >= self.calibration_epochs:
+            self.quantizer_ = FeatureQuantizer().fit(pd.DataFrame([e[1] for e in self._buffer],
+                                                                  columns=list(FEATURE_NAMES)))
+            for buffered in self._buffer:
+                self._learn(*buffered)
+            self._buffer = []
+
+    def _learn(self, gait: str, x: np.ndarray, value: float | None, break_before: bool) -> None:
+        if break_before:
+            self.model_.reset_history()
+        # FeatureQuantizer.transform's rule (1 strictly above the threshold),
+        # without its input validation: this runs once per epoch, online.
+        bits = int((x > self.quantizer_.thresholds_).astype(np.int64) @ self._weights)
+        self.model_.update(AO(gait, bits), value)
+
+    # -- choosing ------------------------------------------------------------------
+
+    def decide(self) -> Decision:
+        """The gait of the next epoch (draws from the learner's generator)."""
+        low, high = self.value_range
+        random_values = self._rng.uniform(low, high, len(self.gaits))
+        if not self.calibrated:
+            gait = self.gaits[int(self._rng.integers(len(self.gaits)))]
+            return Decision(gait, gait, 0.0, True, dict(zip(self.gaits, random_values.tolist())),
+                            dict.fromkeys(self.gaits, "calibrating"))
+        model = self.model_
+        recorded = model.expected_values(actions=self.gaits)
+        last = model.history_[-1].gait if model.history_ else None
+        expected, source = {}, {}
+        for gait, drawn in zip(self.gaits, random_values.tolist()):
+            record = recorded[gait]
+            if record is not None:
+                expected[gait], source[gait] = record.value, f"h{record.h}"
+            elif gait == last and model.last_value_ is not None:
+                expected[gait], source[gait] = model.last_value_, "last"
+            else:
+                expected[gait], source[gait] = drawn, "random"
+        best = max(self.gaits, key=expected.__getitem__)  # the first of equal maxima
+        p_best = min(max(expected[best] + 1.0, 0.0), 1.0)
+        if self._rng.random() < p_best or len(self.gaits) == 1:
+            return Decision(best, best, p_best, False, expected, source)
+        others = [g for g in self.gaits if g != best]
+        return Decision(others[int(self._rng.integers(len(others)))], best, p_best, True, expected, source)
+
+
+def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
+    """Feed a logged run's epochs to ``learner``, in epoch order, as the online agent saw them.
+
+    ``epochs`` has one row per epoch with ``gait``, ``value``, ``reset``,
+    ``discarded`` and the :data:`FEATURE_NAMES` columns: what
+    :meth:`puppy_data.dataset.Dataset.features` returns for one run. The
+    learner's random choices are not replayed (they do not shape the model).
+    Returns the learner.
+    """
+    missing = [c for c in ("epoch", "gait", "value", "reset", "discarded", *FEATURE_NAMES) if c not in epochs]
+    if missing:
+        raise ValueError(f"the epochs lack the columns {missing}")
+    if epochs["run_id"].nunique() > 1 if "run_id" in epochs else False:
+        raise ValueError("replay one run at a time: the epochs come from several runs")
+    ordered = epochs.sort_values("epoch")
+    features = ordered[list(FEATURE_NAMES)].to_numpy(np.float64)
+    for row, x in zip(ordered[["gait", "value", "reset", "discarded"]].itertuples(index=False), features):
+        learner.observe(row.gait, x, row.value, reset=bool(row.reset), discarded=bool(row.discarded))
+    return learner
+
+
+__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "Decision", "EsmcLearner", "replay_epochs"]
