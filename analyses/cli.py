@@ -31,6 +31,19 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fold shuffling (default 0)")
     p.set_defaults(func=cmd_classify)
 
+    p = studies.add_parser("adaptation", help="value and gait selection of the eSMC agent over time (Fig. 3)")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for adaptation.json and fig3.png")
+    p.add_argument("--span", type=int, default=5000, metavar="N",
+                   help="smoothing window in epochs (default 5000, the paper's)")
+    p.add_argument("--window", type=int, default=5000, metavar="N",
+                   help="epochs of the first and last windows compared (default 5000)")
+    p.add_argument("--block", type=int, default=100, metavar="N",
+                   help="block length of the moving-block bootstrap, epochs (default 100)")
+    p.add_argument("--bootstrap", type=int, default=2000, metavar="B", help="bootstrap resamples (default 2000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the bootstrap (default 0)")
+    p.set_defaults(func=cmd_adaptation)
+
 
 def cmd_classify(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
@@ -79,3 +92,38 @@ def _plain(value):
     if hasattr(value, "item"):
         return value.item()
     raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def cmd_adaptation(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from .adaptation import adaptation_study
+    from .figures import plot_fig3
+
+    for name in ("span", "window", "block", "bootstrap"):
+        if getattr(args, name) < 1:
+            raise AnalysisError(None, f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
+    dataset = Dataset(args.dataset)
+    summary, curves = adaptation_study(dataset, span=args.span, window=args.window, block=args.block,
+                                       n_boot=args.bootstrap, seed=args.seed)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+        plot_fig3(summary, curves, args.out / "fig3.png")
+    except OSError as err:
+        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    for ground, entry in summary["grounds"].items():
+        for agent in ("esmc", "random"):
+            if agent not in entry:
+                continue
+            s = entry[agent]
+            print(f"{ground:>10} {agent:>6}: {s['n_epochs']:6d} epochs, value first {s['first_mean_value']:.3f} "
+                  f"[{s['first_ci95'][0]:.3f}, {s['first_ci95'][1]:.3f}], last {s['last_mean_value']:.3f} "
+                  f"[{s['last_ci95'][0]:.3f}, {s['last_ci95'][1]:.3f}] (windows of {s['window_epochs']}); "
+                  f"most selected: {', '.join(s['most_selected_gaits'])}")
+        if "esmc_above_random" in entry:
+            print(f"{ground:>10}: eSMC above random in the last window: {'yes' if entry['esmc_above_random'] else 'NO'}")
+    print(f"{args.out}: adaptation.json, fig3.png")
+    return 0

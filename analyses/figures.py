@@ -93,3 +93,61 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
 
 
 __all__ = ["plot_fig2"]
+
+
+def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
+              title: str = "Value and gait selection over time (cf. the paper's Fig. 3, simulator)") -> None:
+    """One panel per ground: smoothed gait-selection frequencies above the abscissa, the smoothed value below.
+
+    As the paper's Fig. 3: coloured frequency curves of the eSMC agent's
+    choices, its value in black under the axis; here also the random agent's
+    value on the same ground (grey, dashed) as the baseline. The value axis
+    is clipped at the eSMC curve's level after its first smoothing window,
+    as the paper clips the initially low values.
+
+    Parameters
+    ----------
+    summary, curves
+        What :func:`analyses.adaptation.adaptation_study` returns.
+    path : path-like
+        The PNG to write.
+    """
+    grounds = list(curves)
+    cols = 2 if len(grounds) > 1 else 1
+    rows = -(-len(grounds) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 3.6 * rows), squeeze=False)
+    gaits = sorted({c.removeprefix("freq_") for by in curves.values() for df in by.values()
+                    for c in df.columns if c.startswith("freq_")})
+    colours = dict(zip(gaits, plt.get_cmap("tab10").colors))
+    span = summary["parameters"]["span_epochs"]
+    for ax, ground in zip(axes.flat, grounds):
+        esmc = curves[ground]["esmc"]
+        x = esmc["epoch"].to_numpy()
+        for gait in gaits:
+            ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
+        ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
+        random = curves[ground].get("random")
+        if random is not None:
+            xr = random["epoch"].to_numpy()
+            ax.plot(xr, random["value_smooth"], color="0.5", lw=1.4, ls="--", label="value (random agent)")
+        ax.axhline(0, color="0.3", lw=0.6)
+        settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
+        low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
+        if random is not None and np.isfinite(random["value_smooth"]).any():
+            low = min(low, float(np.nanmin(random["value_smooth"])))
+        ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
+        ax.set_xlim(0, x.max() if len(x) else 1)
+        entry = summary["grounds"][ground]
+        ax.set_title(f"{ground}: last-window value {entry['esmc']['last_mean_value']:.3f} (eSMC)"
+                     + (f" vs {entry['random']['last_mean_value']:.3f} (random)" if "random" in entry else ""),
+                     fontsize=9)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("selection frequency / value")
+    for ax in list(axes.flat)[len(grounds):]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.96))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,223 @@
+"""The adaptation study (the paper's Section 4.2 and Fig. 3): does the eSMC agent learn to walk better?
+
+For each ground, the value v and the gait-selection frequencies of the
+adaptive (eSMC) agent's run over its epochs, smoothed as in the paper, beside
+a random-agent run of the same ground as the baseline; and the mean value
+over the first and the last ``window`` epochs of each with bootstrap 95%
+confidence intervals.
+
+Choices the paper leaves open, as made here:
+
+- **Epochs.** DISCARDED epochs (the two after a tumble's reset) are left
+  out of every curve and mean: the agent does not learn from them either.
+  The tumbled epoch itself counts, with its value below -1.
+- **Selection** is the agent's choice, not the gait run: where the wall
+  reflex overrode the choice, the REFLEX event's ``agent_gait`` is used.
+- **Smoothing**: :func:`loess` -- at each epoch a quadratic fitted by
+  weighted least squares to the epochs of a centred window of ``span``
+  epochs with tricube weights (MATLAB's ``smooth(..., 'loess')``, which the
+  paper's caption describes); near the ends the window is cut off rather
+  than shifted. Left-out epochs have weight 0.
+- **Windows.** The first and the last ``window`` epochs (paper: 5,000) of
+  each run, or each half of a run shorter than two windows (a random run
+  need not be long: its value does not drift).
+- **Confidence intervals**: consecutive epochs are not independent (an
+  agent keeps a gait, a robot stays on a bad patch), so the bootstrap
+  resamples blocks of ``block`` consecutive epochs (a moving-block
+  bootstrap) and takes the 2.5 and 97.5 percentiles of the resampled means.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+from puppy_data.errors import DatasetError
+from puppy_data.schema import EventKind
+
+#: The paper's smoothing window and comparison window, epochs.
+PAPER_SPAN = 5000
+
+
+def loess(y: np.ndarray, span: int, weights: np.ndarray | None = None) -> np.ndarray:
+    """Local quadratic regression of ``y`` on its index, in a centred window of ``span`` points.
+
+    Parameters
+    ----------
+    y : array of shape (n,)
+        Equally spaced values; NaN entries get weight 0.
+    span : int
+        Window length in points (odd lengths are centred exactly; an even
+        one is made odd by adding one).
+    weights : array of shape (n,), optional
+        Extra weights per point (default 1).
+
+    Returns
+    -------
+    array of shape (n,)
+        The fitted value at each point; NaN where the window holds fewer
+        than three points of positive weight.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    n = y.size
+    w_point = np.ones(n) if weights is None else np.asarray(weights, dtype=np.float64).copy()
+    w_point[~np.isfinite(y)] = 0.0
+    yv = np.where(w_point > 0, y, 0.0)
+    half = max(int(span) // 2, 1)
+    # Offsets d = -half .. half, scaled to u in [-1, 1] so that the moment
+    # sums stay well conditioned; tricube weights vanish at |u| = 1.
+    d = np.arange(-half, half + 1)
+    u = d / (half + 1)
+    tricube = (1 - np.abs(u) ** 3) ** 3
+
+    def smooth(series: np.ndarray, k: int) -> np.ndarray:
+        # sum_d tricube(d) u(d)^k series[i + d] for every i: a correlation, done as an FFT convolution.
+        kernel = (tricube * u ** k)[::-1]
+        size = n + kernel.size - 1
+        nfft = 1 << (size - 1).bit_length()
+        full = np.fft.irfft(np.fft.rfft(series, nfft) * np.fft.rfft(kernel, nfft), nfft)[:size]
+        return full[half:half + n]
+
+    s = [smooth(w_point, k) for k in range(5)]
+    t = [smooth(w_point * yv, k) for k in range(3)]
+    # Normal equations of the weighted quadratic fit a + b u + c u^2, solved per point.
+    a = np.array([[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]]).transpose(2, 0, 1)
+    rhs = np.array(t).T
+    used = np.concatenate([[0], np.cumsum(w_point > 0)])
+    idx = np.arange(n)
+    count = used[np.minimum(idx + half + 1, n)] - used[np.maximum(idx - half, 0)]
+    out = np.full(n, np.nan)
+    ok = count >= 3
+    if ok.any():
+        with np.errstate(all="ignore"):
+            det = np.linalg.det(a[ok])
+            good = np.abs(det) > 1e-12 * np.abs(a[ok]).max(axis=(1, 2)) ** 3
+        idx = np.flatnonzero(ok)[good]
+        out[idx] = np.linalg.solve(a[idx], rhs[idx][..., None])[:, 0, 0]
+    return out
+
+
+def block_bootstrap_ci(values: np.ndarray, *, block: int, n_boot: int, rng: np.random.Generator,
+                       level: float = 0.95) -> tuple[float, float]:
+    """Moving-block bootstrap interval of the mean of a series (NaN-free)."""
+    x = np.asarray(values, dtype=np.float64)
+    n = x.size
+    if n == 0:
+        return float("nan"), float("nan")
+    block = max(1, min(block, n))
+    n_blocks = -(-n // block)
+    starts = rng.integers(0, n - block + 1, size=(n_boot, n_blocks))
+    cums = np.concatenate([[0.0], np.cumsum(x)])
+    sums = (cums[starts + block] - cums[starts]).sum(axis=1)
+    means = sums / (n_blocks * block)
+    tail = (1 - level) / 2 * 100
+    low, high = np.percentile(means, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def agent_choices(dataset: Dataset, run_id: str, epochs: pd.DataFrame) -> pd.Series:
+    """The gait the agent chose for each epoch (``epochs`` of one run): the reflex's override undone."""
+    run = dataset.read_run(run_id)
+    overridden = {e.epoch: e.info.get("agent_gait") for e in run.events
+                  if e.kind is EventKind.REFLEX and e.info.get("agent_gait")}
+    return pd.Series([overridden.get(int(k), g) for k, g in zip(epochs["epoch"], epochs["gait"])],
+                     index=epochs.index, name="chosen")
+
+
+def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = PAPER_SPAN) -> pd.DataFrame:
+    """One run's smoothed curves: per epoch the raw and smoothed value and each gait's smoothed frequency.
+
+    Columns: ``epoch``, ``value`` (NaN for discarded epochs), ``chosen``,
+    ``value_smooth``, and ``freq_<gait>`` for each gait in ``gaits``.
+    """
+    epochs = dataset.epochs(run=run_id).sort_values("epoch").reset_index(drop=True)
+    chosen = agent_choices(dataset, run_id, epochs)
+    keep = ~epochs["discarded"].to_numpy()
+    value = np.where(keep, epochs["value"].to_numpy(np.float64), np.nan)
+    out = {"epoch": epochs["epoch"].to_numpy(), "value": value, "chosen": chosen.to_numpy(),
+           "value_smooth": loess(value, span)}
+    for gait in gaits:
+        indicator = np.where(keep, (chosen == gait).to_numpy(np.float64), np.nan)
+        out[f"freq_{gait}"] = loess(indicator, span)
+    return pd.DataFrame(out)
+
+
+def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int,
+                   rng: np.random.Generator) -> dict[str, Any]:
+    """Mean value over the first and the last ``window`` epochs (halves of a short run), with CIs,
+    and the gait-selection frequencies over the last window."""
+    n = len(curves)
+    w = min(window, n // 2)
+    out: dict[str, Any] = {"n_epochs": n, "window_epochs": w}
+    for name, part in (("first", curves.iloc[:w]), ("last", curves.iloc[n - w:])):
+        v = part["value"].dropna().to_numpy()
+        low, high = block_bootstrap_ci(v, block=block, n_boot=n_boot, rng=rng)
+        out[f"{name}_mean_value"] = float(v.mean()) if v.size else None
+        out[f"{name}_ci95"] = [low, high]
+    last = curves.iloc[n - w:]
+    freq = last.loc[last["value"].notna(), "chosen"].value_counts(normalize=True)
+    out["last_gait_frequencies"] = {g: round(float(f), 4) for g, f in freq.items()}
+    out["most_selected_gaits"] = list(freq.index[:3])
+    return out
+
+
+def _runs_by_agent(dataset: Dataset) -> dict[str, dict[str, str]]:
+    """Per ground, per agent, the longest simulated run (ties: the first run id)."""
+    runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
+    chosen: dict[str, dict[str, str]] = {}
+    for r in runs.itertuples():
+        agent = dataset.run_meta(r.run_id).parameters.get("agent")
+        if agent in ("esmc", "random"):
+            chosen.setdefault(r.ground, {}).setdefault(agent, r.run_id)
+    return dict(sorted(chosen.items()))
+
+
+def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
+                     n_boot: int = 2000, seed: int = 0) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+    """The study over every ground that has an eSMC run.
+
+    Returns
+    -------
+    summary : dict
+        Per ground: the run ids used, per agent :func:`window_summary`, and
+        whether the eSMC agent's last-window mean lies above the random
+        agent's with non-overlapping 95% intervals.
+    curves : dict
+        Per ground, per agent, :func:`run_curves`.
+
+    Raises
+    ------
+    DatasetError
+        If the dataset holds no eSMC run.
+    """
+    runs = _runs_by_agent(dataset)
+    grounds = [g for g, by in runs.items() if "esmc" in by]
+    if not grounds:
+        raise DatasetError(dataset.path, "no eSMC run in the dataset: collect one with "
+                                         "'puppy collect sim --agent esmc ...'")
+    gaits = sorted({g for ground in grounds for rid in runs[ground].values()
+                    for g in dataset.run_meta(rid).gaits})
+    rng = np.random.default_rng(seed)
+    summary: dict[str, Any] = {"parameters": {"span_epochs": span, "window_epochs": window, "block_epochs": block,
+                                              "n_bootstrap": n_boot, "seed": seed}, "grounds": {}}
+    curves: dict[str, dict[str, pd.DataFrame]] = {}
+    for ground in grounds:
+        entry: dict[str, Any] = {"runs": runs[ground]}
+        curves[ground] = {}
+        for agent, run_id in runs[ground].items():
+            c = run_curves(dataset, run_id, gaits, span=span)
+            curves[ground][agent] = c
+            entry[agent] = window_summary(c, window, block=block, n_boot=n_boot, rng=rng)
+        if "random" in entry:
+            e, r = entry["esmc"], entry["random"]
+            entry["esmc_above_random"] = bool(e["last_ci95"][0] > r["last_ci95"][1])
+        summary["grounds"][ground] = entry
+    return summary, curves
+
+
+__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "block_bootstrap_ci", "loess", "run_curves",
+           "window_summary"]

@@ -1,0 +1,124 @@
+"""The adaptation study (paper, Section 4.2 and Fig. 3): smoothing, windows, intervals, the command."""
+
+import json
+
+import numpy as np
+import pytest
+
+from analyses.adaptation import adaptation_study, block_bootstrap_ci, loess
+from conftest import assert_one_line_error, puppy
+from puppy_data.dataset import Dataset
+from puppy_data.run import Run
+from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS, Event, EventKind, RunMeta
+from signals import make_run
+
+
+def brute_loess(y, i, span):
+    half = span // 2
+    d = np.arange(max(-half, -i), min(half, len(y) - 1 - i) + 1)
+    d = d[np.isfinite(y[i + d])]
+    u = d / (half + 1)
+    w = np.sqrt((1 - np.abs(u) ** 3) ** 3)
+    design = np.vstack([np.ones_like(u), u, u * u]).T
+    return np.linalg.lstsq(design * w[:, None], y[i + d] * w, rcond=None)[0][0]
+
+
+def test_loess_is_the_local_weighted_quadratic_fit_and_skips_missing_points():
+    rng = np.random.default_rng(1)
+    y = np.sin(np.arange(3000) / 300) + 0.2 * rng.standard_normal(3000)
+    y[200:260] = np.nan
+    smooth = loess(y, 501)
+    for i in (0, 5, 230, 1500, 2999):
+        assert smooth[i] == pytest.approx(brute_loess(y, i, 501), abs=1e-9)
+
+
+def test_loess_reproduces_a_quadratic_exactly():
+    x = np.arange(2000.0)
+    q = 0.3 + 1e-3 * x - 4e-7 * x ** 2
+    assert np.allclose(loess(q, 301), q, atol=1e-9)
+
+
+def test_the_block_bootstrap_interval_holds_the_mean_and_narrows_with_more_data():
+    rng = np.random.default_rng(0)
+    short, long = rng.normal(-0.2, 0.1, 200), rng.normal(-0.2, 0.1, 20000)
+    lo_s, hi_s = block_bootstrap_ci(short, block=10, n_boot=500, rng=rng)
+    lo_l, hi_l = block_bootstrap_ci(long, block=10, n_boot=500, rng=rng)
+    assert lo_s < short.mean() < hi_s and lo_l < long.mean() < hi_l
+    assert hi_l - lo_l < (hi_s - lo_s) / 5
+
+
+def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None):
+    """A run whose epoch k walks at speeds[k] m/s with perfectly periodic knees, upright:
+    its value is 0.1 * speed / 0.25 - 0.1 exactly."""
+    n = len(speeds)
+    base = make_run(n, run_id=run_id)
+    t_s = base.t_ns / 1e9
+    channels = dict(base.channels)
+    for i, leg in enumerate(("fl", "fr", "hl", "hr")):
+        channels[f"knee_{leg}"] = 0.3 * np.sin(2 * np.pi * t_s + i)  # 1-s period: both halves alike
+    channels["acc_z"] = np.full(base.n_samples, 9.81)
+    step = np.repeat(np.asarray(speeds, float), EPOCH_SAMPLES) * SAMPLE_PERIOD_NS * 1e-9
+    # within an epoch the trunk moves at its speed; between epochs it does not jump
+    within = step.reshape(n, EPOCH_SAMPLES).cumsum(axis=1) - step.reshape(n, EPOCH_SAMPLES)[:, :1]
+    channels["pos_x"] = (within + np.concatenate([[0], within[:-1, -1].cumsum()])[:, None]).ravel()
+    channels["pos_y"] = np.zeros(base.n_samples)
+    events = [Event(int(base.t_ns[k * EPOCH_SAMPLES]), EventKind.EPOCH_START, k, g) for k, g in enumerate(gaits)]
+    if reflex_at is not None:
+        events.append(Event(int(base.t_ns[reflex_at * EPOCH_SAMPLES]), EventKind.REFLEX, reflex_at, "",
+                            {"agent_gait": "pace"}))
+    meta = RunMeta(run_id=run_id, source="sim", ground="foil", seed=0, gaits={"pace": {}, "walk": {}},
+                   parameters={"agent": agent})
+    return Run(meta, base.t_ns, channels, sorted(events, key=lambda e: (e.t_ns, e.epoch)))
+
+
+@pytest.fixture
+def adapted(tmp_path):
+    """An eSMC run that speeds up and turns to pacing, beside a steady random run."""
+    n = 400
+    ramp = np.linspace(0.0, 0.25, n)
+    gaits = ["pace" if (k * 7919) % n < k else "walk" for k in range(n)]
+    dataset = Dataset(tmp_path / "ds", create=True)
+    dataset.add_run(adaptation_run("sim-foil-esmc", "esmc", ramp, gaits, reflex_at=10))
+    dataset.add_run(adaptation_run("sim-foil-random", "random", np.full(200, 0.1),
+                                   ["pace", "walk"] * 100))
+    return dataset
+
+
+def test_the_study_sees_the_agent_improve_beyond_the_random_baseline(adapted):
+    summary, curves = adaptation_study(adapted, span=51, window=50, block=5, n_boot=500)
+    entry = summary["grounds"]["foil"]
+    esmc, random = entry["esmc"], entry["random"]
+    assert entry["runs"] == {"esmc": "sim-foil-esmc", "random": "sim-foil-random"}
+    assert esmc["first_mean_value"] == pytest.approx(0.1 * np.linspace(0, 1, 400)[:50].mean() - 0.1)
+    assert esmc["last_mean_value"] > -0.02 and random["last_mean_value"] == pytest.approx(-0.06)
+    assert esmc["first_ci95"][0] < esmc["first_mean_value"] < esmc["first_ci95"][1]
+    assert entry["esmc_above_random"]
+    assert esmc["most_selected_gaits"][0] == "pace"
+    assert random["window_epochs"] == 50 and esmc["window_epochs"] == 50
+    c = curves["foil"]["esmc"]
+    assert c.loc[10, "chosen"] == "pace"  # the reflex's override undone
+    assert c["freq_pace"].iloc[-1] > 0.8 > 0.2 > c["freq_pace"].iloc[0]
+
+
+def test_a_random_run_shorter_than_two_windows_is_split_in_halves(adapted):
+    summary, _ = adaptation_study(adapted, span=51, window=5000, block=5, n_boot=200)
+    assert summary["grounds"]["foil"]["random"]["window_epochs"] == 100
+    assert summary["grounds"]["foil"]["esmc"]["window_epochs"] == 200
+
+
+def test_puppy_analyze_adaptation_writes_the_summary_and_fig3(adapted, tmp_path):
+    out = tmp_path / "out"
+    result = puppy("analyze", "adaptation", adapted.path, "--out", out, "--span", "51", "--window", "50",
+                   "--bootstrap", "300")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "adaptation.json").read_text())
+    assert summary["grounds"]["foil"]["esmc_above_random"] is True
+    assert (out / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "foil" in result.stdout and "yes" in result.stdout
+
+
+def test_a_dataset_without_an_esmc_run_gets_one_clear_line(tmp_path):
+    dataset = Dataset(tmp_path / "ds", create=True)
+    dataset.add_run(make_run(3))
+    result = puppy("analyze", "adaptation", dataset.path, "--out", tmp_path / "out")
+    assert_one_line_error(result, dataset.path, "no eSMC run")
