@@ -58,6 +58,8 @@ from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
 from puppy_data.features import FEATURE_NAMES
 
+from .esmc_discrimination import esmc_ground_discrimination
+
 
 class StudyError(PuppyError):
     """A dataset cannot carry the classification study (no epochs, one ground, ...)."""
@@ -382,7 +384,8 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 # -- the study -----------------------------------------------------------------------------------------------------
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
-                         block_epochs: int = 60, progress: bool = False) -> pd.DataFrame:
+                         block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
+                         progress: bool = False) -> pd.DataFrame:
     """Run the paper's classification study on a dataset.
 
     Parameters
@@ -397,6 +400,11 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
     block_epochs : int, default 60
         Length of a time block (2 min) for grouped folds when runs are too
         few to group by.
+    esmc_lengths : iterable of int, default (1, 2, 3)
+        With grouped folds, also the eSMC model's own ground discrimination
+        (:func:`analyses.esmc_discrimination.esmc_ground_discrimination`,
+        beyond the paper) for sequences of these lengths, as rows
+        ``ground|esmc-likelihood L``; empty for none.
     progress : bool
         Show a progress bar (on a terminal).
 
@@ -472,6 +480,18 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
                            seed=seed)
                 rows.append(row)
                 bar.update()
+        lengths = tuple(esmc_lengths)
+        if "grouped" in schemes and lengths:
+            bar.set_postfix_str("grouped eSMC likelihood")
+            found = esmc_ground_discrimination(feats, lengths=lengths, n_splits=n_splits, block_epochs=block_epochs,
+                                               seed=seed)
+            for r in found.itertuples():
+                rows.append({"condition": r.condition, "target": "ground", "cv": "grouped",
+                             "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
+                             "accuracy_mean": r.accuracy_mean, "accuracy_std": r.accuracy_std, "spread_over": "folds",
+                             "fold_accuracy_std": r.accuracy_std, "n_groups": 1, "n_skipped": 0, "best_group": "all",
+                             "best_accuracy": r.accuracy_mean, "best_n_examples": r.n_examples, "chance": r.chance,
+                             "n_examples": r.n_examples, "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed})
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 

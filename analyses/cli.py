@@ -81,7 +81,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
         best = "" if r.best_group == "all" else \
             f", best {r.best_group} {100 * r.best_accuracy:.1f}% (n={r.best_n_examples})"
         groups = "" if r.best_group == "all" else f", {r.n_groups} groups used, {r.n_skipped} skipped"
-        print(f"{r.cv:>10}  {r.condition:<22} {100 * r.accuracy_mean:5.1f}% +- {100 * r.accuracy_std:4.1f} "
+        print(f"{r.cv:>10}  {r.condition:<26} {100 * r.accuracy_mean:5.1f}% +- {100 * r.accuracy_std:4.1f} "
               f"(chance {100 * r.chance:.1f}%{groups}{best})")
     print(f"{args.out}: classification.json, classification.csv, fig2.png")
     return 0

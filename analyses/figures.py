@@ -17,6 +17,9 @@ _LABELS = {
     "ground|sensors+gait": "ground | sensors + gait",
     "ground|sensors+gait2": "ground | sensors + 2 gaits",
     "ground|sensors+gait3": "ground | sensors + 3 gaits",
+    "ground|esmc-likelihood 1": "ground | eSMC likelihood,\n1 epoch (beyond the paper)",
+    "ground|esmc-likelihood 2": "ground | eSMC likelihood,\n2 epochs (beyond the paper)",
+    "ground|esmc-likelihood 3": "ground | eSMC likelihood,\n3 epochs (beyond the paper)",
 }
 _COLOURS = {"stratified": "#1f77b4", "grouped": "#ff7f0e", "paper": "#7f7f7f"}
 
@@ -56,7 +59,8 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
             if name == "paper":
                 rows = paper[paper["condition"] == condition]
                 if rows.empty:
-                    ax.text(0.01, y, "not stated in the paper's text", va="center", fontsize=7, color="0.4")
+                    note = "not in the paper" if "esmc" in condition else "not stated in the paper's text"
+                    ax.text(0.01, y, note, va="center", fontsize=7, color="0.4")
                     continue
                 mean, spread, best = rows["accuracy_mean"].iloc[0], None, rows["best_accuracy"].iloc[0]
                 chance = np.nan
@@ -90,9 +94,6 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-__all__ = ["plot_fig2"]
 
 
 def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
@@ -151,3 +152,6 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     fig.tight_layout(rect=(0, 0.08, 1, 0.96))
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+__all__ = ["plot_fig2", "plot_fig3"]

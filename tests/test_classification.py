@@ -197,7 +197,8 @@ def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path
     assert result.returncode == 0, result.stderr
     rows = json.loads((out / "classification.json").read_text())
     assert [(r["condition"], r["cv"]) for r in rows] == [(c.name, cv) for cv in ("stratified", "grouped")
-                                                         for c in CONDITIONS]
+                                                         for c in CONDITIONS] + \
+        [(f"ground|esmc-likelihood {n}", "grouped") for n in (1, 2, 3)]
     for r in rows:
         for field in ("condition", "target", "cv", "accuracy_mean", "accuracy_std", "n_groups", "n_skipped",
                       "best_group", "best_accuracy", "chance"):
