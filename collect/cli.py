@@ -40,6 +40,34 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_sim)
 
+    imports = subparsers.add_parser("import", help="import logs of a real (or another) robot into a dataset")
+    formats = imports.add_subparsers(title="formats", metavar="FORMAT", required=True)
+    for name, help_text, many, needs_map in (
+            ("pupy", "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5", False),
+            ("csv", "CSV files, one run each, through a mapping file", "FILE.csv", True),
+            ("ros2", "a ROS 2 bag (MCAP or .db3, file or bag folder), through a mapping file", "BAG", True)):
+        p = formats.add_parser(name, help=help_text)
+        p.add_argument("files", nargs="+", type=Path, metavar=many)
+        if needs_map:
+            p.add_argument("--map", required=True, type=Path, metavar="MAP.toml",
+                           help="which columns/topics hold which channels (see docs/importing.md)")
+        p.add_argument("--into", required=True, type=Path, metavar="DATASET")
+        p.add_argument("--ground", metavar="NAME", help="the ground, for logs without ground labels")
+        p.add_argument("--gait", metavar="NAME", help="the gait of every epoch, for logs without gait labels")
+        p.add_argument("--labels", type=Path, metavar="FILE.csv",
+                       help="labels, one row per epoch: gait[,ground,tumble,reset,run]")
+        p.add_argument("--source", choices=("real", "sim"), default="real",
+                       help="where the log comes from (default real)")
+        p.set_defaults(func=cmd_import, format=name)
+
+    export = subparsers.add_parser("export", help="write a dataset in another tool's format")
+    formats = export.add_subparsers(title="formats", metavar="FORMAT", required=True)
+    p = formats.add_parser("pupy", help="the PuPy HDF5 layout, one experiment group per run")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE.h5")
+    p.add_argument("--run", action="append", metavar="RUN_ID", help="only these runs (repeatable; default all)")
+    p.set_defaults(func=cmd_export_pupy)
+
     p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
     p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
     p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
@@ -89,6 +117,50 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.cli import format_dataset_info
 
     print(format_dataset_info(summary))
+    return 0
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    from puppy_data.schema import Source
+
+    from collect.importers import LabelOptions, add_runs, read_csv_log, read_pupy, read_ros2_bag
+
+    options = LabelOptions(ground=args.ground, gait=args.gait, labels=args.labels, source=Source(args.source))
+    runs = []
+    # Every file is read and checked before anything is added: a bad file leaves the dataset as it was.
+    for path in args.files:
+        if args.format == "pupy":
+            runs += [(path, run) for run in read_pupy(path, options)]
+        elif args.format == "csv":
+            runs.append((path, read_csv_log(path, args.map, options)))
+        else:
+            runs.append((path, read_ros2_bag(path, args.map, options)))
+    ids = [run.meta.run_id for _, run in runs]
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise CollectError(args.files[0], f"two logs give the same run id {twice[0]}: rename one of the files")
+    for path, run_id, added in add_runs(args.into, runs):
+        print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    return 0
+
+
+def cmd_export_pupy(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from collect.importers import export_pupy
+
+    dataset = Dataset(args.dataset)
+    run_ids = args.run or dataset.run_ids
+    unknown = [r for r in run_ids if r not in dataset.run_ids]
+    if unknown:
+        raise CollectError(args.dataset, f"no run {unknown[0]} in the dataset")
+    if not run_ids:
+        raise CollectError(args.dataset, "the dataset holds no runs")
+    try:
+        export_pupy([dataset.read_run(r) for r in run_ids], args.out)
+    except OSError as err:
+        raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
+    print(f"{args.out}: {len(run_ids)} run(s) in the PuPy layout (groups /0 .. /{len(run_ids) - 1})")
     return 0
 
 

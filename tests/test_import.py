@@ -1,0 +1,307 @@
+"""Importing real-robot logs: PuPy HDF5, CSV and ROS 2 bags end in the same canonical run."""
+
+import h5py
+import numpy as np
+import pandas as pd
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from analyses.classification import classification_study
+from collect.importers import ImportLogError, LabelOptions, read_csv_log, read_pupy, read_ros2_bag
+from conftest import assert_one_line_error, puppy
+from puppy_data.dataset import Dataset
+from puppy_data.schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES
+from signals import make_run
+
+N_EPOCHS = 4
+N = N_EPOCHS * EPOCH_SAMPLES
+
+
+# -- PuPy HDF5 -----------------------------------------------------------------------------------------------------
+def pupy_file(path, *, drop=(), lengths=None, labels=True, gait_changes_mid_epoch=False):
+    """A PuPy-layout log with two experiments, written with h5py; returns the per-channel source arrays."""
+    rng = np.random.default_rng(0)
+    source = {}
+    with h5py.File(path, "w") as f:
+        for key in ("0", "1"):
+            g = f.create_group(key)
+            names = ([f"{p}{i}" for p in ("trg", "hip", "knee", "touch") for i in range(4)]
+                     + [f"{p}_{a}" for p in ("accelerometer", "gyro", "compass", "puppyGPS") for a in "xyz"])
+            for name in names:
+                if name in drop:
+                    continue
+                n = (lengths or {}).get(name, N)
+                data = rng.normal(size=n)
+                if name == "accelerometer_z":
+                    data += 9.81  # PuPy's _z is the vertical
+                g.create_dataset(name, data=data)
+                source[key, name] = data
+            if labels and key == "0":
+                gaits = np.repeat(["walk", "crawl", "pace", "walk"], EPOCH_SAMPLES).astype(object)
+                if gait_changes_mid_epoch:
+                    gaits[150] = "pace"
+                g.create_dataset("gait", data=gaits, dtype=h5py.string_dtype())
+                g.create_dataset("ground", data=np.array(["rubber"] * N, dtype=object), dtype=h5py.string_dtype())
+                g.create_dataset("tumble", data=np.array([0, 1, 0, 0], dtype=np.int8))
+    return source
+
+
+def test_pupy_channels_map_to_the_canonical_ones_with_the_stated_axis_convention(tmp_path):
+    path = tmp_path / "log.h5"
+    src = pupy_file(path)
+    runs = read_pupy(path, LabelOptions(ground="foil", gait="trot"))
+    assert [r.meta.run_id for r in runs] == ["log-0", "log-1"]
+    run = runs[0]
+    for i, leg in enumerate(LEGS):
+        assert np.array_equal(run.channels[f"knee_{leg}"], src["0", f"knee{i}"])
+        assert np.array_equal(run.channels[f"foot_{leg}"], src["0", f"touch{i}"])
+        assert np.array_equal(run.channels[f"hip_target_{leg}"], src["0", f"trg{i}"])
+    # x kept, y mirrored, PuPy's _z (vertical) is the canonical up axis
+    assert np.array_equal(run.channels["acc_x"], src["0", "accelerometer_x"])
+    assert np.array_equal(run.channels["acc_y"], -src["0", "accelerometer_y"])
+    assert np.array_equal(run.channels["acc_z"], src["0", "accelerometer_z"])
+    assert run.channels["acc_z"].mean() == pytest.approx(9.81, abs=0.2)
+    assert np.array_equal(run.channels["pos_y"], -src["0", "puppyGPS_y"])
+    assert np.isnan(run.channels["quat_w"]).all()  # PuPy has no orientation
+    # labels: the file's own for /0, the options for /1
+    assert run.meta.ground == "rubber" and [e.gait for e in run.epoch_starts()] == ["walk", "crawl", "pace", "walk"]
+    flags = run.epochs()
+    assert flags["tumbled"].tolist() == [False, True, False, False]
+    assert flags["discarded"].tolist() == [False, False, True, True]
+    assert runs[1].meta.ground == "foil" and {e.gait for e in runs[1].epoch_starts()} == {"trot"}
+    p = run.meta.parameters
+    assert run.meta.source.value == "real" and p["importer"] == "pupy" and p["experiment"] == "/0"
+    assert len(p["source_sha256"]) == 64 and "y = -pupy_y" in p["axis_convention"]
+    assert "gyro_x" in p["ignored_channels"] and "compass_z" in p["ignored_channels"]
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"drop": ("knee2",)}, ["missing channel", "knee2"]),
+    ({"lengths": {"touch1": N - 3}}, ["different lengths", "touch1"]),
+    ({"drop": ("accelerometer_y",)}, ["missing channel", "accelerometer_y"]),
+    ({"gait_changes_mid_epoch": True}, ["changes within epoch 1", "sample 150"]),
+])
+def test_a_bad_pupy_log_gets_one_clear_line_and_nothing_is_imported(tmp_path, kwargs, words):
+    path = tmp_path / "bad.h5"
+    pupy_file(path, **kwargs)
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil", "--gait", "walk")
+    assert_one_line_error(result, path, *words)
+    assert not (tmp_path / "ds" / "manifest.json").exists() or not Dataset(tmp_path / "ds").run_ids
+
+
+def test_a_log_without_labels_asks_for_them(tmp_path):
+    path = tmp_path / "log.h5"
+    pupy_file(path, labels=False)
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil")
+    assert_one_line_error(result, path, "no gait labels", "--gait")
+
+
+def test_a_label_file_gives_each_run_its_epochs(tmp_path):
+    path = tmp_path / "log.h5"
+    pupy_file(path, labels=False)
+    labels = tmp_path / "labels.csv"
+    pd.DataFrame({"run": ["0"] * 4 + ["1"] * 4, "gait": ["walk", "pace"] * 4,
+                  "ground": ["cardboard"] * 8, "tumble": [0, 0, 1, 0] * 2}).to_csv(labels, index=False)
+    runs = read_pupy(path, LabelOptions(labels=labels))
+    assert [e.gait for e in runs[1].epoch_starts()] == ["walk", "pace", "walk", "pace"]
+    assert runs[0].meta.ground == "cardboard" and runs[0].epochs()["tumbled"].tolist() == [False, False, True, False]
+
+
+def test_export_then_import_gives_back_the_same_samples(tmp_path):
+    dataset = Dataset(tmp_path / "ds", create=True)
+    for run in (make_run(5, run_id="sim-a", tumble_every=3), make_run(3, run_id="sim-b", ground="rubber", seed=2)):
+        dataset.add_run(run)
+    out = tmp_path / "export.h5"
+    assert puppy("export", "pupy", dataset.path, "--out", out).returncode == 0
+    result = puppy("import", "pupy", out, "--into", tmp_path / "back", "--source", "sim")
+    assert result.returncode == 0, result.stderr
+    back = Dataset(tmp_path / "back")
+    for original, key in (("sim-a", "export-0"), ("sim-b", "export-1")):
+        a = dataset.samples(run=original).drop(columns="run_id")
+        b = back.samples(run=key).drop(columns="run_id")
+        pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), check_categorical=False)
+        ea = dataset.epochs(run=original)[["gait", "tumbled", "reset", "discarded"]].reset_index(drop=True)
+        eb = back.epochs(run=key)[["gait", "tumbled", "reset", "discarded"]].reset_index(drop=True)
+        pd.testing.assert_frame_equal(ea, eb)
+        assert back.run_meta(key).ground == dataset.run_meta(original).ground
+
+
+def test_the_classification_study_runs_unchanged_on_imported_logs(tmp_path):
+    dataset = Dataset(tmp_path / "ds", create=True)
+    for i, ground in enumerate(("foil", "rubber")):
+        dataset.add_run(make_run(60, run_id=f"log-{ground}", ground=ground, seed=i))
+    out = tmp_path / "export.h5"
+    assert puppy("export", "pupy", dataset.path, "--out", out).returncode == 0
+    assert puppy("import", "pupy", out, "--into", tmp_path / "imported").returncode == 0
+    results = classification_study(Dataset(tmp_path / "imported"), "stratified", n_splits=3, esmc_lengths=())
+    assert set(results["condition"]) >= {"gait|sensors", "ground|sensors", "ground|sensors+gait"}
+    assert results["accuracy_mean"].notna().all()
+
+
+# -- CSV -------------------------------------------------------------------------------------------------------------
+MAPPING = """
+[time]
+column = "t_ms"
+unit = "ms"
+
+[channels]
+knee_fl = { column = "kfl_deg", scale = 0.017453292519943295 }
+knee_fr = "kfr"
+knee_hl = "khl"
+knee_hr = "khr"
+foot_fl = "ffl"
+foot_fr = "ffr"
+foot_hl = "fhl"
+foot_hr = "fhr"
+acc_x = "ax"
+acc_y = "ay"
+acc_z = { column = "az_g", scale = 9.81 }
+
+[labels]
+gait = "gait"
+ground = "surface"
+"""
+
+
+def csv_log(tmp_path, *, t_ms=None, name="walk.csv"):
+    rng = np.random.default_rng(1)
+    frame = pd.DataFrame({c: rng.normal(size=N) for c in ("kfr", "khl", "khr", "ffl", "ffr", "fhl", "fhr", "ax", "ay")})
+    frame["kfl_deg"] = np.linspace(0, 90, N)
+    frame["az_g"] = 1.0
+    frame["t_ms"] = np.arange(N) * 20.0 + 1000.0 if t_ms is None else t_ms
+    frame["gait"] = np.repeat(["walk", "crawl", "walk", "pace"], EPOCH_SAMPLES)
+    frame["surface"] = "cardboard"
+    path = tmp_path / name
+    frame.to_csv(path, index=False)
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(MAPPING)
+    return path, mapping, frame
+
+
+def test_csv_columns_become_channels_in_canonical_units(tmp_path):
+    path, mapping, frame = csv_log(tmp_path)
+    run = read_csv_log(path, mapping, LabelOptions())
+    assert run.channels["knee_fl"][-1] == pytest.approx(np.pi / 2)
+    assert np.allclose(run.channels["acc_z"], 9.81)
+    assert np.array_equal(run.channels["foot_hl"], frame["fhl"].to_numpy())
+    assert run.t_ns[0] == 0 and run.t_ns[1] == SAMPLE_PERIOD_NS
+    assert [e.gait for e in run.epoch_starts()] == ["walk", "crawl", "walk", "pace"]
+    assert run.meta.ground == "cardboard" and run.meta.parameters["mapping"]["time"]["unit"] == "ms"
+
+
+@pytest.mark.parametrize("t_ms, words", [
+    (np.r_[np.arange(200) * 20.0, np.arange(200) * 20.0], ["backwards", "row 200"]),
+    (np.r_[np.arange(250) * 20.0, 6000 + np.arange(150) * 20.0], ["1 gap(s)", "4.980 s (row 249"]),
+    (np.arange(N) * 10.0, ["100 Hz", "expected 50 Hz"]),
+])
+def test_bad_csv_timing_gets_one_clear_line(tmp_path, t_ms, words):
+    path, mapping, _ = csv_log(tmp_path, t_ms=t_ms)
+    result = puppy("import", "csv", path, "--map", mapping, "--into", tmp_path / "ds")
+    assert_one_line_error(result, path, *words)
+    assert not Dataset(tmp_path / "ds", create=True).run_ids
+
+
+def test_a_csv_missing_a_mapped_column_is_refused_and_no_file_of_the_import_is_added(tmp_path):
+    good, mapping, frame = csv_log(tmp_path)
+    bad = tmp_path / "bad.csv"
+    frame.drop(columns="ffr").to_csv(bad, index=False)
+    result = puppy("import", "csv", good, bad, "--map", mapping, "--into", tmp_path / "ds")
+    assert_one_line_error(result, bad, "missing column ffr")
+    assert not Dataset(tmp_path / "ds", create=True).run_ids  # the good file was not imported either
+
+
+# -- ROS 2 bags ------------------------------------------------------------------------------------------------------
+ROS_MAPPING = """
+[knees]
+topic = "/joint_states"
+joints = { knee_fl = "lf_knee", knee_fr = "rf_knee", knee_hl = "lh_knee", knee_hr = "rh_knee" }
+
+[imu]
+topic = "/imu"
+
+[feet]
+foot_fl = { topic = "/feet/lf", field = "data" }
+foot_fr = { topic = "/feet/rf", field = "data" }
+foot_hl = { topic = "/feet/lh", field = "data" }
+foot_hr = { topic = "/feet/rh", field = "data" }
+
+[gait]
+topic = "/gait"
+"""
+JOINTS = ["lf_hip", "lf_knee", "rf_hip", "rf_knee", "lh_hip", "lh_knee", "rh_hip", "rh_knee"]
+T0 = 1_700_000_000_000_000_000  # ns
+
+
+def linear(t_ns, k):
+    """A signal linear in time, so that linear interpolation recovers it exactly."""
+    return 0.1 * k + 0.05 * (t_ns - T0) / 1e9
+
+
+def ros_bag(path, *, storage=StoragePlugin.MCAP, gap_at_s=None, joints=JOINTS):
+    """A bag written with rosbags: joints and IMU at 100 Hz, feet at 50 Hz off the grid, gait commands."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    JS, Imu, F64, Str = (T[n] for n in ("sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu",
+                                        "std_msgs/msg/Float64", "std_msgs/msg/String"))
+    V3, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    zeros9 = np.zeros(9)
+    duration_ns = int(8.3e9)
+
+    def header(t):
+        return Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="base")
+
+    with Writer(path, version=9, storage_plugin=storage) as w:
+        cj = w.add_connection("/joint_states", JS.__msgtype__, typestore=ts)
+        ci = w.add_connection("/imu", Imu.__msgtype__, typestore=ts)
+        cf = {leg: w.add_connection(f"/feet/{leg}", F64.__msgtype__, typestore=ts) for leg in ("lf", "rf", "lh", "rh")}
+        cg = w.add_connection("/gait", Str.__msgtype__, typestore=ts)
+        for t, gait in ((T0 - 10**8, "walk"), (T0 + 4 * 10**9 + 10**6, "pace")):
+            w.write(cg, t, ts.serialize_cdr(Str(data=gait), Str.__msgtype__))
+        for t in range(T0, T0 + duration_ns, 10_000_000):
+            if gap_at_s is not None and gap_at_s * 1e9 <= t - T0 < gap_at_s * 1e9 + 3e8:
+                continue
+            js = JS(header=header(t), name=joints, position=np.array([linear(t, k) for k in range(8)]),
+                    velocity=np.array([], dtype=np.float64), effort=np.array([], dtype=np.float64))
+            w.write(cj, t, ts.serialize_cdr(js, JS.__msgtype__))
+            imu = Imu(header=header(t), orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=zeros9,
+                      angular_velocity=V3(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=zeros9,
+                      linear_acceleration=V3(x=linear(t, 10), y=linear(t, 11), z=9.81 + linear(t, 12)),
+                      linear_acceleration_covariance=zeros9)
+            w.write(ci, t, ts.serialize_cdr(imu, Imu.__msgtype__))
+        for t in range(T0 + 7_000_000, T0 + duration_ns, 20_000_000):
+            for k, (leg, conn) in enumerate(cf.items()):
+                w.write(conn, t, ts.serialize_cdr(F64(data=linear(t, 20 + k)), F64.__msgtype__))
+    mapping = path.parent / "ros.toml"
+    mapping.write_text(ROS_MAPPING)
+    return mapping
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+def test_a_ros2_bag_is_resampled_onto_the_50_hz_grid(tmp_path, storage):
+    bag = tmp_path / "walk_bag"
+    mapping = ros_bag(bag, storage=storage)
+    run = read_ros2_bag(bag, mapping, LabelOptions(ground="rubber"))
+    start = T0 + 7_000_000  # the feet start last
+    grid = start + run.t_ns
+    assert run.t_ns[1] == SAMPLE_PERIOD_NS and run.n_samples == 415  # up to the earliest last message
+    assert np.allclose(run.channels["knee_fl"], linear(grid, 1))  # lf_knee is the second joint
+    assert np.allclose(run.channels["knee_hr"], linear(grid, 7))
+    assert np.allclose(run.channels["acc_z"], 9.81 + linear(grid, 12))
+    assert np.allclose(run.channels["foot_hl"], linear(grid, 22))
+    # epochs start at 0, 2, 4, 6, 8 s from the grid's start: the gait switched to pace just after 4 s
+    assert [e.gait for e in run.epoch_starts()] == ["walk", "walk", "pace", "pace", "pace"]
+    assert run.meta.parameters["importer"] == "ros2" and run.meta.source.value == "real"
+    assert set(SENSOR_NAMES) <= set(run.channels) and not run.has_truth
+
+
+def test_an_unknown_joint_name_and_a_gap_are_refused_with_their_names_and_positions(tmp_path):
+    bag = tmp_path / "bag_joints"
+    mapping = ros_bag(bag, joints=[j.replace("rh_knee", "rh_knee_joint") for j in JOINTS])
+    with pytest.raises(ImportLogError, match="unknown joint name 'rh_knee' on /joint_states"):
+        read_ros2_bag(bag, mapping, LabelOptions(ground="foil"))
+    bag = tmp_path / "bag_gap"
+    mapping = ros_bag(bag, gap_at_s=3.0)
+    result = puppy("import", "ros2", bag, "--map", mapping, "--into", tmp_path / "ds", "--ground", "foil")
+    assert_one_line_error(result, bag, "gap(s) longer than 0.1 s on /joint_states", "2.9")
