@@ -136,6 +136,10 @@ def _format_run_info(info: dict) -> str:
         "  epochs per gait: " + ", ".join(f"{g} {n}" for g, n in info["epochs_per_gait"].items()),
         "  flagged epochs: " + ", ".join(f"{k} {v}" for k, v in info["flags"].items()),
     ]
+    # Provenance and parameters, one line each; nested ones are left to --json.
+    for key, value in m["parameters"].items():
+        shown = "{...} (see --json)" if isinstance(value, (dict, list)) and value else repr(value)
+        lines.append(f"  {key}: {shown}")
     return "\n".join(lines)
 
 
