@@ -495,5 +495,33 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
+def confusion_matrices(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *,
+                       conditions: Iterable[str] = ("gait|sensors", "ground|sensors", "ground|sensors+gait"),
+                       n_splits: int = 10, seed: int = 0) -> dict[str, pd.DataFrame]:
+    """Cross-validated confusion matrices (stratified folds, as the paper's), one per single-epoch condition.
+
+    Returns condition -> DataFrame of counts, index the true labels, columns the predicted ones.
+    """
+    from sklearn.metrics import confusion_matrix
+
+    feats = _as_features(data)
+    examples = sequence_examples(feats, 1)
+    out = {}
+    for condition in (c for c in CONDITIONS if c.name in set(conditions)):
+        if condition.n_epochs != 1:
+            raise StudyError(None, f"confusion matrices are for single-epoch conditions, not {condition.name}")
+        y = examples[condition.target].astype(str).to_numpy()
+        keep, splits = condition_splits(examples, condition, scheme="stratified", groups=np.arange(len(y)),
+                                        n_splits=n_splits, seed=seed)
+        X = examples.loc[keep, (["key"] if condition.per_key else []) + list(FEATURE_NAMES)].reset_index(drop=True)
+        model = PerKeyClassifier(GaussianNB(), key="key") if condition.per_key else GaussianNB()
+        pred = cross_val_predict(model, X if condition.per_key else X.to_numpy(np.float64), y[keep], cv=splits)
+        labels = sorted(set(y[keep]))
+        out[condition.name] = pd.DataFrame(confusion_matrix(y[keep], pred, labels=labels), index=labels,
+                                           columns=labels)
+    return out
+
+
 __all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "PerKeyClassifier", "RESULT_COLUMNS",
-           "StudyError", "classification_study", "condition_splits", "evaluate_condition", "sequence_examples"]
+           "StudyError", "classification_study", "condition_splits", "confusion_matrices", "evaluate_condition",
+           "sequence_examples"]

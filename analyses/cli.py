@@ -31,6 +31,17 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fold shuffling (default 0)")
     p.set_defaults(func=cmd_classify)
 
+    p = subparsers.add_parser("reproduce", help="collect, run both studies and write report.html (the paper's "
+                                                "Figs. 2 and 3)")
+    p.add_argument("--scale", default="quick", metavar="quick|paper",
+                   help="quick (about 5 minutes on 2 cores) or paper (the paper's scale); default quick")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="folder for the dataset, the figures, the tables and report.html")
+    p.add_argument("--scales", type=Path, metavar="FILE.toml",
+                   help="a scales file of the form of analyses/data/reproduce.toml instead of the built-in one")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_reproduce)
+
     p = studies.add_parser("adaptation", help="value and gait selection of the eSMC agent over time (Fig. 3)")
     p.add_argument("dataset", type=Path, metavar="DATASET")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for adaptation.json and fig3.png")
@@ -126,4 +137,13 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
         if "esmc_above_random" in entry:
             print(f"{ground:>10}: eSMC above random in the last window: {'yes' if entry['esmc_above_random'] else 'NO'}")
     print(f"{args.out}: adaptation.json, fig3.png")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
+    reproduce(args.scale, args.out, scales_file=args.scales, progress=not args.quiet)
     return 0

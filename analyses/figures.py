@@ -154,4 +154,82 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     plt.close(fig)
 
 
-__all__ = ["plot_fig2", "plot_fig3"]
+def plot_confusion(matrices: dict[str, pd.DataFrame], path: str | os.PathLike[str], *,
+                   title: str = "Confusion matrices (rows: true, columns: predicted; shares of each true class)") -> None:
+    """One panel per condition: a row-normalised confusion matrix with the share in each cell.
+
+    Parameters
+    ----------
+    matrices : dict of condition name to DataFrame
+        Counts, index the true labels and columns the predicted ones
+        (:func:`analyses.classification.confusion_matrices`).
+    """
+    n = len(matrices)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.4), squeeze=False)
+    for ax, (condition, counts) in zip(axes.flat, matrices.items()):
+        shares = counts.div(counts.sum(axis=1).replace(0, np.nan), axis=0).fillna(0.0)
+        ax.imshow(shares.to_numpy(), vmin=0, vmax=1, cmap="Blues")
+        labels = [str(c).replace("_", " ") for c in shares.columns]
+        ax.set_xticks(range(len(labels)), labels, rotation=60, ha="right", fontsize=7)
+        ax.set_yticks(range(len(labels)), [str(c).replace("_", " ") for c in shares.index], fontsize=7)
+        for i in range(shares.shape[0]):
+            for j in range(shares.shape[1]):
+                v = shares.iat[i, j]
+                ax.text(j, i, f"{100 * v:.0f}", ha="center", va="center", fontsize=6,
+                        color="white" if v > 0.5 else "black")
+        accuracy = np.trace(counts.to_numpy()) / max(counts.to_numpy().sum(), 1)
+        ax.set_title(f"{_LABELS.get(condition, condition).replace(chr(10), ' ')}\naccuracy {100 * accuracy:.1f}%",
+                     fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_feature_distributions(feats: pd.DataFrame, gait: str, path: str | os.PathLike[str]) -> None:
+    """Histograms of the ten features per ground, for the epochs of one gait (discarded ones left out)."""
+    from puppy_data.features import FEATURES
+
+    data = feats[(feats["gait"] == gait) & ~feats["discarded"].astype(bool)]
+    grounds = sorted(data["ground"].astype(str).unique())
+    fig, axes = plt.subplots(2, 5, figsize=(15, 5.6))
+    colours = dict(zip(grounds, plt.get_cmap("tab10").colors))
+    for ax, feature in zip(axes.flat, FEATURES):
+        values = data[feature.name].dropna()
+        if values.empty:
+            ax.axis("off")
+            continue
+        bins = np.linspace(values.quantile(0.01), values.quantile(0.99), 30)
+        for ground in grounds:
+            v = data.loc[data["ground"] == ground, feature.name].dropna()
+            ax.hist(v, bins=bins, histtype="step", lw=1.4, density=True, color=colours[ground], label=ground)
+        ax.set_title(f"{feature.name} ({feature.unit})", fontsize=8)
+        ax.tick_params(labelsize=7)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"Feature distributions per ground, gait {gait} ({len(data)} epochs)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(paths: dict[str, pd.DataFrame], arena_half_m: float, path: str | os.PathLike[str]) -> None:
+    """The trunk's path in the arena for each run (``pos_x``, ``pos_y`` in m), one colour per run."""
+    fig, ax = plt.subplots(figsize=(6.4, 6.4))
+    for name, xy in paths.items():
+        ax.plot(xy["pos_x"], xy["pos_y"], lw=0.7, label=name)
+        ax.plot(xy["pos_x"].iloc[:1], xy["pos_y"].iloc[:1], "k.", ms=5)
+    ax.add_patch(plt.Rectangle((-arena_half_m, -arena_half_m), 2 * arena_half_m, 2 * arena_half_m, fill=False,
+                               lw=1.5, color="0.3"))
+    ax.set_aspect("equal")
+    ax.set_xlim(-arena_half_m - 0.5, arena_half_m + 0.5)
+    ax.set_ylim(-arena_half_m - 0.5, arena_half_m + 0.5)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Trunk trajectories in the walled arena (dots: starts)", fontsize=9)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+__all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_trajectories"]

@@ -33,4 +33,10 @@ def load_paper_results(robot: str | None = "sim") -> pd.DataFrame:
     return table
 
 
-__all__ = ["load_paper_results"]
+def load_paper_preferences() -> pd.DataFrame:
+    """The gaits the paper's adaptive robot preferred per ground (Sec. 4.2): ``ground``, ``gaits``, ``text``."""
+    text = files("analyses").joinpath("data", PAPER_RESULTS_FILE).read_text(encoding="utf-8")
+    return pd.DataFrame(tomllib.loads(text)["preference"]).reindex(columns=["ground", "gaits", "text"])
+
+
+__all__ = ["load_paper_preferences", "load_paper_results"]

@@ -106,7 +106,8 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
         parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
                     "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
                     "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
-                    "grounds_file": spec.grounds_file, "value_function": value_function.to_dict(),
+                    "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
+                    "value_function": value_function.to_dict(),
                     **agent_parameters},
         software_version=__version__,
     )

@@ -1,0 +1,243 @@
+"""``puppy reproduce``: collect what the paper's figures need, run both studies, write one report page.
+
+The scales (``analyses/data/reproduce.toml``) say how many epochs per ground
+are collected with random gaits (Sec. 4.1) and with the eSMC agent
+(Sec. 4.2), and how the studies are run. Collection goes through the
+``puppy collect sim`` command in a child process -- the analyses never import
+the simulator -- into ``DIR/dataset``; runs already there with the same
+parameters are reused (a run's id encodes them). Then the classification study
+(random runs only), the adaptation study, the figures and ``DIR/report.html``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+import tomllib
+from importlib.metadata import PackageNotFoundError, version
+from importlib.resources import files
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+from puppy_data.errors import PuppyError
+
+from .adaptation import adaptation_study
+from .classification import classification_study, confusion_matrices
+from .figures import plot_confusion, plot_feature_distributions, plot_fig2, plot_fig3, plot_trajectories
+from .paper_results import load_paper_preferences, load_paper_results
+from .report import image_tag, table_html, write_report
+
+REPRODUCE_FILE = "reproduce.toml"
+SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
+              "span_epochs", "window_epochs")
+PACKAGES = ("puppy-smc", "numpy", "pandas", "pyarrow", "scikit-learn", "mujoco", "mcap", "matplotlib", "h5py",
+            "rosbags")
+
+
+class ReproduceError(PuppyError):
+    """The reproduction cannot run (unknown scale, a failed step)."""
+
+
+def load_scales(path: str | os.PathLike[str] | None = None) -> dict[str, dict[str, int]]:
+    """The scales of the built-in file, or of a user's file of the same form."""
+    where = path or f"analyses/data/{REPRODUCE_FILE}"
+    try:
+        text = Path(path).read_text(encoding="utf-8") if path else \
+            files("analyses").joinpath("data", REPRODUCE_FILE).read_text(encoding="utf-8")
+        scales = tomllib.loads(text)
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ReproduceError(where, f"cannot read the scales: {err}") from None
+    for name, scale in scales.items():
+        missing = [k for k in SCALE_KEYS if k not in scale]
+        bad = [k for k in SCALE_KEYS if k in scale and (not isinstance(scale[k], int) or scale[k] < 0)]
+        if missing or bad:
+            raise ReproduceError(where, f"scale {name!r}: missing {missing} or not non-negative integers {bad}")
+    return scales
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpus": str(os.cpu_count())}
+    for package in PACKAGES:
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = "not installed"
+    return out
+
+
+def _puppy(*args: Any, progress: bool) -> None:
+    """Run a puppy command in a child process; its progress bar goes to this terminal."""
+    command = [sys.executable, "-m", "puppy_data.cli", *map(str, args)]
+    done = subprocess.run(command, stdout=None if progress else subprocess.DEVNULL, stderr=None if progress else
+                          subprocess.PIPE, text=True)
+    if done.returncode != 0:
+        detail = (done.stderr or "").strip().splitlines()
+        raise ReproduceError(None, f"'puppy {' '.join(map(str, args[:2]))}' failed"
+                                   + (f": {detail[-1]}" if detail else " (see above)"))
+
+
+def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str | os.PathLike[str] | None = None,
+              progress: bool = True, say: Callable[[str], None] = print) -> Path:
+    """Collect, study and report at one scale; return the report's path."""
+    scales = load_scales(scales_file)
+    if scale_name not in scales:
+        raise ReproduceError(None, f"unknown scale {scale_name!r}; choose from {', '.join(scales)}")
+    s = scales[scale_name]
+    out = Path(out)
+    figures = out / "figures"
+    try:
+        figures.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise ReproduceError(out, f"cannot create: {err.strerror or err}") from err
+    data = out / "dataset"
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+    quiet = [] if progress else ["--quiet"]
+
+    say(f"[1/4] collecting {s['random_epochs']} random-gait epochs per ground")
+    t = time.perf_counter()
+    _puppy("collect", "sim", "--ground", "all", "--epochs", s["random_epochs"], "--seed", s["seed"], "--jobs",
+           s["jobs"], "--out", data, *quiet, progress=progress)
+    say(f"[2/4] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground")
+    _puppy("collect", "sim", "--ground", "all", "--agent", "esmc", "--epochs", s["esmc_epochs"],
+           "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs", s["jobs"], "--out", data,
+           *quiet, progress=progress)
+    timings["collection (or reuse)"] = time.perf_counter() - t
+
+    dataset = Dataset(data)
+    runs = dataset.runs()
+    agents = {r: dataset.run_meta(r).parameters.get("agent") for r in runs["run_id"]}
+    random_ids = [r for r, a in agents.items() if a == "random"]
+    feats = dataset.features()
+    random_feats = feats[feats["run_id"].isin(random_ids)]
+
+    say("[3/4] classification study (random-gait runs)")
+    t = time.perf_counter()
+    results = classification_study(random_feats, "both", n_splits=s["folds"], seed=s["seed"],
+                                   block_epochs=s["block_epochs"], progress=progress)
+    paper = load_paper_results("sim")
+    results = results.merge(paper.drop(columns="robot").rename(columns={"accuracy_mean": "paper_accuracy_mean",
+                                                                        "best_accuracy": "paper_best_accuracy"}),
+                            on="condition", how="left")
+    plot_fig2(results, paper, figures / "fig2.png")
+    results.to_csv(out / "classification.csv", index=False)
+    matrices = confusion_matrices(random_feats, n_splits=s["folds"], seed=s["seed"])
+    plot_confusion(matrices, figures / "confusion.png")
+    per_gait = results[(results["condition"] == "ground|sensors+gait") & (results["cv"] == "stratified")]
+    gait = per_gait["best_group"].iloc[0] if len(per_gait) and per_gait["best_group"].iloc[0] else "pace"
+    plot_feature_distributions(random_feats, gait, figures / "features.png")
+    timings["classification study"] = time.perf_counter() - t
+
+    say("[4/4] adaptation study, figures and report")
+    t = time.perf_counter()
+    summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"])
+    (out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+    plot_fig3(summary, curves, figures / "fig3.png")
+    paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]}
+    # The arena's half width as recorded by the collector, else what the paths reach.
+    half = dataset.run_meta(runs["run_id"].iloc[0]).parameters.get("arena_half_m") or \
+        math.ceil(max(float(np.abs(xy.to_numpy()).max()) for xy in paths.values()))
+    plot_trajectories(paths, half, figures / "trajectories.png")
+    still = figures / "robot.png"
+    styrofoam = [r for r in random_ids if dataset.run_meta(r).ground == "styrofoam"] or random_ids
+    _puppy("render", data, "--run", styrofoam[0], "--start", "20", "--out", still, progress=False)
+    timings["adaptation study and figures"] = time.perf_counter() - t
+
+    sections = [
+        ("What was run", _summary_html(s, scale_name, runs, results, summary)),
+        ("Dataset", table_html(runs[["run_id", "ground", "n_epochs", "duration_s"]], floatfmt="{:.0f}")
+         + _flags_html(dataset)),
+        ("Fig. 2: ground classification with action context", image_tag(figures / "fig2.png", "Fig. 2")
+         + table_html(_classification_table(results))),
+        ("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
+        (f"Feature distributions per ground (gait {gait})", image_tag(figures / "features.png", "features")),
+        ("Fig. 3: value and gait selection of the eSMC agent", image_tag(figures / "fig3.png", "Fig. 3")
+         + table_html(_adaptation_table(summary, load_paper_preferences()))),
+        ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
+         + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),
+    ]
+    timings["total"] = time.perf_counter() - started
+    parameters = {"scale": scale_name, **s, "dataset": str(data)}
+    report = write_report(out / "report.html", title=f"puppy-smc: reproduction of Hoffmann et al. (2012), "
+                                                      f"{scale_name} scale",
+                          sections=sections, parameters=parameters, versions=_versions(), timings=timings)
+    say(f"{report}: written in {timings['total']:.0f} s")
+    return report
+
+
+def _plain(value):
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def _classification_table(results: pd.DataFrame) -> pd.DataFrame:
+    table = results[["condition", "cv", "accuracy_mean", "accuracy_std", "best_group", "best_accuracy", "chance",
+                     "n_examples", "paper_accuracy_mean", "paper_best_accuracy"]].copy()
+    for c in ("accuracy_mean", "accuracy_std", "best_accuracy", "chance", "paper_accuracy_mean", "paper_best_accuracy"):
+        table[c] = 100 * table[c]
+    return table.rename(columns={c: c + " (%)" for c in table.columns if "accuracy" in c or c == "chance"})
+
+
+def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
+    paper = preferences.set_index("ground")["gaits"].to_dict()
+    rows = []
+    for ground, entry in summary["grounds"].items():
+        for agent in ("esmc", "random"):
+            if agent not in entry:
+                continue
+            e = entry[agent]
+            rows.append({"ground": ground, "agent": agent, "epochs": e["n_epochs"], "window": e["window_epochs"],
+                         "first mean value": e["first_mean_value"],
+                         "first 95% CI": "[{:.3f}, {:.3f}]".format(*e["first_ci95"]),
+                         "last mean value": e["last_mean_value"],
+                         "last 95% CI": "[{:.3f}, {:.3f}]".format(*e["last_ci95"]),
+                         "most selected (last window)": ", ".join(e["most_selected_gaits"]),
+                         "paper prefers": ", ".join(paper.get(ground, [])) if agent == "esmc" else "",
+                         "eSMC above random": ("yes" if entry.get("esmc_above_random") else "no")
+                         if agent == "esmc" and "esmc_above_random" in entry else ""})
+    return pd.DataFrame(rows)
+
+
+def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame, summary: dict) -> str:
+    lines = [f"<p>Scale <code>{scale}</code>: {s['random_epochs']} random-gait epochs and {s['esmc_epochs']} "
+             f"closed-loop eSMC epochs on each ground ({len(runs)} runs, "
+             f"{runs['duration_s'].sum() / 3600:.2f} simulated hours), seed {s['seed']}.</p><ul>"]
+    strat = results[results["cv"] == "stratified"].set_index("condition")
+    for condition in ("gait|sensors", "ground|sensors", "ground|sensors+gait", "ground|sensors+gait2"):
+        if condition in strat.index:
+            r = strat.loc[condition]
+            paper = r["paper_accuracy_mean"]
+            lines.append(f"<li><code>{condition}</code>: {100 * r['accuracy_mean']:.1f}%"
+                         + ("" if isinstance(paper, float) and math.isnan(paper) else f" (paper {100 * paper:.1f}%)")
+                         + "</li>")
+    for ground, entry in summary["grounds"].items():
+        if "esmc_above_random" in entry:
+            ok = entry["esmc_above_random"]
+            lines.append(f"<li>{ground}: the eSMC agent's last-window value "
+                         f"{entry['esmc']['last_mean_value']:.3f} vs random {entry['random']['last_mean_value']:.3f}: "
+                         f"<span class=\"{'pass' if ok else 'fail'}\">{'above, intervals apart' if ok else 'not above'}"
+                         "</span></li>")
+    lines.append("</ul><p class=\"note\">Accuracies: naive Bayes, stratified 10-fold (the paper's scheme) unless "
+                 "the scale says otherwise; grouped folds in the tables. Values: the paper's v(t), "
+                 "docs/esmc.md.</p>")
+    return "\n".join(lines)
+
+
+def _flags_html(dataset: Dataset) -> str:
+    epochs = dataset.epochs()
+    flags = epochs.groupby("run_id")[["tumbled", "reflex", "discarded"]].sum().reset_index()
+    values = epochs.groupby("run_id")["value"].mean().rename("mean value").reset_index()
+    return table_html(flags.merge(values, on="run_id"))
+
+
+__all__ = ["ReproduceError", "load_scales", "reproduce"]

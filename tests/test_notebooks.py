@@ -1,0 +1,44 @@
+"""The notebooks run top to bottom on a small dataset, and are stored without outputs."""
+
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from conftest import puppy
+
+NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory):
+    path = tmp_path_factory.mktemp("notebooks") / "ds"
+    for agent in (["--agent", "random"], ["--agent", "esmc", "--calibration-epochs", "15"]):
+        result = puppy("collect", "sim", "--ground", "foil,rubber", "--epochs", "60", "--jobs", "2", "--quiet",
+                       *agent, "--out", path)
+        assert result.returncode == 0, result.stderr
+    return path
+
+
+def test_there_are_the_four_notebooks_and_git_holds_them_without_outputs():
+    assert [n.stem for n in NOTEBOOKS] == ["01_collect_and_inspect", "02_terrain_classification",
+                                           "03_esmc_and_adaptive_gaits", "04_import_real_logs"]
+    for path in NOTEBOOKS:
+        for cell in nbformat.read(path, as_version=4).cells:
+            if cell.cell_type == "code":
+                assert cell.outputs == [] and cell.execution_count is None, path.name
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_the_notebook_runs_top_to_bottom(path, small_dataset, tmp_path):
+    book = nbformat.read(path, as_version=4)
+    first = next(c for c in book.cells if c.cell_type == "code")
+    assert "DATASET" in first.source  # the dataset path is set in the first cell
+    first.source = "\n".join(
+        f'{line.split("=")[0].strip()} = "{small_dataset}"' if line.split("=")[0].strip().endswith("DATASET")
+        else ("SPAN = 21" if line.startswith("SPAN") else line)
+        for line in first.source.splitlines())
+    NotebookClient(book, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
+    errors = [o for c in book.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"]
+    assert not errors

@@ -1,0 +1,63 @@
+"""``puppy reproduce``: collect, run both studies, one self-contained report page."""
+
+import re
+
+import pytest
+
+from conftest import puppy
+from puppy_data.dataset import Dataset
+
+TINY = """
+[tiny]
+random_epochs = 50
+esmc_epochs = 50
+calibration_epochs = 15
+seed = 0
+jobs = 2
+folds = 3
+block_epochs = 10
+span_epochs = 21
+window_epochs = 20
+"""
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    root = tmp_path_factory.mktemp("reproduce")
+    scales = root / "scales.toml"
+    scales.write_text(TINY)
+    result = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", root / "out", "--quiet")
+    assert result.returncode == 0, result.stderr
+    return root, scales, result
+
+
+def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_numbers(reproduced):
+    root, _, result = reproduced
+    page = (root / "out" / "report.html").read_text()
+    for heading in ("Fig. 2", "Fig. 3", "Confusion matrices", "Feature distributions", "Trajectories",
+                    "Parameters and seeds", "Software", "Wall times", "Dataset"):
+        assert heading in page
+    sources = re.findall(r'<img src="([^"]*)"', page)
+    assert len(sources) == 6 and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert "81.6" in page and "43.1" in page  # the paper's simulator accuracies beside ours
+    assert "mujoco" in page and "calibration_epochs" in page
+    assert "report.html" in result.stdout
+    for name in ("classification.csv", "adaptation.json"):
+        assert (root / "out" / name).stat().st_size > 0
+
+
+def test_a_second_run_reuses_the_collected_datasets(reproduced):
+    root, scales, _ = reproduced
+    dataset = Dataset(root / "out" / "dataset")
+    before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
+    assert len(before) == 8  # 4 grounds x (random, eSMC)
+    again = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", root / "out", "--quiet")
+    assert again.returncode == 0, again.stderr
+    dataset.reload()
+    assert {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids} == before
+
+
+def test_an_unknown_scale_gets_one_clear_line(tmp_path):
+    result = puppy("reproduce", "--scale", "huge", "--out", tmp_path / "out")
+    assert result.returncode != 0 and len(result.stderr.strip().splitlines()) == 1
+    assert "unknown scale 'huge'" in result.stderr and "quick" in result.stderr
