@@ -61,3 +61,33 @@ def test_an_unknown_scale_gets_one_clear_line(tmp_path):
     result = puppy("reproduce", "--scale", "huge", "--out", tmp_path / "out")
     assert result.returncode != 0 and len(result.stderr.strip().splitlines()) == 1
     assert "unknown scale 'huge'" in result.stderr and "quick" in result.stderr
+
+
+def screenshot(page, png):
+    """A headless Chromium screenshot of ``page`` (Debian's chromium, installed by scripts/setup test)."""
+    import shutil
+    import subprocess
+
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    assert browser, "chromium is not installed: run scripts/setup test"
+    subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+                    "--window-size=1200,6000", f"--screenshot={png}", page.as_uri()],
+                   check=True, capture_output=True, timeout=120)
+    from PIL import Image
+
+    return Image.open(png).convert("L")
+
+
+def test_the_report_renders_its_images_and_tables_in_a_real_browser(reproduced, tmp_path):
+    import numpy as np
+
+    root, _, _ = reproduced
+    page = root / "out" / "report.html"
+    text = page.read_text()
+    bare = tmp_path / "bare.html"  # the same page with every image dropped
+    bare.write_text(re.sub(r'<img src="data:[^"]*" alt="[^"]*">', "", text))
+    full = np.asarray(screenshot(page, tmp_path / "full.png"))
+    empty = np.asarray(screenshot(bare, tmp_path / "bare.png"))
+    ink_full, ink_empty = (full < 200).mean(), (empty < 200).mean()
+    # the figures paint a large share of the page; tables and text alone much less
+    assert ink_full > 2 * ink_empty > 0
