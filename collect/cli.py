@@ -67,6 +67,12 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, type=Path, metavar="FILE.h5")
     p.add_argument("--run", action="append", metavar="RUN_ID", help="only these runs (repeatable; default all)")
     p.set_defaults(func=cmd_export_pupy)
+    p = formats.add_parser("foxglove", help="one run as an MCAP file for Foxglove: a JSON message per sample, "
+                                            "the trunk pose (see docs/foxglove.md)")
+    p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
+    p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE.mcap")
+    p.set_defaults(func=cmd_export_foxglove)
 
     p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
     p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
@@ -161,6 +167,29 @@ def cmd_export_pupy(args: argparse.Namespace) -> int:
     except OSError as err:
         raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
     print(f"{args.out}: {len(run_ids)} run(s) in the PuPy layout (groups /0 .. /{len(run_ids) - 1})")
+    return 0
+
+
+def cmd_export_foxglove(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+    from puppy_data.foxglove import write_foxglove
+    from puppy_data.runfile import read_run
+
+    if args.source.is_dir():
+        dataset = Dataset(args.source)
+        if not dataset.run_ids:
+            raise CollectError(args.source, "the dataset holds no runs")
+        if args.run is not None and args.run not in dataset.run_ids:
+            raise CollectError(args.source, f"no run {args.run} in the dataset")
+        run = dataset.read_run(args.run or dataset.run_ids[0])
+    else:
+        run = read_run(args.source)
+    try:
+        write_foxglove(run, args.out)
+    except OSError as err:
+        raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
+    print(f"{args.out}: run {run.meta.run_id} for Foxglove ({run.n_samples} samples); "
+          "open it with the layout docs/foxglove-layout.json")
     return 0
 
 
