@@ -339,7 +339,7 @@ def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: st
 
 
 def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
-                       n_splits: int = 10, seed: int = 0, estimator=None) -> dict[str, Any]:
+                       n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None) -> dict[str, Any]:
     """Cross-validate one condition on prepared examples (see :func:`sequence_examples`).
 
     Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
@@ -352,7 +352,7 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
     row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits}
     if not condition.per_key:
         scores = cross_validate(clone(base), examples[features].to_numpy(np.float64), y, cv=splits,
-                                scoring="accuracy")["test_score"]
+                                scoring="accuracy", n_jobs=n_jobs)["test_score"]
         row.update(accuracy_mean=float(scores.mean()), accuracy_std=float(scores.std()), spread_over="folds",
                    fold_accuracy_std=float(scores.std()), n_groups=1, n_skipped=0, best_group="all",
                    best_accuracy=float(scores.mean()), best_n_examples=len(y), chance=_majority_share(y),
@@ -368,7 +368,7 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
         return row
     X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
     yk, keys = y[keep], X["key"].to_numpy()
-    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, yk, cv=splits)
+    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, yk, cv=splits, n_jobs=n_jobs)
     correct = pd.Series(pred == yk)
     per_key = correct.groupby(keys).agg(["mean", "size"])
     chance = pd.Series(yk).groupby(keys).agg(_majority_share)
@@ -385,7 +385,7 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
                          block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
-                         progress: bool = False) -> pd.DataFrame:
+                         progress: bool = False, n_jobs: int | None = None) -> pd.DataFrame:
     """Run the paper's classification study on a dataset.
 
     Parameters
@@ -407,6 +407,10 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         ``ground|esmc-likelihood L``; empty for none.
     progress : bool
         Show a progress bar (on a terminal).
+    n_jobs : int, optional
+        Folds evaluated in parallel through joblib (scikit-learn's ``n_jobs``);
+        :func:`puppy_data.executor.joblib_backend` picks local processes or
+        Dask. The results do not depend on it.
 
     Returns
     -------
@@ -475,7 +479,7 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
                 examples = cache[condition.n_epochs]
                 groups, described = _cv_groups(examples, scheme, n_splits, block_epochs, runs_per_ground)
                 row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits,
-                                         seed=seed)
+                                         seed=seed, n_jobs=n_jobs)
                 row.update(condition=condition.name, target=condition.target, cv=scheme, cv_groups=described,
                            seed=seed)
                 rows.append(row)

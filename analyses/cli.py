@@ -29,6 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("--block-epochs", type=int, default=60, metavar="N",
                    help="epochs per time block for grouped folds (default 60, i.e. 2 min)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fold shuffling (default 0)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J", help="folds evaluated in parallel (default 1)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local",
+                   help="local processes (default) or a Dask cluster for the folds (docs/cluster.md)")
+    p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler (with --backend dask)")
     p.set_defaults(func=cmd_classify)
 
     p = subparsers.add_parser("reproduce", help="collect, run both studies and write report.html (the paper's "
@@ -58,6 +62,7 @@ def register(subparsers) -> None:
 
 def cmd_classify(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
+    from puppy_data.executor import joblib_backend
 
     from .classification import classification_study
     from .figures import plot_fig2
@@ -69,11 +74,17 @@ def cmd_classify(args: argparse.Namespace) -> int:
         raise AnalysisError(None, f"--block-epochs must be at least 1, got {args.block_epochs}")
     if args.out.exists() and not args.out.is_dir():
         raise AnalysisError(args.out, "is a file; --out names a folder")
+    if args.jobs < 1:
+        raise AnalysisError(None, f"--jobs must be at least 1, got {args.jobs}")
+    if args.address is not None and args.backend != "dask":
+        raise AnalysisError(None, "--address names a Dask scheduler: use it with --backend dask")
     dataset = Dataset(args.dataset)
     if not dataset.run_ids:
         raise AnalysisError(args.dataset, "the dataset holds no runs")
-    results = classification_study(dataset, args.cv, n_splits=args.folds, seed=args.seed,
-                                   block_epochs=args.block_epochs, progress=True)
+    with joblib_backend(args.backend, workers=args.jobs, address=args.address) as n_jobs:
+        results = classification_study(dataset, args.cv, n_splits=args.folds, seed=args.seed,
+                                       block_epochs=args.block_epochs, progress=True,
+                                       n_jobs=None if n_jobs == 1 else n_jobs)
     paper = load_paper_results("sim")
     # The paper's simulator figures beside ours, for the reader of the files.
     results = results.merge(paper.drop(columns="robot").rename(columns={"accuracy_mean": "paper_accuracy_mean",

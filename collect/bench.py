@@ -6,7 +6,8 @@ run) divided by the raw ``mujoco.rollout`` step rate of the same model under
 the same sequence of gaits in one call from the same settled start, both
 measured here. The two trajectories part after the first tumble or reflex
 (the raw rollout has no resets), so the ratio is approximate. ``collect_realtime_factor``: simulated seconds
-per wall-clock second of collection.
+per wall-clock second of collection. ``collect_speedup_2_workers``: the
+wall time of two runs collected by one local worker over that by two.
 """
 
 from __future__ import annotations
@@ -48,6 +49,29 @@ def _raw_rollout_steps_per_s(spec: SimRunSpec, gaits: list[str]) -> tuple[float,
     start = time.perf_counter()
     rollout.rollout([m], [mujoco.MjData(m)], sim.state[None], control)
     return control.shape[1] / (time.perf_counter() - start), control.shape[1]
+
+
+#: Epochs per run of the speed-up benchmark: long enough that starting the
+#: worker processes (importing MuJoCo, building the models) weighs little.
+SPEEDUP_EPOCHS = 600
+
+
+def bench_speedup(quick: bool) -> dict[str, float]:
+    """``collect_speedup_2_workers``: two flat-ground runs collected by one local worker, then by two."""
+    from puppy_data.dataset import Dataset
+
+    from collect.collector import collect_sim
+
+    n = SPEEDUP_EPOCHS // 2 if quick else SPEEDUP_EPOCHS
+    specs = [SimRunSpec(ground, n, seed=0) for ground in ("foil", "rubber")]
+    elapsed = {}
+    for jobs in (1, 2):
+        with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
+            Dataset(Path(tmp) / "ds", create=True)
+            start = time.perf_counter()
+            collect_sim(Path(tmp) / "ds", specs, jobs=jobs, progress=False)
+            elapsed[jobs] = time.perf_counter() - start
+    return {"collect_speedup_2_workers": elapsed[1] / elapsed[2], "collect_speedup_epochs_per_run": n}
 
 
 def bench_collect(quick: bool) -> dict[str, float]:

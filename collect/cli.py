@@ -24,7 +24,12 @@ def register(subparsers) -> None:
                    help="a ground of the catalog, a comma-separated list, or 'all'")
     p.add_argument("--epochs", required=True, type=int, metavar="N", help="2-s epochs per run")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="collection seed (default 0)")
-    p.add_argument("--jobs", type=int, default=1, metavar="J", help="runs simulated in parallel (default 1)")
+    p.add_argument("--jobs", type=int, default=1, metavar="J",
+                   help="runs simulated in parallel (default 1): local processes, or local Dask workers")
+    p.add_argument("--backend", choices=("local", "dask"), default="local",
+                   help="where runs go: local processes (default) or a Dask cluster (docs/cluster.md)")
+    p.add_argument("--address", metavar="tcp://HOST:PORT",
+                   help="a running Dask scheduler (with --backend dask; default: a local cluster of --jobs workers)")
     p.add_argument("--agent", default="random", choices=("random", "esmc"),
                    help="gait-choosing agent: random gaits (the paper's data collection) or the adaptive "
                         "eSMC agent (the paper's Section 4.2); default random")
@@ -117,7 +122,11 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]
-    for run_id, added in collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet):
+    if args.address is not None and args.backend != "dask":
+        raise CollectError(None, "--address names a Dask scheduler: use it with --backend dask")
+    results = collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet, backend=args.backend,
+                          address=args.address)
+    for run_id, added in results:
         print(f"{args.out}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
     summary = Dataset(args.out).summary()
     from puppy_data.cli import format_dataset_info

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import queue as queue_module
 import zlib
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -23,6 +23,7 @@ import orjson
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
 from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
+from puppy_data.executor import executor
 from puppy_data.runfile import RunWriter
 from puppy_data.schema import RunMeta, Source
 from puppy_data.value import ValueFunction
@@ -153,15 +154,18 @@ def _worker(spec: SimRunSpec, dataset_path: str, progress) -> tuple[str, bool]:
 
 
 def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *, jobs: int = 1,
-                progress: bool = True) -> list[tuple[str, bool]]:
+                progress: bool = True, backend: str = "local", address: str | None = None) -> list[tuple[str, bool]]:
     """Collect every run of ``specs`` into the dataset, ``jobs`` runs at a time.
 
     Returns (run id, added) per spec, in the order of ``specs``. Shows a
-    progress bar over all epochs unless ``progress`` is False.
+    progress bar over all epochs unless ``progress`` is False. ``backend``
+    and ``address`` choose where the runs go (``puppy_data.executor``): local
+    processes, or Dask workers, which must see the dataset's folder at the
+    same path (a shared filesystem). The samples do not depend on either.
     """
     from tqdm import tqdm
 
-    Dataset(dataset_path, create=True)
+    dataset_path = Dataset(dataset_path, create=True).path.resolve()
     total = sum(s.n_epochs for s in specs)
     # Costliest runs first, so that parallel jobs finish together. A bumpy
     # ground's height-field contacts make its steps about twice as slow.
@@ -170,15 +174,13 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     order = sorted(range(len(specs)), key=lambda i: -cost[i])
     results: dict[int, tuple[str, bool]] = {}
     with tqdm(total=total, unit="epoch", desc="collect", disable=not progress or None, smoothing=0.05) as bar:
-        if jobs <= 1 or len(specs) == 1:
+        if backend == "local" and (jobs <= 1 or len(specs) == 1):
             for i in order:
                 results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update)
-        else:
-            # spawn: each worker builds its own MuJoCo model from the data
-            # files; nothing but the spec and a progress queue crosses over.
-            context = get_context("spawn")
-            with context.Manager() as manager, \
-                    ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        elif backend == "local":
+            # Each worker builds its own MuJoCo model from the data files;
+            # nothing but the spec and a progress queue crosses over.
+            with get_context("spawn").Manager() as manager, executor("local", workers=jobs) as pool:
                 updates = manager.Queue()
                 pending = {pool.submit(_worker, specs[i], str(dataset_path), updates): i for i in order}
                 while pending:
@@ -187,6 +189,16 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
                     for future in done:
                         results[pending.pop(future)] = future.result()
                 _drain(updates, bar)
+        else:
+            # Remote workers report when a run is done (a queue cannot reach them).
+            with executor(backend, workers=jobs, address=address) as pool:
+                pending = {pool.submit(collect_run, specs[i], str(dataset_path)): i for i in order}
+                while pending:
+                    done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        i = pending.pop(future)
+                        results[i] = future.result()
+                        bar.update(specs[i].n_epochs)
     return [results[i] for i in range(len(specs))]
 
 

@@ -93,6 +93,31 @@ EPOCHS_SCHEMA = pa.schema(
 )
 
 
+def _local_path(path: str | os.PathLike[str]) -> Path:
+    """A dataset's folder from a path or a filesystem URI.
+
+    URIs go through pyarrow's filesystems; a dataset must live on a local
+    (or locally mounted, shared) filesystem, since its ingest lock and atomic
+    renames need POSIX semantics: ``file://`` URIs are accepted, other schemes
+    refused (``docs/cluster.md`` describes object storage mounted as a folder).
+    """
+    text = str(os.fspath(path))
+    if "://" not in text:
+        return Path(text)
+    scheme = text.split("://", 1)[0].lower()
+    if scheme != "file":
+        # Refused before pyarrow would contact the store.
+        raise DatasetError(text, f"datasets live on local or mounted filesystems (file://), not {scheme}://: "
+                                 "mount the bucket as a folder (see docs/cluster.md)")
+    from pyarrow import fs
+
+    try:
+        filesystem, inner = fs.FileSystem.from_uri(text)
+    except (pa.ArrowInvalid, OSError, ValueError) as err:
+        raise DatasetError(text, f"not a usable dataset URI: {err}") from None
+    return Path(inner)
+
+
 def _as_list(value: str | Iterable[str] | None) -> list[str] | None:
     if value is None:
         return None
@@ -117,7 +142,7 @@ class Dataset:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, create: bool = False):
-        self.path = Path(path)
+        self.path = _local_path(path)
         if self.path.is_file():
             raise DatasetError(self.path, "is a file, not a dataset folder")
         manifest = self.path / MANIFEST

@@ -1,0 +1,67 @@
+"""Scale-out: the same seeds give the same datasets and study results on any backend and worker count."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analyses.classification import classification_study
+from collect.collector import SimRunSpec, collect_sim
+from puppy_data.dataset import Dataset
+from puppy_data.errors import DatasetError
+from puppy_data.executor import ExecutorError, executor, joblib_backend
+from signals import make_run
+
+SPECS = [SimRunSpec(g, 8, seed=5) for g in ("foil", "rubber", "styrofoam")]
+
+
+def samples(path):
+    ds = Dataset(path)
+    return {r: ds.samples(run=r).drop(columns="run_id").reset_index(drop=True) for r in ds.run_ids}
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory):
+    path = tmp_path_factory.mktemp("seq") / "ds"
+    collect_sim(path, SPECS, jobs=1, progress=False)
+    return samples(path)
+
+
+@pytest.mark.parametrize("backend, jobs", [("local", 2), ("dask", 1), ("dask", 2)])
+def test_collection_gives_the_same_samples_on_every_backend_and_worker_count(sequential, tmp_path, backend, jobs):
+    path = tmp_path / "ds"
+    results = collect_sim(path, SPECS, jobs=jobs, progress=False, backend=backend)
+    assert [r for r, _ in results] == [s.run_id for s in SPECS]
+    got = samples(path)
+    assert got.keys() == sequential.keys()
+    for run_id in got:
+        pd.testing.assert_frame_equal(got[run_id], sequential[run_id])
+
+
+def test_the_classification_study_gives_the_same_results_on_dask_as_locally(tmp_path):
+    dataset = Dataset(tmp_path / "ds", create=True)
+    for i, ground in enumerate(("foil", "rubber")):
+        dataset.add_run(make_run(40, run_id=f"r-{ground}", ground=ground, seed=i))
+    feats = dataset.features()
+    plain = classification_study(feats, "stratified", n_splits=3, esmc_lengths=())
+    with joblib_backend("dask", workers=2) as n_jobs:
+        spread = classification_study(feats, "stratified", n_splits=3, esmc_lengths=(), n_jobs=n_jobs)
+    pd.testing.assert_frame_equal(plain, spread)
+
+
+def test_a_dataset_can_be_named_by_a_file_uri_and_other_schemes_are_refused(tmp_path):
+    Dataset(tmp_path / "ds", create=True).add_run(make_run(2))
+    assert Dataset((tmp_path / "ds").as_uri()).run_ids == ["test-run"]
+    with pytest.raises(DatasetError, match="mount the bucket"):
+        Dataset("s3://some-bucket/ds")
+
+
+def test_bad_backend_choices_are_refused():
+    with pytest.raises(ExecutorError, match="unknown backend"):
+        with executor("ray"):
+            pass
+    with pytest.raises(ExecutorError, match="use it with --backend dask"):
+        with executor("local", address="tcp://127.0.0.1:1"):
+            pass
+    with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
+        with executor("dask", address="tcp://127.0.0.1:9"):
+            pass
