@@ -9,6 +9,7 @@ depend only on its ground, seed and length, never on the number of jobs.
 from __future__ import annotations
 
 import os
+import platform
 import queue as queue_module
 import zlib
 from concurrent.futures import FIRST_COMPLETED, wait
@@ -17,6 +18,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable
 
+import mujoco
 import numpy as np
 import orjson
 
@@ -24,13 +26,14 @@ from puppy_data import __version__
 from puppy_data.dataset import Dataset
 from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 from puppy_data.executor import executor
-from puppy_data.runfile import RunWriter
+from puppy_data.runfile import RunWriter, file_sha256
 from puppy_data.schema import RunMeta, Source
 from puppy_data.value import ValueFunction
 
 from collect.agents import EsmcAgent, RandomAgent
-from collect.gaits import load_gaits
-from collect.grounds import load_grounds
+from collect.gaits import GAITS_FILE, load_gaits
+from collect.grounds import GROUNDS_FILE, load_grounds
+from collect.model import ROBOT_FILE
 from collect.runner import PuppySim, RunConfig, run_epochs
 
 #: Agents the collector can run, by command-line name: the paper's random
@@ -109,6 +112,7 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
                     "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
                     "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
                     "value_function": value_function.to_dict(),
+                    "data_files_sha256": _data_file_checksums(spec), "versions": _versions(),
                     **agent_parameters},
         software_version=__version__,
     )
@@ -128,6 +132,22 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     if on_epochs is not None and done % PROGRESS_EVERY:
         on_epochs(done % PROGRESS_EVERY)
     return meta
+
+
+def _data_file_checksums(spec: SimRunSpec) -> dict[str, str]:
+    """SHA-256 of every world description the run was built from: robot, gaits, grounds, user files."""
+    files = {"robot": ROBOT_FILE, "gaits": GAITS_FILE, "grounds": GROUNDS_FILE}
+    if spec.gaits_file:
+        files["user_gaits"] = Path(spec.gaits_file)
+    if spec.grounds_file:
+        files["user_grounds"] = Path(spec.grounds_file)
+    return {name: file_sha256(path) for name, path in files.items()}
+
+
+def _versions() -> dict[str, str]:
+    """Versions of what shapes the samples: the simulator and the numerics."""
+    return {"puppy-smc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
+            "python": platform.python_version()}
 
 
 def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,

@@ -72,3 +72,19 @@ def test_sensor_noise_is_optional_seeded_and_recorded(tmp_path):
 
     bad = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--noise", "elbow=1", "--out", tmp_path / "x")
     assert bad.returncode == 1 and "--noise 'elbow=1'" in bad.stderr
+
+
+def test_a_run_records_the_checksums_of_its_world_files_and_the_versions(tmp_path):
+    from collect.collector import SimRunSpec, collect_run
+    from collect.gaits import GAITS_FILE
+    from puppy_data.runfile import file_sha256
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    run_id, _ = collect_run(SimRunSpec("foil", 2, seed=1), dataset.path)
+    dataset.reload()
+    params = dataset.run_meta(run_id).parameters
+    assert params["data_files_sha256"]["gaits"] == file_sha256(GAITS_FILE)
+    assert set(params["data_files_sha256"]) == {"robot", "gaits", "grounds"}
+    assert {"mujoco", "numpy", "puppy-smc", "python"} <= set(params["versions"])
+    info = puppy("info", dataset.raw_path(run_id))
+    assert "data_files_sha256" in info.stdout and "sim_seed" in info.stdout
