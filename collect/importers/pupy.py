@@ -95,8 +95,14 @@ def read_pupy(path: str | Path, options: LabelOptions) -> list[Run]:
     sha = file_sha256(path)
     runs = []
     with f:
-        for key in _experiments(f, path):
-            runs.append(_read_experiment(f[key], key, path, sha, options))
+        try:
+            for key in _experiments(f, path):
+                runs.append(_read_experiment(f[key], key, path, sha, options))
+        except ImportLogError:
+            raise
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError) as err:
+            # HDF5 reports a damaged file in many ways, at any read.
+            raise ImportLogError(path, f"corrupt HDF5 data: {err}") from None
     return runs
 
 
