@@ -22,6 +22,8 @@ from puppy_data.features import epoch_feature_vector
 from puppy_data.schema import EventKind
 from puppy_data.value import ValueFunction
 
+from collect.checkpoint import decode_rng_state, encode_rng_state
+
 if TYPE_CHECKING:
     from collect.runner import EpochResult
 
@@ -58,6 +60,13 @@ class RandomAgent:
 
     def next_gait(self, result: "EpochResult") -> str:
         return self.gaits[int(self._rng.integers(len(self.gaits)))]
+
+    def checkpoint(self) -> dict:
+        """The generator's state (JSON-serialisable), to resume the run."""
+        return {"rng": encode_rng_state(self._rng.bit_generator.state)}
+
+    def restore(self, checkpoint: dict, epochs: Sequence["EpochResult"] = ()) -> None:
+        self._rng.bit_generator.state = decode_rng_state(checkpoint["rng"])
 
 
 class FixedAgent:
@@ -107,10 +116,14 @@ class EsmcAgent:
     def first_gait(self) -> str:
         return self.learner.decide().gait
 
-    def next_gait(self, result: "EpochResult") -> str:
+    def _observe(self, result: "EpochResult") -> float:
         value = self.value_function({**result.sensors, **result.truth})
         self.learner.observe(result.gait, epoch_feature_vector(result.sensors), value,
                              reset=result.has(EventKind.RESET), discarded=result.has(EventKind.DISCARDED))
+        return value
+
+    def next_gait(self, result: "EpochResult") -> str:
+        value = self._observe(result)
         decision = self.learner.decide()
         self._decision = {"value": value, **decision.to_dict()}
         return decision.gait
@@ -118,3 +131,14 @@ class EsmcAgent:
     def decision_info(self) -> dict | None:
         """How the last gait was chosen: the epoch's value and the decision (JSON-serialisable)."""
         return self._decision
+
+    def checkpoint(self) -> dict:
+        """The learner's generator (JSON-serialisable); the model is rebuilt from the epochs on restore."""
+        return {"rng": encode_rng_state(self.learner.rng_state)}
+
+    def restore(self, checkpoint: dict, epochs: Sequence["EpochResult"] = ()) -> None:
+        """Continue after ``epochs``, the run's epochs so far: the learner observes them again (exactly
+        as it did online), then takes the generator's state from the checkpoint."""
+        for result in epochs:
+            self._observe(result)
+        self.learner.rng_state = decode_rng_state(checkpoint["rng"])

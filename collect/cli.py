@@ -42,6 +42,9 @@ def register(subparsers) -> None:
                    help="Gaussian sensor noise per channel or channel prefix, std in the channel's unit, "
                         "e.g. knee=0.005,foot=0.05,acc=0.1 (rad, N, m/s^2); default none")
     p.add_argument("--out", required=True, type=Path, metavar="DATASET")
+    p.add_argument("--resume", action="store_true",
+                   help="continue runs an interrupted collection left in the dataset, from their last complete "
+                        "epoch (the result equals an uninterrupted run)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_sim)
 
@@ -125,7 +128,7 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "dask":
         raise CollectError(None, "--address names a Dask scheduler: use it with --backend dask")
     results = collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet, backend=args.backend,
-                          address=args.address)
+                          address=args.address, resume=args.resume)
     for run_id, added in results:
         print(f"{args.out}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
     summary = Dataset(args.out).summary()

@@ -26,15 +26,17 @@ from puppy_data import __version__
 from puppy_data.dataset import Dataset
 from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 from puppy_data.executor import executor
-from puppy_data.runfile import RunWriter, file_sha256
-from puppy_data.schema import RunMeta, Source
+from puppy_data.errors import RunFileError
+from puppy_data.run import Run
+from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
+from puppy_data.schema import SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, RunMeta, Source
 from puppy_data.value import ValueFunction
 
 from collect.agents import EsmcAgent, RandomAgent
 from collect.gaits import GAITS_FILE, load_gaits
 from collect.grounds import GROUNDS_FILE, load_grounds
 from collect.model import ROBOT_FILE
-from collect.runner import PuppySim, RunConfig, run_epochs
+from collect.runner import EpochResult, PuppySim, RunConfig, run_epochs
 
 #: Agents the collector can run, by command-line name: the paper's random
 #: gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2).
@@ -86,11 +88,15 @@ class SimRunSpec:
         return int(sim), int(agent)
 
 
-def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], None] | None = None) -> RunMeta:
+def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], None] | None = None,
+                 resume_from: RunFile | None = None) -> RunMeta:
     """Simulate ``spec`` and write it to the run file ``path``, epoch by epoch.
 
     ``on_epochs(n)`` is called now and then with the number of epochs done
-    since the last call.
+    since the last call. ``resume_from``: the cut-off file of an earlier
+    attempt at the same run; its complete epochs are copied, the simulator
+    and the agent restored from its last checkpoint, and the run continues
+    from there, sample for sample as if it had never stopped.
     """
     sim_seed, agent_seed = spec.seeds()
     config = RunConfig(noise_std=dict(spec.noise))
@@ -117,11 +123,27 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
         software_version=__version__,
     )
     done = 0
+    resume = None
     with RunWriter(path, meta, truth=True) as writer:
-        for result in run_epochs(sim, agent, spec.n_epochs):
-            for event in result.events:
-                writer.write_event(event)
-            writer.write_block(result.t_ns, {**result.sensors, **result.truth})
+        if resume_from is not None:
+            if resume_from.run.meta.to_dict() != meta.to_dict():
+                raise RunFileError(resume_from.path, f"is not an earlier attempt at run {spec.run_id} with these "
+                                                     "parameters: cannot resume from it")
+            logged = logged_epochs(resume_from.run)
+            resume = resume_from.checkpoint
+            for result in logged:
+                _write_epoch(writer, result)
+            writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
+            writer.end_epoch()
+            sim.restore(resume["sim"])
+            if resume.get("agent") is not None:
+                agent.restore(resume["agent"], logged)
+            done = len(logged)
+            if on_epochs is not None:
+                on_epochs(done)
+        for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
+            _write_epoch(writer, result)
+            writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
             writer.end_epoch()
             done += 1
             if on_epochs is not None and done % PROGRESS_EVERY == 0:
@@ -132,6 +154,29 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     if on_epochs is not None and done % PROGRESS_EVERY:
         on_epochs(done % PROGRESS_EVERY)
     return meta
+
+
+def _write_epoch(writer: RunWriter, result: EpochResult) -> None:
+    for event in result.events:
+        writer.write_event(event)
+    writer.write_block(result.t_ns, {**result.sensors, **result.truth})
+
+
+def logged_epochs(run: Run) -> list[EpochResult]:
+    """A logged simulated run's epochs as the runner produced them (for resuming, or replaying an agent)."""
+    names = list(SENSOR_NAMES) + list(TRUTH_NAMES)
+    arrays = run.epoch_arrays(names)
+    t_ns = {e.epoch: e.t_ns for e in run.epoch_starts()}
+    by_epoch: dict[int, list] = {}
+    for event in run.events:
+        by_epoch.setdefault(event.epoch, []).append(event)
+    out = []
+    for i, start in enumerate(run.epoch_starts()):
+        row = {name: np.ascontiguousarray(arrays[name][i]) for name in names}
+        out.append(EpochResult(start.epoch, start.gait, t_ns[start.epoch] + SAMPLE_PERIOD_NS * np.arange(100),
+                               {n: row[n] for n in SENSOR_NAMES}, {n: row[n] for n in TRUTH_NAMES},
+                               list(by_epoch.get(start.epoch, []))))
+    return out
 
 
 def _data_file_checksums(spec: SimRunSpec) -> dict[str, str]:
@@ -151,30 +196,47 @@ def _versions() -> dict[str, str]:
 
 
 def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
-                on_epochs: Callable[[int], None] | None = None) -> tuple[str, bool]:
+                on_epochs: Callable[[int], None] | None = None, resume: bool = False) -> tuple[str, bool]:
     """Simulate one run into the dataset; return (run id, whether it was added).
 
-    A run already in the dataset is not simulated again.
+    A run already in the dataset is not simulated again. An interrupted
+    attempt leaves its file (complete up to its last epoch) in the dataset's
+    ``.tmp/``; with ``resume`` the run continues from the latest such file
+    that has a checkpoint, which is removed once the run is in.
     """
     dataset = Dataset(dataset_path)
     if spec.run_id in dataset.run_ids:
         if on_epochs is not None:
             on_epochs(spec.n_epochs)
         return spec.run_id, False
+    earlier = dataset.partial_files(spec.run_id) if resume else []
+    resume_from = None
+    for candidate in reversed(earlier):
+        try:
+            found = open_run_file(candidate)
+        except RunFileError:
+            continue  # nothing readable in it: another attempt may have more
+        if found.checkpoint is not None and found.run.epoch_starts():
+            resume_from = found
+            break
     path = dataset.incoming_path(spec.run_id)
     try:
-        simulate_run(spec, path, on_epochs=on_epochs)
-        return dataset.ingest(path, move=True)
+        simulate_run(spec, path, on_epochs=on_epochs, resume_from=resume_from)
+        result = dataset.ingest(path, move=True)
     finally:
         path.unlink(missing_ok=True)
+    for old in earlier:
+        old.unlink(missing_ok=True)
+    return result
 
 
-def _worker(spec: SimRunSpec, dataset_path: str, progress) -> tuple[str, bool]:
-    return collect_run(spec, dataset_path, on_epochs=progress.put)
+def _worker(spec: SimRunSpec, dataset_path: str, progress, resume: bool) -> tuple[str, bool]:
+    return collect_run(spec, dataset_path, on_epochs=progress.put, resume=resume)
 
 
 def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *, jobs: int = 1,
-                progress: bool = True, backend: str = "local", address: str | None = None) -> list[tuple[str, bool]]:
+                progress: bool = True, backend: str = "local", address: str | None = None,
+                resume: bool = False) -> list[tuple[str, bool]]:
     """Collect every run of ``specs`` into the dataset, ``jobs`` runs at a time.
 
     Returns (run id, added) per spec, in the order of ``specs``. Shows a
@@ -182,6 +244,7 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     and ``address`` choose where the runs go (``puppy_data.executor``): local
     processes, or Dask workers, which must see the dataset's folder at the
     same path (a shared filesystem). The samples do not depend on either.
+    ``resume`` continues interrupted runs (see :func:`collect_run`).
     """
     from tqdm import tqdm
 
@@ -196,13 +259,13 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     with tqdm(total=total, unit="epoch", desc="collect", disable=not progress or None, smoothing=0.05) as bar:
         if backend == "local" and (jobs <= 1 or len(specs) == 1):
             for i in order:
-                results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update)
+                results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update, resume=resume)
         elif backend == "local":
             # Each worker builds its own MuJoCo model from the data files;
             # nothing but the spec and a progress queue crosses over.
             with get_context("spawn").Manager() as manager, executor("local", workers=jobs) as pool:
                 updates = manager.Queue()
-                pending = {pool.submit(_worker, specs[i], str(dataset_path), updates): i for i in order}
+                pending = {pool.submit(_worker, specs[i], str(dataset_path), updates, resume): i for i in order}
                 while pending:
                     done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
                     _drain(updates, bar)
@@ -212,7 +275,7 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
         else:
             # Remote workers report when a run is done (a queue cannot reach them).
             with executor(backend, workers=jobs, address=address) as pool:
-                pending = {pool.submit(collect_run, specs[i], str(dataset_path)): i for i in order}
+                pending = {pool.submit(collect_run, specs[i], str(dataset_path), resume=resume): i for i in order}
                 while pending:
                     done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
                     for future in done:

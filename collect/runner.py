@@ -35,6 +35,7 @@ from puppy_data.schema import (
 from puppy_data.value import TUMBLE_ACC_Z_MAX_G, TUMBLE_WINDOW_S, tumbled_from_acc_z
 
 from collect.agents import Agent
+from collect.checkpoint import decode_rng_state, encode_rng_state
 from collect.gaits import Gait, GaitError, load_gaits
 from collect.grounds import Arena, Ground, GroundError, load_arena, load_grounds
 from collect.model import PuppyModel
@@ -125,6 +126,8 @@ class EpochResult(NamedTuple):
     events : list[Event]
         EPOCH_START at the first sample, then any of RESET, DISCARDED,
         REFLEX (at the first sample) and TUMBLE (at the last sample).
+    checkpoint : dict or None
+        The run's state after the epoch, for resuming it.
     """
 
     epoch: int
@@ -133,6 +136,9 @@ class EpochResult(NamedTuple):
     sensors: dict[str, np.ndarray]
     truth: dict[str, np.ndarray]
     events: list[Event]
+    #: Everything needed to continue the run after this epoch exactly (JSON-serialisable),
+    #: set by ``run_epochs``: see :func:`run_epochs` and ``PuppySim.checkpoint``.
+    checkpoint: dict[str, Any] | None = None
 
     def has(self, kind: EventKind) -> bool:
         """Whether the epoch carries an event of this kind."""
@@ -259,6 +265,26 @@ class PuppySim:
             state, _ = self._rollout.rollout(m, d, self._state[None], np.zeros((1, steps, m.nu)))
             self._state[:] = state[0, -1]
 
+    def checkpoint(self) -> dict[str, Any]:
+        """The simulator's state between epochs, JSON-serialisable: restoring it continues bit for bit.
+
+        Epochs start from the physics state alone (``mjSTATE_FULLPHYSICS``, no
+        warm start), so that state, the last hip targets, the reflex's memory
+        and the noise generator are all there is.
+        """
+        return {"state": self._state.tolist(), "hip_target": self._hip_target.tolist(),
+                "backup_from": self._backup_from, "noise_rng": encode_rng_state(self._noise_rng.bit_generator.state)}
+
+    def restore(self, checkpoint: Mapping[str, Any]) -> None:
+        """Continue from a :meth:`checkpoint` of a simulator built with the same ground, seed and config."""
+        state = np.asarray(checkpoint["state"], dtype=np.float64)
+        if state.shape != self._state.shape:
+            raise ValueError(f"checkpoint state has {state.size} values, this model's has {self._state.size}")
+        self._state[:] = state
+        self._hip_target[:] = checkpoint["hip_target"]
+        self._backup_from = checkpoint["backup_from"]
+        self._noise_rng.bit_generator.state = decode_rng_state(checkpoint["noise_rng"])
+
     @property
     def state(self) -> np.ndarray:
         """A copy of the full physics state now (``mjSTATE_FULLPHYSICS``)."""
@@ -356,7 +382,8 @@ class PuppySim:
 
 
 def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
-               on_epoch: Callable[[EpochResult], None] | None = None) -> Iterator[EpochResult]:
+               on_epoch: Callable[[EpochResult], None] | None = None,
+               resume: Mapping[str, Any] | None = None) -> Iterator[EpochResult]:
     """Run ``n_epochs`` epochs, yielding each EpochResult as it completes.
 
     The agent chooses every gait; the runner overrides it with the wall
@@ -369,14 +396,25 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
     a JSON-serialisable dict, or None) gets it logged as a DECISION event at
     the epoch's last sample. ``on_epoch`` (optional) is called with each result,
     for progress.
+
+    Each result carries a ``checkpoint``: the loop's state (next epoch, its
+    gait, pending events, epochs left to discard), the simulator's and, if
+    the agent has ``checkpoint()``, the agent's. ``resume`` takes such a
+    checkpoint to continue a run: the simulator and the agent must have been
+    restored from it (``PuppySim.restore``, the agent's ``restore``) first.
     """
     if n_epochs < 0:
         raise ValueError(f"n_epochs must be >= 0, got {n_epochs}")
     config = sim.config
-    gait = agent.first_gait()
-    pending: list[tuple[EventKind, dict[str, Any]]] = []
-    discard_left = 0
-    for epoch in range(n_epochs):
+    if resume is None:
+        first, gait, discard_left = 0, agent.first_gait(), 0
+        pending: list[tuple[EventKind, dict[str, Any]]] = []
+    else:
+        loop = resume["loop"]
+        first, gait, discard_left = int(loop["epoch"]), str(loop["gait"]), int(loop["discard_left"])
+        pending = [(EventKind(kind), dict(info)) for kind, info in loop["pending"]]
+    agent_checkpoint = getattr(agent, "checkpoint", None)
+    for epoch in range(first, n_epochs):
         reflex = sim.reflex_gait()
         if reflex is not None:
             pending.append((EventKind.REFLEX, {**reflex[1], "agent_gait": gait}))
@@ -399,6 +437,10 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
         decision = getattr(agent, "decision_info", None)
         if decision is not None and (info := decision()) is not None:
             result.events.append(Event(t_last, EventKind.DECISION, epoch, "", info))
+        result = result._replace(checkpoint={
+            "loop": {"epoch": epoch + 1, "gait": gait, "discard_left": discard_left,
+                     "pending": [[kind.value, info] for kind, info in pending]},
+            "sim": sim.checkpoint(), "agent": agent_checkpoint() if agent_checkpoint else None})
         if on_epoch is not None:
             on_epoch(result)
         yield result

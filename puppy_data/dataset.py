@@ -55,6 +55,7 @@ from .schema import (
     TRUTH_CHANNELS,
     TRUTH_NAMES,
     RunMeta,
+    check_name,
 )
 
 MANIFEST = "manifest.json"
@@ -230,6 +231,12 @@ class Dataset:
     def incoming_path(self, run_id: str) -> Path:
         """A private path inside the dataset where a producer can write a run file."""
         return self._tmp_path(f"-{run_id}.mcap")
+
+    def partial_files(self, run_id: str) -> list[Path]:
+        """Run files producers left under ``.tmp/`` for ``run_id`` (interrupted attempts), oldest first."""
+        check_name("run id", run_id)
+        found = (self.path / TMP_DIR).glob(f"*-{run_id}.mcap")
+        return sorted(found, key=lambda p: (p.stat().st_mtime_ns, p.name))
 
     # -- ingest ----------------------------------------------------------------------
     def ingest(self, path: str | os.PathLike[str], *, move: bool = False) -> tuple[str, bool]:

@@ -150,6 +150,15 @@ class EsmcLearner:
     def calibrated(self) -> bool:
         return self.quantizer_ is not None
 
+    @property
+    def rng_state(self) -> dict[str, Any]:
+        """The state of the generator behind the choices (JSON-serialisable), to resume a run."""
+        return self._rng.bit_generator.state
+
+    @rng_state.setter
+    def rng_state(self, state: dict[str, Any]) -> None:
+        self._rng.bit_generator.state = state
+
     # -- learning -----------------------------------------------------------------
 
     def observe(self, gait: str, features: Sequence[float] | np.ndarray, value: float | None, *,

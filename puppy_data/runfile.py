@@ -59,6 +59,8 @@ from .schema import (
 
 SAMPLES_TOPIC = "/puppy/samples"
 EVENTS_TOPIC = "/puppy/events"
+#: A producer's state after each epoch (JSON), for resuming a cut-off run.
+CHECKPOINT_TOPIC = "/puppy/checkpoint"
 METADATA_NAME = "puppy_smc.run"
 PROFILE = "puppy_smc"
 
@@ -133,6 +135,7 @@ class RunWriter:
                                       ros2msg_schema(self._fields, _block_comment(channels)))
         self._events = self._channel(EVENTS_TOPIC, EVENT_SCHEMA, "jsonschema", "json",
                                      orjson.dumps(EVENT_JSON_SCHEMA))
+        self._checkpoints: int | None = None  # registered with the first checkpoint
         self._sequence = 0
         self._last_t_ns = 0
         self._closed = False
@@ -158,6 +161,14 @@ class RunWriter:
         record = {"t_ns": int(event.t_ns), "kind": EventKind(event.kind).value,
                   "epoch": int(event.epoch), "gait": event.gait, "info": dict(event.info)}
         self._add(self._events, event.t_ns, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY))
+
+    def write_checkpoint(self, t_ns: int, state: Mapping[str, Any]) -> None:
+        """Log the producer's state after an epoch (JSON), in the epoch's chunk: a cut-off file
+        holds the checkpoint of its last complete epoch."""
+        if self._checkpoints is None:
+            self._checkpoints = self._channel(CHECKPOINT_TOPIC, "puppy_msgs/Checkpoint", "jsonschema", "json",
+                                              orjson.dumps({"type": "object"}))
+        self._add(self._checkpoints, t_ns, orjson.dumps(state, option=orjson.OPT_SERIALIZE_NUMPY))
 
     def add_attachment(self, name: str, data: bytes, media_type: str = "application/json") -> None:
         """Attach a file to the run (e.g. an agent's final model), stamped at the last sample written."""
@@ -223,13 +234,15 @@ class RunFile(NamedTuple):
 
     ``complete`` is False for a file cut off mid-write (no summary section);
     its run then holds every sample up to the last complete chunk.
-    ``attachments`` maps each attached file's name to its bytes.
+    ``attachments`` maps each attached file's name to its bytes;
+    ``checkpoint`` is the last producer checkpoint in the readable part (or None).
     """
 
     path: Path
     run: Run
     complete: bool
     attachments: Mapping[str, bytes] = {}
+    checkpoint: Mapping[str, Any] | None = None
 
 
 def open_run_file(path: str | os.PathLike[str]) -> RunFile:
@@ -277,7 +290,8 @@ def open_run_file(path: str | os.PathLike[str]) -> RunFile:
                 raise RunFileError(path, f"corrupt at byte {f.tell()} of {size}: {err}") from err
             # Cut off: keep what the complete chunks held.
             complete = False
-    return RunFile(path, reader.build(cut_off=not complete), complete, dict(reader.attachments))
+    run = reader.build(cut_off=not complete)
+    return RunFile(path, run, complete, dict(reader.attachments), reader.checkpoint_for(run))
 
 
 def read_run(path: str | os.PathLike[str], *, allow_truncated: bool = False) -> Run:
@@ -308,6 +322,7 @@ class _Parser:
         self.fields: Fields | None = None
         self.events: list[Event] = []
         self.attachments: dict[str, bytes] = {}
+        self.checkpoints: list[tuple[int, bytes]] = []
 
     def fail(self, problem: str) -> RunFileError:
         return RunFileError(self.path, problem)
@@ -355,6 +370,20 @@ class _Parser:
                 raise self.fail(f"bad message on {topic} at t = {message.log_time} ns: {err}") from err
         elif topic == EVENTS_TOPIC:
             self.events.append(_parse_event(message.data, self))
+        elif topic == CHECKPOINT_TOPIC:
+            self.checkpoints.append((message.log_time, bytes(message.data)))
+
+    def checkpoint_for(self, run: Run) -> Mapping[str, Any] | None:
+        """The last checkpoint at or before the run's last sample (decoded), or None."""
+        last = int(run.t_ns[-1]) if run.n_samples else -1
+        kept = [data for t, data in self.checkpoints if t <= last]
+        if not kept:
+            return None
+        try:
+            state = orjson.loads(kept[-1])
+        except orjson.JSONDecodeError as err:
+            raise self.fail(f"bad checkpoint message: {err}") from err
+        return state if isinstance(state, dict) else None
 
     def build(self, *, cut_off: bool) -> Run:
         if self.header is None:

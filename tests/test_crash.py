@@ -7,10 +7,12 @@ import sys
 import time
 
 import numpy as np
+import pytest
 
 from conftest import puppy
 from collect.collector import SimRunSpec, collect_run
 from puppy_data.dataset import Dataset
+from puppy_data.errors import RunFileError
 from puppy_data.runfile import open_run_file
 
 
@@ -18,28 +20,15 @@ def test_sigkill_mid_run_keeps_the_dataset_valid_and_the_finished_epochs_readabl
     dataset_path = tmp_path / "ds"
     command = [sys.executable, "-m", "puppy_data.cli", "collect", "sim", "--ground", "foil", "--epochs", "400",
                "--seed", "3", "--quiet", "--out", str(dataset_path)]
-    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    partial = None
-    deadline = time.monotonic() + 120
-    try:
-        while time.monotonic() < deadline:
-            files = list((dataset_path / ".tmp").glob("*.mcap")) if (dataset_path / ".tmp").exists() else []
-            if files and len(open_run_file(files[0]).run.epoch_starts()) >= 5:
-                partial = files[0]
-                break
-            time.sleep(0.2)
-        assert partial is not None, "the collector wrote no epochs within 2 minutes"
-    finally:
-        os.killpg(child.pid, signal.SIGKILL)
-        child.wait()
-    assert child.returncode == -signal.SIGKILL
+    returncode = kill_after(command, dataset_path, 5)
+    assert returncode == -signal.SIGKILL
     # The dataset is as it was: valid, no run half-added.
     dataset = Dataset(dataset_path)
     assert dataset.run_ids == [] and dataset.problems() == []
     assert puppy("validate", dataset_path).returncode == 0
     # The run file holds every epoch finished before the kill, sample for sample as an uninterrupted run.
-    cut = open_run_file(partial)
-    assert not cut.complete
+    cut = open_run_file(dataset.partial_files("sim-foil-random-s3-e400")[-1])
+    assert not cut.complete and cut.checkpoint["loop"]["epoch"] == len(cut.run.epoch_starts())
     k = len(cut.run.epoch_starts())
     assert k >= 5 and cut.run.n_samples == 100 * k
     whole = Dataset(tmp_path / "whole", create=True)
@@ -48,3 +37,50 @@ def test_sigkill_mid_run_keeps_the_dataset_valid_and_the_finished_epochs_readabl
     reference = whole.read_run(run_id)
     for name, values in cut.run.channels.items():
         assert np.array_equal(values, reference.channels[name][:100 * k]), name
+
+
+def epochs_written(dataset_path):
+    for path in (dataset_path / ".tmp").glob("*.mcap") if (dataset_path / ".tmp").exists() else []:
+        try:
+            return len(open_run_file(path).run.epoch_starts())
+        except RunFileError:
+            pass  # just created, nothing complete in it yet
+    return 0
+
+
+def kill_after(command, dataset_path, epochs):
+    """Start a collector, SIGKILL its process group once its run file holds ``epochs`` complete epochs;
+    return its exit code."""
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while epochs_written(dataset_path) < epochs:
+            assert time.monotonic() < deadline, "the collector wrote too few epochs within 2 minutes"
+            assert child.poll() is None, "the collector ended before it could be killed"
+            time.sleep(0.1)
+    finally:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.wait()
+    return child.returncode
+
+
+@pytest.mark.parametrize("agent", [["--agent", "random"], ["--agent", "esmc", "--calibration-epochs", "10"]],
+                         ids=["random", "esmc"])
+def test_resume_continues_a_killed_run_and_equals_an_uninterrupted_one(tmp_path, agent):
+    n = 120
+    args = ["collect", "sim", "--ground", "foil", "--epochs", str(n), "--seed", "4", "--quiet", *agent]
+    killed, whole = tmp_path / "killed", tmp_path / "whole"
+    assert kill_after([sys.executable, "-m", "puppy_data.cli", *args, "--out", str(killed)], killed, 15) < 0
+    assert Dataset(killed).run_ids == []
+    resumed = puppy(*args, "--resume", "--out", killed)
+    assert resumed.returncode == 0, resumed.stderr
+    assert puppy(*args, "--out", whole).returncode == 0
+    a, b = Dataset(killed), Dataset(whole)
+    assert a.run_ids == b.run_ids and not list((killed / ".tmp").glob("*.mcap"))
+    run_id = a.run_ids[0]
+    ra, rb = a.read_run(run_id), b.read_run(run_id)
+    assert ra.n_samples == rb.n_samples == 100 * n
+    for name in rb.channels:
+        assert np.array_equal(ra.channels[name], rb.channels[name]), name
+    assert ra.events == rb.events
+    assert a.attachments(run_id) == b.attachments(run_id)  # the eSMC agent ends with the same model
