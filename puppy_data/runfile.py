@@ -283,7 +283,7 @@ def open_run_file(path: str | os.PathLike[str]) -> RunFile:
         except RunFileError:
             raise
         except (McapError, zstandard.ZstdError, EOFError, ValueError, struct.error, MemoryError,
-                OSError, TypeError, KeyError, IndexError, UnicodeDecodeError) as err:
+                OverflowError, OSError, TypeError, KeyError, IndexError, UnicodeDecodeError) as err:
             if reader.header is None:
                 raise RunFileError(path, "not an MCAP file") from err
             if f.tell() < size:

@@ -128,8 +128,11 @@ def read_ros2_bag(path: str | Path, mapping_path: str | Path, options: LabelOpti
             if present[topic] != expected:
                 raise ImportLogError(path, f"{topic} carries {present[topic]}, expected {expected}")
         connections = [c for c in reader.connections if c.topic in topics]
-        for connection, bag_time, raw in reader.messages(connections=connections):
-            msg = reader.deserialize(raw, connection.msgtype)
+        for connection, bag_time, raw in _messages(reader, connections, path):
+            try:
+                msg = reader.deserialize(raw, connection.msgtype)
+            except Exception as err:  # rosbags' deserialisers raise many kinds on damaged data
+                raise ImportLogError(path, f"cannot decode a message on {connection.topic}: {err}") from None
             t = _stamp(msg, bag_time)
             topic = connection.topic
             if topic == knees["topic"]:
@@ -177,6 +180,16 @@ def read_ros2_bag(path: str | Path, mapping_path: str | Path, options: LabelOpti
     sha = file_sha256(path) if path.is_file() else _folder_sha(path)
     return build_run(path, run_id_for(path.stem), channels, labels, importer="ros2", sha256=sha,
                      options=options, parameters=parameters, t_ns=grid - grid[0])
+
+
+def _messages(reader, connections, path: Path):
+    """The bag's messages; a damaged bag becomes one clear error wherever the reading fails."""
+    try:
+        yield from reader.messages(connections=connections)
+    except ImportLogError:
+        raise
+    except Exception as err:  # rosbags reports damaged storage with its own error types
+        raise ImportLogError(path, f"damaged bag: {err}") from None
 
 
 def _resample(path: Path, streams: dict[str, _Stream], max_gap_s: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
