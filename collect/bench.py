@@ -51,19 +51,22 @@ def _raw_rollout_steps_per_s(spec: SimRunSpec, gaits: list[str]) -> tuple[float,
     return control.shape[1] / (time.perf_counter() - start), control.shape[1]
 
 
-#: Epochs per run of the speed-up benchmark: long enough that starting the
-#: worker processes (importing MuJoCo, building the models) weighs little.
-SPEEDUP_EPOCHS = 600
+#: Epochs per run of the speed-up benchmark, a sixth of a paper-scale run:
+#: long enough that starting the worker processes (about 2 s: importing
+#: MuJoCo and the analysis stack, building the models) weighs little.
+SPEEDUP_EPOCHS = 1200
 
 
 def bench_speedup(quick: bool) -> dict[str, float]:
-    """``collect_speedup_2_workers``: two flat-ground runs collected by one local worker, then by two."""
+    """``collect_speedup_2_workers``: two equal flat-ground runs (two seeds) collected by one local
+    worker, then by two. Equal runs, so that the figure measures the parallel speed-up and not how
+    unevenly the work splits."""
     from puppy_data.dataset import Dataset
 
     from collect.collector import collect_sim
 
     n = SPEEDUP_EPOCHS // 2 if quick else SPEEDUP_EPOCHS
-    specs = [SimRunSpec(ground, n, seed=0) for ground in ("foil", "rubber")]
+    specs = [SimRunSpec(BENCH_GROUND, n, seed=seed) for seed in (0, 1)]
     elapsed = {}
     for jobs in (1, 2):
         with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:

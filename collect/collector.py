@@ -230,8 +230,17 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
     return result
 
 
-def _worker(spec: SimRunSpec, dataset_path: str, progress, resume: bool) -> tuple[str, bool]:
-    return collect_run(spec, dataset_path, on_epochs=progress.put, resume=resume)
+#: A local worker's queue for progress updates, set by :func:`_init_worker`.
+_progress_queue = None
+
+
+def _init_worker(progress) -> None:
+    global _progress_queue
+    _progress_queue = progress
+
+
+def _worker(spec: SimRunSpec, dataset_path: str, resume: bool) -> tuple[str, bool]:
+    return collect_run(spec, dataset_path, on_epochs=_progress_queue.put, resume=resume)
 
 
 def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *, jobs: int = 1,
@@ -262,10 +271,12 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
                 results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update, resume=resume)
         elif backend == "local":
             # Each worker builds its own MuJoCo model from the data files;
-            # nothing but the spec and a progress queue crosses over.
-            with get_context("spawn").Manager() as manager, executor("local", workers=jobs) as pool:
-                updates = manager.Queue()
-                pending = {pool.submit(_worker, specs[i], str(dataset_path), updates, resume): i for i in order}
+            # nothing but the spec and a progress queue crosses over. The
+            # queue goes in at the workers' start: a plain multiprocessing
+            # queue costs no manager process (about 1.5 s of start-up).
+            updates = get_context("spawn").Queue()
+            with executor("local", workers=jobs, initializer=_init_worker, initargs=(updates,)) as pool:
+                pending = {pool.submit(_worker, specs[i], str(dataset_path), resume): i for i in order}
                 while pending:
                     done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
                     _drain(updates, bar)

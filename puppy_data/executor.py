@@ -53,7 +53,8 @@ def _dask_client(address: str | None, workers: int):
 
 
 @contextlib.contextmanager
-def executor(backend: str = "local", *, workers: int = 1, address: str | None = None) -> Iterator[Executor]:
+def executor(backend: str = "local", *, workers: int = 1, address: str | None = None,
+             initializer=None, initargs: tuple = ()) -> Iterator[Executor]:
     """An executor of the chosen backend, shut down on leaving the ``with`` block.
 
     Parameters
@@ -63,6 +64,9 @@ def executor(backend: str = "local", *, workers: int = 1, address: str | None = 
         Local processes, or the workers of a local Dask cluster (ignored with ``address``).
     address : str, optional
         A running Dask scheduler (``tcp://host:8786``).
+    initializer, initargs
+        Local processes only: called once in each worker as ``initializer(*initargs)``
+        (the way to hand a worker a ``multiprocessing`` queue).
     """
     if backend not in BACKENDS:
         raise ExecutorError(None, f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
@@ -70,8 +74,11 @@ def executor(backend: str = "local", *, workers: int = 1, address: str | None = 
         raise ExecutorError(None, f"workers must be at least 1, got {workers}")
     if address is not None and backend != "dask":
         raise ExecutorError(None, "--address names a Dask scheduler: use it with --backend dask")
+    if initializer is not None and backend != "local":
+        raise ExecutorError(None, "a worker initializer is only supported by the local backend")
     if backend == "local":
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                 initializer=initializer, initargs=initargs) as pool:
             yield pool
         return
     client, cluster = _dask_client(address, workers)
