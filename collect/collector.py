@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import platform
 import queue as queue_module
+import threading
+import time
 import zlib
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
@@ -26,7 +28,7 @@ from puppy_data import __version__
 from puppy_data.dataset import Dataset
 from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 from puppy_data.executor import executor
-from puppy_data.errors import RunFileError
+from puppy_data.errors import DatasetError, RunFileError
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
 from puppy_data.schema import SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, RunMeta, Source
@@ -219,12 +221,14 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
         if found.checkpoint is not None and found.run.epoch_starts():
             resume_from = found
             break
-    path = dataset.incoming_path(spec.run_id)
+    # An interrupted attempt's file stays in .tmp/, complete up to its last
+    # epoch, for --resume; a successful ingest moves it into the dataset.
     try:
+        path = dataset.incoming_path(spec.run_id)
         simulate_run(spec, path, on_epochs=on_epochs, resume_from=resume_from)
-        result = dataset.ingest(path, move=True)
-    finally:
-        path.unlink(missing_ok=True)
+    except OSError as err:
+        raise DatasetError(dataset.path, f"cannot write run {spec.run_id}: {err.strerror or err}") from err
+    result = dataset.ingest(path, move=True)
     for old in earlier:
         old.unlink(missing_ok=True)
     return result
@@ -234,9 +238,18 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 _progress_queue = None
 
 
-def _init_worker(progress) -> None:
+def _init_worker(progress, parent: int) -> None:
     global _progress_queue
     _progress_queue = progress
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """End this worker once the collector that started it is gone (SIGTERM, SIGKILL): the run
+    file stays in .tmp/, complete up to its last epoch, for --resume."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
 
 
 def _worker(spec: SimRunSpec, dataset_path: str, resume: bool) -> tuple[str, bool]:
@@ -275,7 +288,8 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
             # queue goes in at the workers' start: a plain multiprocessing
             # queue costs no manager process (about 1.5 s of start-up).
             updates = get_context("spawn").Queue()
-            with executor("local", workers=jobs, initializer=_init_worker, initargs=(updates,)) as pool:
+            with executor("local", workers=jobs, initializer=_init_worker,
+                          initargs=(updates, os.getpid())) as pool:
                 pending = {pool.submit(_worker, specs[i], str(dataset_path), resume): i for i in order}
                 while pending:
                     done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)

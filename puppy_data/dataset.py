@@ -323,7 +323,11 @@ class Dataset:
         if move:
             return source, file_sha256(source)
         staged = self._tmp_path(".mcap")
-        return staged, file_sha256(source, copy_to=staged)
+        try:
+            return staged, file_sha256(source, copy_to=staged)
+        except BaseException:
+            staged.unlink(missing_ok=True)  # a part-copy (a full disk) takes room and is of no use
+            raise
 
     @staticmethod
     def _discard_staged(staged: Future, source: Path) -> None:

@@ -17,6 +17,11 @@ class PuppyError(Exception):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path else problem)
 
+    def __reduce__(self):
+        # Rebuilt from (path, problem), so that an error raised in a worker
+        # process reaches the command line as itself.
+        return type(self), (self.path, self.problem)
+
 
 class RunFileError(PuppyError):
     """A run file (canonical MCAP) cannot be read or breaks the data contract."""

@@ -190,7 +190,10 @@ class RunWriter:
         """Close the file without a summary, as a crash would leave it."""
         if not self._closed:
             self._closed = True
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:
+                pass  # a full disk: the error that made us abandon the file is the one to report
 
     def __enter__(self) -> "RunWriter":
         return self

@@ -1,5 +1,6 @@
 """A collector killed with SIGKILL loses at most the epoch in progress, and the dataset stays valid."""
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -84,3 +85,44 @@ def test_resume_continues_a_killed_run_and_equals_an_uninterrupted_one(tmp_path,
         assert np.array_equal(ra.channels[name], rb.channels[name]), name
     assert ra.events == rb.events
     assert a.attachments(run_id) == b.attachments(run_id)  # the eSMC agent ends with the same model
+
+
+def _status(pid):
+    """(state, parent pid) of a process, or None once it has ended."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return None if fields[0] in "ZX" else (fields[0], int(fields[1]))
+
+
+def _children(pid):
+    """Pids of the live processes whose parent is ``pid``."""
+    return [int(p) for p in os.listdir("/proc") if p.isdigit() and (_status(int(p)) or (0, 0))[1] == pid]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
+    dataset_path = tmp_path / "ds"
+    child = subprocess.Popen([sys.executable, "-m", "puppy_data.cli", "collect", "sim", "--ground", "foil,rubber",
+                              "--epochs", "400", "--jobs", "2", "--quiet", "--out", str(dataset_path)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while epochs_written(dataset_path) < 2:
+            assert time.monotonic() < deadline and child.poll() is None, "the collector did not get going"
+            time.sleep(0.1)
+        workers = _children(child.pid)
+        assert workers, "no worker processes"
+        child.send_signal(sig)  # the collector alone, not its process group
+        child.wait()
+        deadline = time.monotonic() + 15
+        while any(_status(w) for w in workers):
+            assert time.monotonic() < deadline, f"workers {[w for w in workers if _status(w)]} outlived the collector"
+            time.sleep(0.2)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(child.pid, signal.SIGKILL)
+    assert Dataset(dataset_path).problems() == []
+    assert puppy("validate", dataset_path).returncode == 0
