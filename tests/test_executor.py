@@ -65,3 +65,14 @@ def test_bad_backend_choices_are_refused():
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
         with executor("dask", address="tcp://127.0.0.1:9"):
             pass
+
+
+def _fail_in_worker(path):
+    raise DatasetError(path, "the problem")
+
+
+def test_an_error_raised_in_a_worker_reaches_the_caller_as_itself(tmp_path):
+    with executor("local", workers=1) as pool:
+        with pytest.raises(DatasetError) as caught:
+            pool.submit(_fail_in_worker, tmp_path).result()
+    assert caught.value.path == str(tmp_path) and caught.value.problem == "the problem"
