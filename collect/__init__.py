@@ -14,14 +14,23 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "osmesa"
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
-from collect.agents import Agent, FixedAgent, RandomAgent  # noqa: E402
-from collect.gaits import Gait, GaitError, load_gaits  # noqa: E402
-from collect.grounds import Arena, Bumps, Ground, GroundError, load_arena, load_grounds  # noqa: E402
-from collect.model import PuppyModel  # noqa: E402
-from collect.runner import EpochResult, PuppySim, RunConfig, rate_limit, run_epochs  # noqa: E402
+import importlib  # noqa: E402
 
-__all__ = [
-    "Agent", "Arena", "Bumps", "EpochResult", "FixedAgent", "Gait", "GaitError", "Ground", "GroundError",
-    "PuppyModel", "PuppySim", "RandomAgent", "RunConfig", "load_arena", "load_gaits", "load_grounds",
-    "rate_limit", "run_epochs",
-]
+# The names below load on first use (PEP 562), so that `puppy` commands that
+# never simulate (analyses, import, info) do not pay for importing MuJoCo.
+_EXPORTS = {
+    "Agent": "agents", "FixedAgent": "agents", "RandomAgent": "agents",
+    "Gait": "gaits", "GaitError": "gaits", "load_gaits": "gaits",
+    "Arena": "grounds", "Bumps": "grounds", "Ground": "grounds", "GroundError": "grounds",
+    "load_arena": "grounds", "load_grounds": "grounds",
+    "PuppyModel": "model",
+    "EpochResult": "runner", "PuppySim": "runner", "RunConfig": "runner", "rate_limit": "runner",
+    "run_epochs": "runner",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"collect.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'collect' has no attribute {name!r}")
