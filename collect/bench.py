@@ -7,7 +7,8 @@ the same sequence of gaits in one call from the same settled start, both
 measured here. The two trajectories part after the first tumble or reflex
 (the raw rollout has no resets), so the ratio is approximate. ``collect_realtime_factor``: simulated seconds
 per wall-clock second of collection. ``collect_speedup_2_workers``: the
-wall time of two runs collected by one local worker over that by two.
+wall time of two equal runs collected one after the other in this process
+over that by two local worker processes (whose start-up is counted).
 """
 
 from __future__ import annotations
@@ -58,9 +59,9 @@ SPEEDUP_EPOCHS = 1200
 
 
 def bench_speedup(quick: bool) -> dict[str, float]:
-    """``collect_speedup_2_workers``: two equal flat-ground runs (two seeds) collected by one local
-    worker, then by two. Equal runs, so that the figure measures the parallel speed-up and not how
-    unevenly the work splits."""
+    """``collect_speedup_2_workers``: two equal flat-ground runs (two seeds) collected one after the
+    other in this process, then by two worker processes. Equal runs, so that the figure measures the
+    parallel speed-up and not how unevenly the work splits."""
     from puppy_data.dataset import Dataset
 
     from collect.collector import collect_sim

@@ -8,15 +8,16 @@ depend only on its ground, seed and length, never on the number of jobs.
 
 from __future__ import annotations
 
+import errno
 import os
 import platform
 import queue as queue_module
 import threading
-import time
 import zlib
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
+from multiprocessing import get_context, parent_process
+from multiprocessing.connection import wait as wait_for
 from pathlib import Path
 from typing import Callable
 
@@ -98,63 +99,69 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     since the last call. ``resume_from``: the cut-off file of an earlier
     attempt at the same run; its complete epochs are copied, the simulator
     and the agent restored from its last checkpoint, and the run continues
-    from there, sample for sample as if it had never stopped.
+    from there, sample for sample as if it had never stopped. A run that
+    fails before its first complete epoch leaves no file.
     """
-    sim_seed, agent_seed = spec.seeds()
-    config = RunConfig(noise_std=dict(spec.noise))
-    sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
-                   grounds_file=spec.grounds_file)
-    value_function = ValueFunction()
-    agent_parameters: dict = {}
-    if spec.agent == "esmc":
-        agent = EsmcAgent(list(sim.gaits), seed=agent_seed, value_function=value_function,
-                          calibration_epochs=spec.calibration_epochs)
-        agent_parameters = {"learner": agent.learner.get_params()}
-    else:
-        agent = RandomAgent(list(sim.gaits), seed=agent_seed)
-    meta = RunMeta(
-        run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
-        gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
-        parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
-                    "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
-                    "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
-                    "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
-                    "value_function": value_function.to_dict(),
-                    "data_files_sha256": _data_file_checksums(spec), "versions": _versions(),
-                    **agent_parameters},
-        software_version=__version__,
-    )
-    done = 0
-    resume = None
-    with RunWriter(path, meta, truth=True) as writer:
-        if resume_from is not None:
-            if resume_from.run.meta.to_dict() != meta.to_dict():
-                raise RunFileError(resume_from.path, f"is not an earlier attempt at run {spec.run_id} with these "
-                                                     "parameters: cannot resume from it")
-            logged = logged_epochs(resume_from.run)
-            resume = resume_from.checkpoint
-            for result in logged:
+    done = 0  # epochs in the file, each with its checkpoint
+    try:
+        sim_seed, agent_seed = spec.seeds()
+        config = RunConfig(noise_std=dict(spec.noise))
+        sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
+                       grounds_file=spec.grounds_file)
+        value_function = ValueFunction()
+        agent_parameters: dict = {}
+        if spec.agent == "esmc":
+            agent = EsmcAgent(list(sim.gaits), seed=agent_seed, value_function=value_function,
+                              calibration_epochs=spec.calibration_epochs)
+            agent_parameters = {"learner": agent.learner.get_params()}
+        else:
+            agent = RandomAgent(list(sim.gaits), seed=agent_seed)
+        meta = RunMeta(
+            run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
+            gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
+            parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
+                        "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
+                        "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
+                        "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
+                        "value_function": value_function.to_dict(),
+                        "data_files_sha256": _data_file_checksums(spec), "versions": _versions(),
+                        **agent_parameters},
+            software_version=__version__,
+        )
+        resume = None
+        with RunWriter(path, meta, truth=True) as writer:
+            if resume_from is not None:
+                if resume_from.run.meta.to_dict() != meta.to_dict():
+                    raise RunFileError(resume_from.path, f"is not an earlier attempt at run {spec.run_id} "
+                                                         "with these parameters: cannot resume from it")
+                logged = logged_epochs(resume_from.run)
+                resume = resume_from.checkpoint
+                for result in logged:
+                    _write_epoch(writer, result)
+                writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
+                writer.end_epoch()
+                sim.restore(resume["sim"])
+                if resume.get("agent") is not None:
+                    agent.restore(resume["agent"], logged)
+                done = len(logged)
+                if on_epochs is not None:
+                    on_epochs(done)
+            for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
                 _write_epoch(writer, result)
-            writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
-            writer.end_epoch()
-            sim.restore(resume["sim"])
-            if resume.get("agent") is not None:
-                agent.restore(resume["agent"], logged)
-            done = len(logged)
-            if on_epochs is not None:
-                on_epochs(done)
-        for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
-            _write_epoch(writer, result)
-            writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
-            writer.end_epoch()
-            done += 1
-            if on_epochs is not None and done % PROGRESS_EVERY == 0:
-                on_epochs(PROGRESS_EVERY)
-        if isinstance(agent, EsmcAgent):
-            # The model the agent holds at the end; a replay of the log rebuilds it.
-            writer.add_attachment(ESMC_MODEL_ATTACHMENT, orjson.dumps(agent.learner.model_.to_dict()))
-    if on_epochs is not None and done % PROGRESS_EVERY:
-        on_epochs(done % PROGRESS_EVERY)
+                writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
+                writer.end_epoch()
+                done += 1
+                if on_epochs is not None and done % PROGRESS_EVERY == 0:
+                    on_epochs(PROGRESS_EVERY)
+            if isinstance(agent, EsmcAgent):
+                # The model the agent holds at the end; a replay of the log rebuilds it.
+                writer.add_attachment(ESMC_MODEL_ATTACHMENT, orjson.dumps(agent.learner.model_.to_dict()))
+        if on_epochs is not None and done % PROGRESS_EVERY:
+            on_epochs(done % PROGRESS_EVERY)
+    except BaseException:
+        if done == 0:
+            path.unlink(missing_ok=True)  # nothing in it that --resume could use
+        raise
     return meta
 
 
@@ -227,6 +234,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
         path = dataset.incoming_path(spec.run_id)
         simulate_run(spec, path, on_epochs=on_epochs, resume_from=resume_from)
     except OSError as err:
+        if not _cannot_write_into(dataset.path.resolve(), err):
+            raise
         raise DatasetError(dataset.path, f"cannot write run {spec.run_id}: {err.strerror or err}") from err
     result = dataset.ingest(path, move=True)
     for old in earlier:
@@ -234,22 +243,30 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
     return result
 
 
+def _cannot_write_into(dataset_path: Path, err: OSError) -> bool:
+    """Whether ``err`` is the dataset's storage refusing a write (full, read-only, forbidden)."""
+    if err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS):
+        return True
+    return err.filename is not None and Path(os.fspath(err.filename)).resolve().is_relative_to(dataset_path)
+
+
 #: A local worker's queue for progress updates, set by :func:`_init_worker`.
 _progress_queue = None
 
 
-def _init_worker(progress, parent: int) -> None:
+def _init_worker(progress) -> None:
     global _progress_queue
     _progress_queue = progress
-    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
+    threading.Thread(target=_exit_with_parent, daemon=True).start()
 
 
-def _exit_with_parent(parent: int) -> None:
+def _exit_with_parent() -> None:
     """End this worker once the collector that started it is gone (SIGTERM, SIGKILL): the run
     file stays in .tmp/, complete up to its last epoch, for --resume."""
-    while os.getppid() == parent:
-        time.sleep(0.5)
-    os._exit(1)
+    parent = parent_process()
+    if parent is not None:
+        wait_for([parent.sentinel])
+        os._exit(1)
 
 
 def _worker(spec: SimRunSpec, dataset_path: str, resume: bool) -> tuple[str, bool]:
@@ -288,15 +305,17 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
             # queue goes in at the workers' start: a plain multiprocessing
             # queue costs no manager process (about 1.5 s of start-up).
             updates = get_context("spawn").Queue()
-            with executor("local", workers=jobs, initializer=_init_worker,
-                          initargs=(updates, os.getpid())) as pool:
-                pending = {pool.submit(_worker, specs[i], str(dataset_path), resume): i for i in order}
-                while pending:
-                    done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-                    _drain(updates, bar)
-                    for future in done:
-                        results[pending.pop(future)] = future.result()
-                _drain(updates, bar)
+            try:
+                with executor("local", workers=jobs, initializer=_init_worker, initargs=(updates,)) as pool:
+                    pending = {pool.submit(_worker, specs[i], str(dataset_path), resume): i for i in order}
+                    while pending:
+                        done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                        _drain(updates, bar)
+                        for future in done:
+                            results[pending.pop(future)] = future.result()
+                _drain(updates, bar)  # the workers have exited, so their last updates are in
+            finally:
+                updates.close()
         else:
             # Remote workers report when a run is done (a queue cannot reach them).
             with executor(backend, workers=jobs, address=address) as pool:

@@ -79,7 +79,11 @@ def executor(backend: str = "local", *, workers: int = 1, address: str | None = 
     if backend == "local":
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                  initializer=initializer, initargs=initargs) as pool:
-            yield pool
+            try:
+                yield pool
+            except BaseException:
+                pool.shutdown(cancel_futures=True)  # a failure or Ctrl-C: start no more work
+                raise
         return
     client, cluster = _dask_client(address, workers)
     try:

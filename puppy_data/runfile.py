@@ -183,8 +183,10 @@ class RunWriter:
         """Write the summary section and close the file."""
         if not self._closed:
             self._closed = True
-            self._writer.finish()
-            self._file.close()
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
 
     def abandon(self) -> None:
         """Close the file without a summary, as a crash would leave it."""

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -105,16 +106,17 @@ def _children(pid):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     dataset_path = tmp_path / "ds"
-    child = subprocess.Popen([sys.executable, "-m", "puppy_data.cli", "collect", "sim", "--ground", "foil,rubber",
-                              "--epochs", "400", "--jobs", "2", "--quiet", "--out", str(dataset_path)],
+    args = ["collect", "sim", "--ground", "foil,rubber", "--epochs", "80", "--jobs", "2", "--quiet",
+            "--out", str(dataset_path)]
+    child = subprocess.Popen([sys.executable, "-m", "puppy_data.cli", *args],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while epochs_written(dataset_path) < 2:
             assert time.monotonic() < deadline and child.poll() is None, "the collector did not get going"
             time.sleep(0.1)
-        workers = _children(child.pid)
-        assert workers, "no worker processes"
+        workers = [w for w in _children(child.pid) if b"spawn_main" in Path(f"/proc/{w}/cmdline").read_bytes()]
+        assert len(workers) == 2, "expected two worker processes"
         child.send_signal(sig)  # the collector alone, not its process group
         child.wait()
         deadline = time.monotonic() + 15
@@ -126,3 +128,23 @@ def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
             os.killpg(child.pid, signal.SIGKILL)
     assert Dataset(dataset_path).problems() == []
     assert puppy("validate", dataset_path).returncode == 0
+    # What the workers had written resumes.
+    assert Dataset(dataset_path).partial_files("sim-foil-random-s0-e80")
+    resumed = puppy(*args, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert len(Dataset(dataset_path).run_ids) == 2 and not list((dataset_path / ".tmp").glob("*.mcap"))
+
+
+def test_an_interrupted_run_keeps_its_file_for_resume(tmp_path):
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 30, seed=2)
+
+    def interrupt(n):
+        raise KeyboardInterrupt  # as Ctrl-C would, at the first progress report
+
+    with pytest.raises(KeyboardInterrupt):
+        collect_run(spec, dataset.path, on_epochs=interrupt)
+    kept = dataset.partial_files(spec.run_id)
+    assert len(kept) == 1 and open_run_file(kept[0]).checkpoint is not None
+    assert collect_run(spec, dataset.path, resume=True) == (spec.run_id, True)
+    assert dataset.partial_files(spec.run_id) == []

@@ -15,7 +15,7 @@ import pytest
 from puppy_data import dataset as dataset_module
 from puppy_data.dataset import LOCK_FILE, Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.runfile import write_run
+from puppy_data.runfile import open_run_file, write_run
 from signals import make_run
 
 from conftest import assert_one_line_error, puppy
@@ -89,9 +89,27 @@ def test_a_collector_on_a_full_disk_stops_with_one_clear_line(small_fs):
         result = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", "--out", ds.path)
         assert_one_line_error(result, ds.path, "No space left")
         assert _stored(ds.path) == before
+        assert _staging_is_empty(ds)  # failed before its first epoch: no file for --resume to consider
     finally:
         filler.unlink()
     assert puppy("validate", ds.path).returncode == 0
+
+
+def test_a_disk_that_fills_mid_run_keeps_the_finished_epochs_for_resume(small_fs):
+    ds = Dataset(small_fs / "ds", create=True)
+    ds.add_run(make_run(2, run_id="kept", seed=0))
+    before = _stored(ds.path)
+    args = ["collect", "sim", "--ground", "foil", "--epochs", "300", "--quiet", "--out", ds.path]
+    result = puppy(*args)  # about 9 MB of run file on a 4 MiB filesystem
+    assert_one_line_error(result, ds.path, "No space left")
+    assert _stored(ds.path) == before
+    partial = open_run_file(ds.partial_files("sim-foil-random-s0-e300")[-1])
+    assert partial.checkpoint is not None and 10 < len(partial.run.epoch_starts()) < 300
+    subprocess.run(["mount", "-o", "remount,size=64m", str(small_fs)], check=True)
+    resumed = puppy(*args, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert sorted(Dataset(ds.path).runs()["run_id"]) == ["kept", "sim-foil-random-s0-e300"]
+    assert _staging_is_empty(ds) and puppy("validate", ds.path).returncode == 0
 
 
 def test_a_read_only_dataset_is_read_and_refuses_writes_with_one_clear_line(small_fs, tmp_path):
@@ -152,4 +170,4 @@ def test_readers_see_a_whole_dataset_while_another_process_ingests(tmp_path):
         seen.add(len(runs))
     assert writer.returncode == 0, writer.stderr.read()
     assert len(Dataset(ds.path).runs()) == 10
-    assert len(seen) > 1, "the reader never saw the dataset mid-ingest"
+    assert any(0 < n < 10 for n in seen), "the reader never saw the dataset mid-ingest"

@@ -186,8 +186,6 @@ def _messages(reader, connections, path: Path):
     """The bag's messages; a damaged bag becomes one clear error wherever the reading fails."""
     try:
         yield from reader.messages(connections=connections)
-    except ImportLogError:
-        raise
     except Exception as err:  # rosbags reports damaged storage with its own error types
         raise ImportLogError(path, f"damaged bag: {err}") from None
 
