@@ -183,7 +183,7 @@ class EsmcModel:
         ``transitions_[h][context][next_ao]``: how often ``next_ao`` followed
         ``context`` (a tuple of h + 1 :class:`AO`, oldest first).
     values_ : list of dict, length max_history + 1
-        ``values_[h][context][gait]``: ``[n, sum]``, the number of valued epochs
+        ``values_[h][context][gait]``: ``(n, sum)``, the number of valued epochs
         in which ``gait`` was the next action after ``context``, and the sum
         of their values v(t+1).
     history_ : tuple of AO
@@ -216,7 +216,7 @@ class EsmcModel:
         self._check_params()
         n_levels = self.max_history + 1
         self.transitions_: list[dict[Context, dict[AO, int]]] = [{} for _ in range(n_levels)]
-        self.values_: list[dict[Context, dict[str, list]]] = [{} for _ in range(n_levels)]
+        self.values_: list[dict[Context, dict[str, tuple[int, float]]]] = [{} for _ in range(n_levels)]
         self.history_: tuple[AO, ...] = ()
         self.last_value_: float | None = None
         self.n_updates_ = 0
@@ -291,9 +291,12 @@ class EsmcModel:
             nexts = self.transitions_[h].setdefault(context, {})
             nexts[ao] = nexts.get(ao, 0) + 1
             if value is not None:
-                record = self.values_[h].setdefault(context, {}).setdefault(ao.gait, [0, 0.0])
-                record[0] += 1
-                record[1] += value
+                # (count, sum) as a tuple, replaced rather than changed in place: the garbage
+                # collector stops tracking tuples of numbers, and a full collection over the
+                # model's hundreds of thousands of records would otherwise cost ~0.1 s.
+                records = self.values_[h].setdefault(context, {})
+                n, total = records.get(ao.gait, (0, 0.0))
+                records[ao.gait] = (n + 1, total + value)
         hist = hist + (ao,)
         self.history_ = hist[-(self.max_history + 1):]
         self.last_value_ = value
@@ -652,7 +655,7 @@ class EsmcModel:
                 if not nexts:
                     raise fail(f"a context of levels[{h}] has no next pairs")
                 model.transitions_[h][context] = nexts
-                recs: dict[str, list] = {}
+                recs: dict[str, tuple[int, float]] = {}
                 for entry in field(row, "values", list, where) if "values" in row else []:
                     gait, n, total = entry_of(entry, 3, f"value record of levels[{h}] ([gait, n, sum])")
                     if (not isinstance(gait, str) or gait in recs or not is_int(n) or n < 1
@@ -663,7 +666,7 @@ class EsmcModel:
                     if n > tried:
                         raise fail(f"value record {entry!r} in levels[{h}] counts more epochs than the "
                                    f"{tried} in which {gait!r} followed the context")
-                    recs[gait] = [n, float(total)]
+                    recs[gait] = (n, float(total))
                 if recs:
                     model.values_[h][context] = recs
 

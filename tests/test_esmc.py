@@ -99,7 +99,7 @@ def test_value_of_an_action_is_the_mean_of_the_values_that_followed_it_in_the_co
     # The value of the very first epoch follows no context and is recorded nowhere.
     assert sum(r[0] for table in model.values_ for recs in table.values() for r in recs.values()) == 5 + 4
     # The sum is kept exactly, not averaged away: n and sum are stored.
-    assert model.values_[0][(A,)]["crawl"] == [2, -0.2 + -0.4]
+    assert model.values_[0][(A,)]["crawl"] == (2, -0.2 + -0.4)
 
 
 def test_longest_matching_history_is_preferred_per_action():
