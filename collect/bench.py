@@ -2,10 +2,12 @@
 
 ``collect_vs_rollout_ratio``: the collector's physics-step throughput
 (simulation, tumble and reflex handling, MCAP writing and ingest of a whole
-run) divided by the raw ``mujoco.rollout`` step rate of the same model under
-the same sequence of gaits in one call from the same settled start, both
-measured here. The two trajectories part after the first tumble or reflex
-(the raw rollout has no resets), so the ratio is approximate. ``collect_realtime_factor``: simulated seconds
+run) divided by the raw ``mujoco.rollout`` step rate of the same physics: one
+batched call over the collected run's epochs, each from the state the
+collector started it from (its logged checkpoint) under the same hip
+commands, so that both step through the same trajectory (an epoch's end
+state equals the next checkpoint bit for bit, but where a tumble reset the
+robot). ``collect_realtime_factor``: simulated seconds
 per wall-clock second of collection. ``collect_speedup_2_workers``: the
 wall time of two equal runs collected one after the other in this process
 over that by two local worker processes (whose start-up is counted).
@@ -21,7 +23,10 @@ from pathlib import Path
 import mujoco
 import mujoco.rollout
 import numpy as np
+import orjson
+from mcap.reader import make_reader
 
+from puppy_data.runfile import CHECKPOINT_TOPIC
 from puppy_data.schema import EPOCH_DURATION_NS
 
 from collect.collector import SimRunSpec, collect_run
@@ -32,24 +37,38 @@ BENCH_GROUND = "foil"
 BENCH_EPOCHS = 300
 
 
-def _raw_rollout_steps_per_s(spec: SimRunSpec, gaits: list[str]) -> tuple[float, int]:
-    """Step rate of one ``mujoco.rollout`` call over the hip commands of
-    ``gaits`` epoch after epoch (the collected run's sequence), from the same
-    start; and the number of steps. No sampling, events or files: the
-    physics alone."""
+def raw_epochs(spec: SimRunSpec, run_file: Path, gaits: list[str]) -> tuple[mujoco.MjModel, np.ndarray, np.ndarray]:
+    """The collected run's epochs as raw rollout input: the model, each epoch's start state
+    (n_epochs, nstate) and hip commands as controls (n_epochs, steps per epoch, nu).
+
+    Each epoch starts from the state the collector started it from: the
+    settled start, then each epoch's logged checkpoint (after any tumble
+    reset). ``gaits`` are the epochs' executed gaits, in order.
+    """
     sim = PuppySim(spec.ground, seed=spec.seeds()[0])  # put down and settled, as the collector starts
     m = sim.model
-    previous = np.zeros(len(sim.puppy.hip_actuators))
-    epochs = []
-    for gait in gaits:
-        epochs.append(sim.hip_targets(gait, previous))
-        previous = epochs[-1][-1]
-    control = np.zeros((1, sum(len(e) for e in epochs), m.nu))
-    control[0][:, sim.puppy.hip_actuators] = np.concatenate(epochs)
+    starts, previous = [sim.state], [np.zeros(len(sim.puppy.hip_actuators))]
+    with open(run_file, "rb") as f:
+        for _, _, message in make_reader(f).iter_messages(topics=[CHECKPOINT_TOPIC]):
+            checkpoint = orjson.loads(message.data)["sim"]
+            starts.append(np.asarray(checkpoint["state"]))
+            previous.append(np.asarray(checkpoint["hip_target"]))
+    control = np.zeros((len(gaits), sim.hip_targets(gaits[0]).shape[0], m.nu))
+    for i, gait in enumerate(gaits):
+        control[i][:, sim.puppy.hip_actuators] = sim.hip_targets(gait, previous[i])
+    return m, np.stack(starts[:len(gaits)]), control
+
+
+def _raw_rollout_steps_per_s(m: mujoco.MjModel, starts: np.ndarray, control: np.ndarray) -> float:
+    """Step rate of one batched ``mujoco.rollout`` call over :func:`raw_epochs`: the same physics
+    as the collector's, without sampling, events, agents or files."""
+    n, nstep = control.shape[:2]
     rollout = mujoco.rollout.Rollout(nthread=0)
     start = time.perf_counter()
-    rollout.rollout([m], [mujoco.MjData(m)], sim.state[None], control)
-    return control.shape[1] / (time.perf_counter() - start), control.shape[1]
+    # No outputs: the physics alone (a run's worth of every step's state would
+    # not stay in cache and make the reference slower than the collector).
+    rollout.rollout([m] * n, [mujoco.MjData(m)], starts, control, skip_checks=True, nstep=nstep)
+    return n * nstep / (time.perf_counter() - start)
 
 
 #: Epochs per run of the speed-up benchmark, a sixth of a paper-scale run:
@@ -92,8 +111,9 @@ def bench_collect(quick: bool) -> dict[str, float]:
             elapsed = time.perf_counter() - start
             dataset.reload()
             gaits = dataset.epochs()["gait"].tolist()
-        raw_steps_per_s, steps = _raw_rollout_steps_per_s(spec, gaits)
-        ratios.append(steps / elapsed / raw_steps_per_s)
+            m, starts, control = raw_epochs(spec, dataset.raw_path(spec.run_id), gaits)
+        steps = control.shape[0] * control.shape[1]
+        ratios.append(steps / elapsed / _raw_rollout_steps_per_s(m, starts, control))
         realtime.append(spec.n_epochs * EPOCH_DURATION_NS / 1e9 / elapsed)
     return {
         "collect_vs_rollout_ratio": statistics.median(ratios),

@@ -14,3 +14,23 @@ def test_bench_quick_json_prints_the_named_figures():
         assert figures[name] > 0
     assert figures["esmc_contexts"] > 100_000  # the model holds a paper-scale history
     assert figures["bench_run_samples"] == 720_000
+
+
+def test_the_raw_rollout_reference_steps_through_the_collected_trajectory(tmp_path):
+    import mujoco.rollout
+
+    from collect.bench import raw_epochs
+    from collect.collector import SimRunSpec, collect_run
+    from puppy_data.dataset import Dataset
+
+    spec = SimRunSpec("foil", 12, seed=0)
+    dataset = Dataset(tmp_path / "ds", create=True)
+    collect_run(spec, dataset.path)
+    dataset.reload()
+    epochs = dataset.epochs()
+    m, starts, control = raw_epochs(spec, dataset.raw_path(spec.run_id), epochs["gait"].tolist())
+    states, _ = mujoco.rollout.Rollout(nthread=0).rollout([m], [mujoco.MjData(m)], starts, control)
+    # Each epoch ends where the collector's next one started, but where a tumble reset the robot.
+    reset = epochs["tumbled"].to_numpy()[:-1]
+    same = [bool((states[i, -1] == starts[i + 1]).all()) for i in range(len(starts) - 1)]
+    assert same == list(~reset)
