@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -80,18 +81,23 @@ def cmd_ingest(args: argparse.Namespace) -> int:
 
     from .dataset import Dataset
 
+    new = not args.into.exists()
     dataset = Dataset(args.into, create=True)
     failed = 0
-    for path in tqdm(args.files, desc="ingest", unit="run", disable=None, leave=False):
-        try:
-            run_id, added = dataset.ingest(path)
-        except PuppyError as err:
-            if args.debug:
-                raise
-            print(f"puppy: error: {err}", file=sys.stderr)
-            failed += 1
-            continue
-        print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    try:
+        for path in tqdm(args.files, desc="ingest", unit="run", disable=None, leave=False):
+            try:
+                run_id, added = dataset.ingest(path)
+            except PuppyError as err:
+                if args.debug:
+                    raise
+                print(f"puppy: error: {err}", file=sys.stderr)
+                failed += 1
+                continue
+            print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    finally:
+        if new and not dataset.run_ids:
+            shutil.rmtree(dataset.path, ignore_errors=True)  # every file refused: leave no empty dataset behind
     return 1 if failed else 0
 
 

@@ -125,3 +125,11 @@ def test_debug_shows_the_traceback(tmp_path):
     bad.write_text("nope")
     result = puppy("--debug", "validate", bad)
     assert result.returncode != 0 and "Traceback" in result.stderr
+
+
+def test_an_ingest_that_refuses_every_file_leaves_no_new_dataset_behind(tmp_path):
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"not an MCAP file")
+    result = puppy("ingest", bad, "--into", tmp_path / "new")
+    assert_one_line_error(result, bad, "not an MCAP file")
+    assert not (tmp_path / "new").exists()
