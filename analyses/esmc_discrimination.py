@@ -8,7 +8,7 @@ given to the ground whose model assigns it the highest likelihood.
 - **Pairs.** Each usable epoch (not discarded, complete features) becomes
   an action-observation pair: its gait and its ten features quantized at
   thresholds fitted, label-free, on the training epochs of all grounds
-  (the medians, :class:`~puppy_data.features.FeatureQuantizer`).
+  (the medians, :class:`~puppy_data.quantizer.FeatureQuantizer`).
 - **Folds.** Time blocks of ``block_epochs`` consecutive epochs of a run
   (the grouped scheme of :mod:`analyses.classification`) are split by
   :class:`~sklearn.model_selection.StratifiedGroupKFold`; the models learn
@@ -40,7 +40,8 @@ import pandas as pd
 from sklearn.model_selection import StratifiedGroupKFold
 
 from puppy_data.esmc import AO, EsmcModel, ao_pairs
-from puppy_data.features import FEATURE_NAMES, FeatureQuantizer
+from puppy_data.features import FEATURE_NAMES
+from puppy_data.quantizer import FeatureQuantizer
 
 #: Sequence lengths reported by default, epochs.
 DEFAULT_LENGTHS = (1, 2, 3, 5)

@@ -31,7 +31,7 @@ import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import filelock
 import numpy as np
@@ -43,7 +43,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .errors import DatasetError, PuppyError, RunFileError
-from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, FeatureQuantizer, epoch_features
+from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, epoch_features
 from .run import Run
 from .runfile import file_sha256, open_run_file, read_run, write_run
 from .schema import (
@@ -57,6 +57,9 @@ from .schema import (
     RunMeta,
     check_name,
 )
+
+if TYPE_CHECKING:
+    from .quantizer import FeatureQuantizer
 
 MANIFEST = "manifest.json"
 RAW_DIR = "raw"
@@ -517,6 +520,8 @@ class Dataset:
         DatasetError
             If no epoch is left to fit on.
         """
+        from .quantizer import FeatureQuantizer  # scikit-learn, which collectors need not import
+
         runs = {r: e["sha256"] for r, e in sorted(self._manifest["runs"].items())}
         path = self.path / FEATURES_DIR / THRESHOLDS_FILE
         quantizer = FeatureQuantizer()

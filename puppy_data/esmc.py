@@ -140,7 +140,7 @@ def unpack_bits(bits: int, n_features: int = 10) -> np.ndarray:
 def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]]) -> list[AO]:
     """The pairs of a run: gaits of shape (n_epochs,), levels of shape (n_epochs, n_features).
 
-    ``levels`` is what :meth:`puppy_data.features.FeatureQuantizer.transform`
+    ``levels`` is what :meth:`puppy_data.quantizer.FeatureQuantizer.transform`
     returns: 0/1, one column per feature in the order of ``FEATURE_NAMES``.
     """
     lv = np.asarray(levels)

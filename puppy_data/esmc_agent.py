@@ -16,7 +16,7 @@ Reading of the paper (see also ``docs/esmc.md``):
   3.2) at a threshold the paper does not give. Here the robot first
   *calibrates*: it walks ``calibration_epochs`` usable epochs with random
   gaits, takes each feature's median over them as its threshold
-  (:class:`~puppy_data.features.FeatureQuantizer`), and only then learns:
+  (:class:`~puppy_data.quantizer.FeatureQuantizer`), and only then learns:
   the calibration epochs are fed to the model first, in order, so nothing is
   lost. The thresholds stay fixed afterwards, so a pair means the same thing
   for the whole run.
@@ -43,13 +43,16 @@ Reading of the paper (see also ``docs/esmc.md``):
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
 
 from .esmc import AO, EsmcModel
-from .features import FEATURE_NAMES, FeatureQuantizer
+from .features import FEATURE_NAMES
+
+if TYPE_CHECKING:
+    from .quantizer import FeatureQuantizer
 
 #: Usable epochs walked with random gaits before the quantization thresholds
 #: are fixed and learning starts (about 17 minutes of walking).
@@ -193,6 +196,8 @@ class EsmcLearner:
             return
         self._buffer.append(entry)
         if len(self._buffer) >= self.calibration_epochs:
+            from .quantizer import FeatureQuantizer  # scikit-learn: only once calibration ends
+
             self.quantizer_ = FeatureQuantizer().fit(pd.DataFrame([e[1] for e in self._buffer],
                                                                   columns=list(FEATURE_NAMES)))
             for buffered in self._buffer:

@@ -24,9 +24,11 @@ Everything is vectorised over epochs: the samples are arranged into an array
 of shape (n_epochs, 50) per channel and reduced along the last axis.
 
 For the eSMC model each feature is quantized to two levels (paper, Section
-3.2); :class:`FeatureQuantizer` learns one threshold per feature (by default
-the median over the epochs it is fitted on) and maps a value to 1 when it is
-above the threshold, else 0.
+3.2): :class:`puppy_data.quantizer.FeatureQuantizer` learns one threshold
+per feature (by default the median over the epochs it is fitted on) and maps
+a value to 1 when it is above the threshold, else 0. It lives apart, so that
+computing features does not import scikit-learn (a second of every
+collector worker's start-up).
 """
 
 from __future__ import annotations
@@ -35,8 +37,6 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 import pandas as pd
-from sklearn.base import BaseEstimator, TransformerMixin
-from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .schema import EPOCH_SAMPLES, LEGS
 
@@ -192,56 +192,5 @@ def epoch_features(samples: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([keys, pd.DataFrame(values)], axis=1)
 
 
-class FeatureQuantizer(TransformerMixin, BaseEstimator):
-    """Two-level quantization of each feature, for the eSMC model.
-
-    A value becomes 1 when it is strictly above its feature's threshold, else 0.
-
-    Parameters
-    ----------
-    quantile : float, default 0.5
-        The threshold of each feature is this quantile of the values it is
-        fitted on (0.5: the median, so that both levels are about equally
-        frequent, the most informative split of one bit).
-
-    Attributes
-    ----------
-    thresholds_ : ndarray of shape (n_features,)
-        The learned thresholds, in the features' units.
-    n_features_in_ : int
-    feature_names_in_ : ndarray of str, shape (n_features,)
-        Set when fitted on a DataFrame.
-    """
-
-    def __init__(self, *, quantile: float = 0.5):
-        self.quantile = quantile
-
-    def fit(self, X, y=None):
-        """Learn the thresholds from X of shape (n_epochs, n_features); NaN rows are ignored."""
-        if not 0.0 < self.quantile < 1.0:
-            raise ValueError(f"quantile must lie strictly between 0 and 1, got {self.quantile!r}")
-        X = validate_data(self, X, ensure_all_finite="allow-nan", reset=True)
-        finite = np.isfinite(X).all(axis=1)
-        if not finite.any():
-            raise ValueError(f"no row of X of shape {X.shape} is free of NaN: cannot fit thresholds")
-        self.thresholds_ = np.quantile(X[finite], self.quantile, axis=0)
-        return self
-
-    def transform(self, X):
-        """Levels 0/1 (int8) of shape (n_epochs, n_features)."""
-        check_is_fitted(self, "thresholds_")
-        X = validate_data(self, X, ensure_all_finite="allow-nan", reset=False)
-        return (X > self.thresholds_).astype(np.int8)
-
-    def get_feature_names_out(self, input_features=None):
-        check_is_fitted(self, "thresholds_")
-        names = getattr(self, "feature_names_in_", None)
-        if input_features is not None:
-            names = np.asarray(input_features, dtype=object)
-        if names is None:
-            names = np.array([f"x{i}" for i in range(self.n_features_in_)], dtype=object)
-        return np.asarray([f"{n}_level" for n in names], dtype=object)
-
-
-__all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature", "FeatureQuantizer",
+__all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature",
            "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows"]

@@ -10,7 +10,8 @@ import pytest
 
 import puppy_data.dataset as dataset_module
 from puppy_data.dataset import Dataset
-from puppy_data.features import FEATURE_NAMES, FeatureQuantizer, epoch_features
+from puppy_data.features import FEATURE_NAMES, epoch_features
+from puppy_data.quantizer import FeatureQuantizer
 from puppy_data.schema import LEGS
 from signals import make_run
 
