@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 
+from puppy_data.dataset import LOCK_FILE
 from puppy_data.runfile import write_run
 from signals import make_run
 
@@ -12,6 +13,13 @@ from signals import make_run
 def run_file(tmp_path):
     """A complete canonical run file of 4 epochs with truth channels and a tumble."""
     return write_run(make_run(4, tumble_every=2), tmp_path / "run.mcap")
+
+
+def stored_files(root: Path) -> dict:
+    """Every file of a dataset but its lock and staging area (``.tmp/``), with its mtime and bytes:
+    equal before and after means nothing stored was touched."""
+    return {p.relative_to(root): (p.stat().st_mtime_ns, p.read_bytes()) for p in root.rglob("*")
+            if p.is_file() and ".tmp" not in p.parts and p.name != LOCK_FILE}
 
 
 def puppy(*args, cwd=None) -> subprocess.CompletedProcess:

@@ -14,12 +14,7 @@ from puppy_data.runfile import write_run
 from puppy_data.schema import Source
 from signals import make_run
 
-from conftest import puppy
-
-
-def _files(root):
-    return {p.relative_to(root): (p.stat().st_mtime_ns, p.read_bytes()) for p in root.rglob("*")
-            if p.is_file() and ".tmp" not in p.parts and p.name != ".lock"}
+from conftest import puppy, stored_files
 
 
 @pytest.fixture
@@ -36,20 +31,20 @@ def mixed(tmp_path):
 def test_ingesting_the_same_run_twice_changes_nothing(tmp_path, run_file):
     ds = Dataset(tmp_path / "ds", create=True)
     assert ds.ingest(run_file) == ("test-run", True)
-    before = _files(ds.path)
+    before = stored_files(ds.path)
     assert ds.ingest(run_file) == ("test-run", False)
     assert puppy("ingest", run_file, "--into", ds.path).returncode == 0
-    assert _files(ds.path) == before
+    assert stored_files(ds.path) == before
 
 
 def test_a_different_run_under_a_known_id_is_refused_and_the_old_one_kept(tmp_path, run_file):
     ds = Dataset(tmp_path / "ds", create=True)
     ds.ingest(run_file)
-    before = _files(ds.path)
+    before = stored_files(ds.path)
     other = write_run(make_run(4, seed=3), tmp_path / "other.mcap")  # same run id "test-run"
     with pytest.raises(RunFileError, match="already in"):
         ds.ingest(other)
-    assert _files(ds.path) == before
+    assert stored_files(ds.path) == before
 
 
 def test_filters_by_ground_gait_source_and_run(mixed):
@@ -99,7 +94,7 @@ def test_the_tables_are_plain_parquet_that_duckdb_reads(mixed):
 def test_a_crash_mid_ingest_leaves_no_half_written_table(tmp_path, monkeypatch, run_file):
     ds = Dataset(tmp_path / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept"))
-    before = _files(ds.path)
+    before = stored_files(ds.path)
 
     import pyarrow.parquet as pq
     real_write = pq.write_table
@@ -113,7 +108,7 @@ def test_a_crash_mid_ingest_leaves_no_half_written_table(tmp_path, monkeypatch, 
         ds.ingest(run_file)
     monkeypatch.undo()
 
-    assert _files(ds.path) == before
+    assert stored_files(ds.path) == before
     assert not any((ds.path / ".tmp").iterdir())  # and no litter
     fresh = Dataset(ds.path)
     assert fresh.run_ids == ["kept"] and fresh.problems() == []

@@ -18,13 +18,7 @@ from puppy_data.errors import DatasetError
 from puppy_data.runfile import open_run_file, write_run
 from signals import make_run
 
-from conftest import assert_one_line_error, puppy
-
-
-def _stored(root: Path) -> dict:
-    """Every file of a dataset but its lock and staging area, with its bytes."""
-    return {p.relative_to(root): p.read_bytes() for p in root.rglob("*")
-            if p.is_file() and ".tmp" not in p.parts and p.name != LOCK_FILE}
+from conftest import assert_one_line_error, puppy, stored_files
 
 
 def _staging_is_empty(ds: Dataset) -> bool:
@@ -63,13 +57,13 @@ def _fill(folder: Path) -> Path:
 def test_a_full_disk_gives_one_clear_line_and_loses_nothing(small_fs, tmp_path):
     ds = Dataset(small_fs / "ds", create=True)
     ds.add_run(make_run(3, run_id="kept", seed=0))
-    before = _stored(ds.path)
+    before = stored_files(ds.path)
     big = write_run(make_run(40, run_id="big", seed=1), tmp_path / "big.mcap")
     filler = _fill(small_fs)
     try:
         result = puppy("ingest", big, "--into", ds.path)
         assert_one_line_error(result, ds.path, "No space left")
-        assert _stored(ds.path) == before
+        assert stored_files(ds.path) == before
         assert _staging_is_empty(ds)
     finally:
         filler.unlink()
@@ -83,12 +77,12 @@ def test_a_full_disk_gives_one_clear_line_and_loses_nothing(small_fs, tmp_path):
 def test_a_collector_on_a_full_disk_stops_with_one_clear_line(small_fs):
     ds = Dataset(small_fs / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept", seed=0))
-    before = _stored(ds.path)
+    before = stored_files(ds.path)
     filler = _fill(small_fs)
     try:
         result = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", "--out", ds.path)
         assert_one_line_error(result, ds.path, "No space left")
-        assert _stored(ds.path) == before
+        assert stored_files(ds.path) == before
         assert _staging_is_empty(ds)  # failed before its first epoch: no file for --resume to consider
     finally:
         filler.unlink()
@@ -98,11 +92,11 @@ def test_a_collector_on_a_full_disk_stops_with_one_clear_line(small_fs):
 def test_a_disk_that_fills_mid_run_keeps_the_finished_epochs_for_resume(small_fs):
     ds = Dataset(small_fs / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept", seed=0))
-    before = _stored(ds.path)
+    before = stored_files(ds.path)
     args = ["collect", "sim", "--ground", "foil", "--epochs", "300", "--quiet", "--out", ds.path]
     result = puppy(*args)  # about 9 MB of run file on a 4 MiB filesystem
     assert_one_line_error(result, ds.path, "No space left")
-    assert _stored(ds.path) == before
+    assert stored_files(ds.path) == before
     partial = open_run_file(ds.partial_files("sim-foil-random-s0-e300")[-1])
     assert partial.checkpoint is not None and 10 < len(partial.run.epoch_starts()) < 300
     subprocess.run(["mount", "-o", "remount,size=64m", str(small_fs)], check=True)
@@ -115,7 +109,7 @@ def test_a_disk_that_fills_mid_run_keeps_the_finished_epochs_for_resume(small_fs
 def test_a_read_only_dataset_is_read_and_refuses_writes_with_one_clear_line(small_fs, tmp_path):
     ds = Dataset(small_fs / "ds", create=True)
     ds.add_run(make_run(3, run_id="kept", seed=0))
-    before = _stored(ds.path)
+    before = stored_files(ds.path)
     other = write_run(make_run(2, run_id="other", seed=1), tmp_path / "other.mcap")
     subprocess.run(["mount", "-o", "remount,ro", str(small_fs)], check=True)
     try:
@@ -129,13 +123,13 @@ def test_a_read_only_dataset_is_read_and_refuses_writes_with_one_clear_line(smal
         assert_one_line_error(puppy("ingest", other, "--into", ds.path), ds.path, "Read-only")
     finally:
         subprocess.run(["mount", "-o", "remount,rw", str(small_fs)], check=True)
-    assert _stored(ds.path) == before
+    assert stored_files(ds.path) == before
 
 
 def test_a_dataset_another_process_holds_gives_a_clear_error_and_stays_as_it_was(tmp_path, monkeypatch):
     ds = Dataset(tmp_path / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept", seed=0))
-    before = _stored(ds.path)
+    before = stored_files(ds.path)
     holder = subprocess.Popen(
         [sys.executable, "-c", "import filelock, sys, time\n"
                                f"lock = filelock.FileLock({str(ds.path / LOCK_FILE)!r}); lock.acquire()\n"
@@ -149,7 +143,7 @@ def test_a_dataset_another_process_holds_gives_a_clear_error_and_stays_as_it_was
     finally:
         holder.kill()
         holder.wait()
-    assert _stored(ds.path) == before
+    assert stored_files(ds.path) == before
     assert _staging_is_empty(ds)
     assert ds.add_run(make_run(2, run_id="other", seed=1)) == ("other", True)
 
