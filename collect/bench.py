@@ -53,9 +53,9 @@ def raw_epochs(spec: SimRunSpec, run_file: Path, gaits: list[str]) -> tuple[mujo
             checkpoint = orjson.loads(message.data)["sim"]
             starts.append(np.asarray(checkpoint["state"]))
             previous.append(np.asarray(checkpoint["hip_target"]))
-    control = np.zeros((len(gaits), sim.hip_targets(gaits[0]).shape[0], m.nu))
-    for i, gait in enumerate(gaits):
-        control[i][:, sim.puppy.hip_actuators] = sim.hip_targets(gait, previous[i])
+    targets = np.stack([sim.hip_targets(gait, previous[i]) for i, gait in enumerate(gaits)])
+    control = np.zeros((*targets.shape[:2], m.nu))
+    control[:, :, sim.puppy.hip_actuators] = targets
     return m, np.stack(starts[:len(gaits)]), control
 
 
@@ -72,8 +72,8 @@ def _raw_rollout_steps_per_s(m: mujoco.MjModel, starts: np.ndarray, control: np.
 
 
 #: Epochs per run of the speed-up benchmark, a sixth of a paper-scale run:
-#: long enough that starting the worker processes (about 2 s: importing
-#: MuJoCo and the analysis stack, building the models) weighs little.
+#: long enough that starting the worker processes (under a second: importing
+#: MuJoCo and the data layer, building the models) weighs little.
 SPEEDUP_EPOCHS = 1200
 
 
