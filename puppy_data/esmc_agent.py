@@ -31,7 +31,9 @@ Reading of the paper (see also ``docs/esmc.md``):
   (:meth:`~puppy_data.esmc.EsmcModel.expected_values`); else, for the action
   of the last epoch, that epoch's value v(t); else a random value, uniform
   over the value function's range (``value_range``, by default [-1.5, 0]).
-  Random values are drawn afresh at every decision.
+  Random values are drawn afresh at every decision. At the end of a
+  discarded epoch there is no current context (the last usable epoch lies
+  before the break) and no last value: every action gets a random value.
 - **Choice.** The action with the highest expected value (ties: the first in
   repertoire order) is executed with probability p = v + 1 clipped to
   [0, 1]; otherwise one of the *other* actions, uniformly.
@@ -134,6 +136,7 @@ class EsmcLearner:
             raise ValueError(f"value_range must be (low, high) with low < high, got {value_range!r}")
         self.gaits = tuple(gaits)
         self.seed = seed
+        EsmcModel(max_history=max_history)._check_params()  # now, not after calibration
         self.max_history = max_history
         self.calibration_epochs = calibration_epochs
         self.value_range = (float(low), float(high))
@@ -223,15 +226,20 @@ class EsmcLearner:
             return Decision(gait, gait, 0.0, True, dict(zip(self.gaits, random_values.tolist())),
                             dict.fromkeys(self.gaits, "calibrating"))
         model = self.model_
-        recorded = model.expected_values(actions=self.gaits)
-        last = model.history_[-1].gait if model.history_ else None
+        # After a break not yet followed by a usable epoch (at the end of a
+        # discarded epoch), the model's history still ends before the break:
+        # no context spans a break, so there is none, nor a last value.
+        history = () if self._break else model.history_
+        last_value = None if self._break else model.last_value_
+        recorded = model.expected_values(() if self._break else None, actions=self.gaits)
+        last = history[-1].gait if history else None
         expected, source = {}, {}
         for gait, drawn in zip(self.gaits, random_values.tolist()):
             record = recorded[gait]
             if record is not None:
                 expected[gait], source[gait] = record.value, f"h{record.h}"
-            elif gait == last and model.last_value_ is not None:
-                expected[gait], source[gait] = model.last_value_, "last"
+            elif gait == last and last_value is not None:
+                expected[gait], source[gait] = last_value, "last"
             else:
                 expected[gait], source[gait] = drawn, "random"
         best = max(self.gaits, key=expected.__getitem__)  # the first of equal maxima

@@ -53,6 +53,19 @@ def test_discarded_epochs_are_not_learned_and_break_the_history_and_a_reset_star
     assert [ao.gait for ao in learner.model_.history_] == ["b"]
 
 
+def test_after_a_tumble_the_decisions_at_the_ends_of_the_discarded_epochs_have_no_context():
+    learner = calibrated()
+    learner.observe("a", LOW, -1.3)  # tumbles: learned after (a, b), and decided on in its context
+    assert learner.decide().source == {"a": "last", "b": "h0", "c": "random"}
+    for flags in ({"reset": True, "discarded": True}, {"discarded": True}):
+        learner.observe("c", LOW, -0.2, **flags)
+        # the history still ends with the tumbled epoch, before the break: it is no context now
+        assert [ao.gait for ao in learner.model_.history_] == ["a", "b", "a"]
+        assert learner.decide().source == dict.fromkeys(GAITS, "random")
+    learner.observe("b", LOW, -0.2)  # usable again: it starts the new history
+    assert learner.decide().source == {"a": "h0", "b": "last", "c": "random"}
+
+
 def test_expected_values_recorded_last_and_random():
     learner = calibrated()
     learner.observe("a", LOW, -0.4)  # history a, b, a: after (a) came b with -0.2
