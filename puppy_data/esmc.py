@@ -40,7 +40,7 @@ import gzip
 import math
 import numbers
 import os
-import tempfile
+import secrets
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -160,6 +160,10 @@ def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]])
 
 Context = tuple[AO, ...]
 
+#: Longest history a model may have: 100 epochs (200 s). The bound keeps a
+#: model file from asking for tables by the billion.
+MAX_HISTORY = 100
+
 
 class EsmcModel:
     """Extended sensorimotor contingencies of one robot: a variable-order Markov model with values.
@@ -172,8 +176,8 @@ class EsmcModel:
     Parameters
     ----------
     max_history : int, default 4
-        H: contexts of lengths h = 0 .. H are counted, i.e. of 1 .. H + 1
-        pairs (the paper's h = 0 ... 4).
+        H, at most :data:`MAX_HISTORY`: contexts of lengths h = 0 .. H are
+        counted, i.e. of 1 .. H + 1 pairs (the paper's h = 0 ... 4).
     n_features : int, default 10
         Bits per observation; a pair's ``bits`` must lie in [0, 2**n_features).
 
@@ -204,13 +208,12 @@ class EsmcModel:
     # -- parameters and state -------------------------------------------------
 
     def _check_params(self) -> None:
-        for name, low, high in (("max_history", 0, None), ("n_features", 0, 62)):
+        for name, low, high in (("max_history", 0, MAX_HISTORY), ("n_features", 0, 62)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
                 raise EsmcError(f"{name} must be an int, got {value!r}")
-            if value < low or (high is not None and value > high):
-                bound = f">= {low}" if high is None else f"in [{low}, {high}]"
-                raise EsmcError(f"{name} must be {bound}, got {value!r}")
+            if not low <= value <= high:
+                raise EsmcError(f"{name} must be in [{low}, {high}], got {value!r}")
 
     def _init_state(self) -> None:
         self._check_params()
@@ -354,8 +357,10 @@ class EsmcModel:
             The pairs in the order they were experienced.
         values : array-like of shape (n_epochs,), optional
             v of each epoch (unitless; the value of epoch i belongs to
-            ``aos[i]``). A None entry marks an epoch without a value (its pair
-            is counted, no value recorded); ``values=None``: count pairs only.
+            ``aos[i]``). A None or NaN entry marks an epoch without a value
+            (its pair is counted, no value recorded), so that an epochs
+            table's ``value`` column can be passed as it is;
+            ``values=None``: count pairs only.
         breaks : array-like of int, or of bool with shape (n_epochs,), optional
             Epochs that start a new stretch: the history is cleared before
             epoch i is consumed (as :meth:`reset_history`). A boolean mask
@@ -373,7 +378,9 @@ class EsmcModel:
         else:
             if isinstance(values, np.ndarray) and values.ndim != 1:
                 raise EsmcError(f"expected values of shape (n_epochs,), got shape {values.shape}")
-            vals = [self._check_value(v) for v in values]
+            # NaN is a table's "missing"; update() itself takes None only.
+            vals = [None if isinstance(v, (float, np.floating)) and math.isnan(v) else self._check_value(v)
+                    for v in values]
             if len(vals) != n:
                 raise EsmcError(f"got {n} pairs but {len(vals)} values; each epoch needs one value")
         starts = self._break_set(breaks, n)
@@ -723,12 +730,15 @@ class EsmcModel:
         if path.name.endswith(".gz"):
             # mtime=0: the same model always gives the same bytes.
             data = gzip.compress(data, mtime=0)
+        # A fresh name opened exclusively, not mkstemp: its files are private
+        # (0600), and a saved model gets the umask's permissions like any file.
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
         try:
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            f = open(tmp, "xb")
         except OSError as err:
             raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
         try:
-            with os.fdopen(fd, "wb") as f:
+            with f:
                 f.write(data)
             os.replace(tmp, path)
         except OSError as err:
@@ -766,4 +776,4 @@ class EsmcModel:
 
 
 __all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
-           "ao_pairs", "pack_bits", "unpack_bits"]
+           "MAX_HISTORY", "ao_pairs", "pack_bits", "unpack_bits"]

@@ -1,10 +1,12 @@
 """The eSMC model counts what followed each context and the values that resulted (paper, Sections 3.3-3.4)."""
 
 import gzip
+import os
 import random
 
 import numpy as np
 import orjson
+import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -254,7 +256,7 @@ def test_bad_values_and_breaks_are_refused():
         model.fit([A, B], breaks=[2])
     with pytest.raises(EsmcError, match="h must be an int in"):
         model.next_distribution([A], h=5)
-    with pytest.raises(EsmcError, match="max_history must be >= 0"):
+    with pytest.raises(EsmcError, match=r"max_history must be in \[0, 100\]"):
         EsmcModel(max_history=-1).update(A)
     # Both habits of catching work: the toolkit's and scikit-learn's.
     assert issubclass(EsmcError, PuppyError) and issubclass(EsmcError, ValueError)
@@ -278,6 +280,24 @@ def test_save_load_round_trip_is_exact_and_learning_continues_identically(tmp_pa
         model.expected_values(actions=["crawl", "trot", "pace"])
     # Saving again gives the same bytes: the file is a function of the model.
     assert model.save(tmp_path / ("b" + name)).read_bytes() == loaded.save(tmp_path / ("c" + name)).read_bytes()
+
+
+def test_a_table_value_column_with_missing_values_can_be_fitted_as_it_is():
+    epochs = pd.DataFrame({"value": [-0.3, np.nan, -0.1]})  # NaN: an epoch without a value
+    model = EsmcModel(n_features=2).fit([A, B, A], values=epochs["value"])
+    assert model.state_equal(EsmcModel(n_features=2).fit([A, B, A], values=[-0.3, None, -0.1]))
+    assert model.expected_values([A], actions=["crawl"])["crawl"] is None  # B followed A, without a value
+    assert model.expected_values([B], actions=["crawl"])["crawl"].value == -0.1
+
+
+def test_a_saved_model_gets_the_permissions_of_any_new_file(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        path = EsmcModel(n_features=2).fit([A, B]).save(tmp_path / "m.json")
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644
+    assert [p.name for p in tmp_path.iterdir()] == ["m.json"]  # no temporary file left
 
 
 def test_an_empty_model_round_trips(tmp_path):
@@ -315,6 +335,7 @@ def _set(path, value):
     _set(["format"], "something-else"),
     _set(["params"], {"max_history": 2}),
     _set(["params", "max_history"], "4"),
+    _set(["params", "max_history"], 10 ** 9),  # would ask for tables by the billion before any check
     _set(["pairs", 0], ["crawl", 99]),
     _set(["pairs", 0], ["crawl"]),
     _set(["pairs"], "nope"),
