@@ -74,11 +74,17 @@ class RunConfig:
         to a wall (the robot covers at most about 0.4 m per epoch).
     reflex_backup_distance_m
         Facing the nearest wall and closer than this, the reflex backs up
-        (``reflex_gait_backup``); facing it from farther away, it turns away
-        from it (``reflex_gait_turn_left`` or ``_right``, whichever turns the
-        heading away from the wall); with its back to the wall, it walks
-        away (``reflex_gait_away``). Turning away matters: a random agent
-        mostly picks forward gaits and would walk straight back.
+        (``reflex_gait_backup``); otherwise it turns away from the wall
+        (``reflex_gait_turn_left`` or ``_right``, whichever turns the heading
+        away from it) until the heading points away (see
+        ``reflex_away_cos``), then walks away (``reflex_gait_away``).
+        Turning away matters: a random agent mostly picks forward gaits and
+        would walk straight back.
+    reflex_away_cos
+        The heading points away from the wall when the cosine of its angle to
+        the wall's inward normal exceeds this (0.5: within 60 degrees).
+        Walking away at a shallower angle would keep the robot beside the
+        wall: a robot walking along it stayed in the reflex for 146 epochs.
     reflex_min_backup_m
         A backup that took the robot less than this far from the wall (the
         backup gait hardly moves on bumpy ground) is followed by a turn away
@@ -97,6 +103,7 @@ class RunConfig:
     reflex_wall_distance_m: float = 0.5
     reflex_backup_distance_m: float = 0.25
     reflex_min_backup_m: float = 0.02
+    reflex_away_cos: float = 0.5
     reflex_gait_backup: str = "trot_backwards"
     reflex_gait_turn_left: str = "bound_left"
     reflex_gait_turn_right: str = "bound_right"
@@ -125,7 +132,7 @@ class EpochResult(NamedTuple):
         ``puppy_data.schema.TRUTH_NAMES`` -> float64 (100,).
     events : list[Event]
         EPOCH_START at the first sample, then any of RESET, DISCARDED,
-        REFLEX (at the first sample) and TUMBLE (at the last sample).
+        REFLEX (at the first sample), TUMBLE and DECISION (at the last sample).
     checkpoint : dict or None
         The run's state after the epoch, for resuming it.
     """
@@ -366,13 +373,14 @@ class PuppySim:
         if distance >= c.reflex_wall_distance_m:
             return None
         hx, hy = np.cos(yaw), np.sin(yaw)
-        facing = hx * nx + hy * ny > 0
+        towards = hx * nx + hy * ny  # cosine of the angle between heading and the wall's normal
+        facing = towards > 0
         # A backup that did not get the robot away from the wall (a gait that
         # hardly moves on this ground) would be repeated for ever: turn instead.
         stuck = backed_up_from is not None and distance < backed_up_from + c.reflex_min_backup_m
-        if not facing:
+        if towards < -c.reflex_away_cos:
             gait = c.reflex_gait_away
-        elif distance < c.reflex_backup_distance_m and not stuck:
+        elif facing and distance < c.reflex_backup_distance_m and not stuck:
             gait = c.reflex_gait_backup
             self._backup_from = distance
         else:

@@ -95,6 +95,7 @@ def test_walking_upright_is_not_a_tumble():
     (0.4, 0.5, "bound_left"),  # facing it, the wall to the right: turn left, away from it
     (0.4, -0.5, "bound_right"),
     (0.3, np.pi, "bound_forwards"),  # back to the wall: walk away
+    (0.3, 1.7, "bound_left"),  # along the wall, a little away from it: turn further away first
 ])
 def test_near_a_wall_the_reflex_moves_the_robot_away_and_the_epoch_is_kept(distance, yaw, reflex_gait):
     sim = PuppySim("foil", seed=0)
@@ -118,11 +119,24 @@ def test_a_backup_that_gets_nowhere_is_followed_by_a_turn_away_from_the_wall():
     sim = PuppySim("styrofoam", seed=0)
     half = sim.arena.half_m
     sim.put_down(half - 0.15, 7.0, -0.94)  # facing the east wall at 54 degrees, the wall to its left
-    results = list(run_epochs(sim, FixedAgent("crawl"), 8))
+    results = list(run_epochs(sim, FixedAgent("crawl"), 16))
     reflex = [next((e.info for e in r.events if e.kind == EventKind.REFLEX), None) for r in results]
     assert results[0].gait == "trot_backwards" and not reflex[0]["stuck"]
     assert reflex[1]["stuck"] and results[1].gait == "bound_right"  # turned away, not backed up again
-    assert half - results[-1].truth["pos_x"][-1] > 0.17  # and got away from the wall
+    # and got away from the wall (turning is slow on this ground), leaving the robot to its agent
+    assert half - results[-1].truth["pos_x"][-1] > RunConfig().reflex_wall_distance_m and reflex[-1] is None
+
+
+def test_a_robot_walking_along_a_wall_is_turned_away_from_it_and_left_to_its_agent():
+    # Walking away at a shallow angle once kept a robot beside the wall, in the reflex, for 146 epochs.
+    sim = PuppySim("foil", seed=0)
+    half = sim.arena.half_m
+    sim.put_down(half - 0.3, 0.0, np.pi / 2 + 0.05)  # the east wall to its right, heading along it
+    results = list(run_epochs(sim, FixedAgent("bound_forwards"), 20))
+    reflex = [r.has(EventKind.REFLEX) for r in results]
+    # turned away first, then walked off: 3 epochs (walking off at 3 degrees took 11)
+    assert reflex[0] and sum(reflex) <= 5 and not any(reflex[5:])
+    assert half - results[-1].truth["pos_x"][-1] > 2.0
 
 
 def test_far_from_the_walls_the_agent_chooses():
