@@ -114,6 +114,8 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--epochs must be at least 1, got {args.epochs}")
     if args.jobs < 1:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
+    if args.seed < 0:
+        raise CollectError(None, f"--seed must be 0 or more, got {args.seed}")
     if args.calibration_epochs is not None and args.agent != "esmc":
         raise CollectError(None, "--calibration-epochs applies to --agent esmc only")
     calibration = DEFAULT_CALIBRATION_EPOCHS if args.calibration_epochs is None else args.calibration_epochs

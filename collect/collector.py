@@ -102,7 +102,7 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     from there, sample for sample as if it had never stopped. A run that
     fails before its first complete epoch leaves no file.
     """
-    done = 0  # epochs in the file, each with its checkpoint
+    done = reported = 0  # epochs in the file (each with its checkpoint), and told to on_epochs
     try:
         sim_seed, agent_seed = spec.seeds()
         config = RunConfig(noise_std=dict(spec.noise))
@@ -146,18 +146,20 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
                 done = len(logged)
                 if on_epochs is not None:
                     on_epochs(done)
+                    reported = done
             for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
                 _write_epoch(writer, result)
                 writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
                 writer.end_epoch()
                 done += 1
-                if on_epochs is not None and done % PROGRESS_EVERY == 0:
-                    on_epochs(PROGRESS_EVERY)
+                if on_epochs is not None and done - reported >= PROGRESS_EVERY:
+                    on_epochs(done - reported)
+                    reported = done
             if isinstance(agent, EsmcAgent):
                 # The model the agent holds at the end; a replay of the log rebuilds it.
                 writer.add_attachment(ESMC_MODEL_ATTACHMENT, orjson.dumps(agent.learner.model_.to_dict()))
-        if on_epochs is not None and done % PROGRESS_EVERY:
-            on_epochs(done % PROGRESS_EVERY)
+        if on_epochs is not None and done > reported:
+            on_epochs(done - reported)
     except BaseException:
         if done == 0:
             path.unlink(missing_ok=True)  # nothing in it that --resume could use
@@ -208,13 +210,15 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
                 on_epochs: Callable[[int], None] | None = None, resume: bool = False) -> tuple[str, bool]:
     """Simulate one run into the dataset; return (run id, whether it was added).
 
-    A run already in the dataset is not simulated again. An interrupted
+    A run already in the dataset is not simulated again; if it was built
+    from other world files (robot, gaits, grounds), DatasetError. An interrupted
     attempt leaves its file (complete up to its last epoch) in the dataset's
     ``.tmp/``; with ``resume`` the run continues from the latest such file
     that has a checkpoint, which is removed once the run is in.
     """
     dataset = Dataset(dataset_path)
     if spec.run_id in dataset.run_ids:
+        _check_same_world(spec, dataset)
         if on_epochs is not None:
             on_epochs(spec.n_epochs)
         return spec.run_id, False
@@ -241,6 +245,21 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
     for old in earlier:
         old.unlink(missing_ok=True)
     return result
+
+
+def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
+    """Refuse to pass a stored run off as ``spec``'s when it was built from other world files.
+
+    The run id names the ground, agent, seed and length, not the robot,
+    gait and ground files (a user's or edited built-in ones), so the same id
+    can mean other samples.
+    """
+    stored = dataset.run_meta(spec.run_id).parameters.get("data_files_sha256")
+    now = _data_file_checksums(spec)
+    if stored is not None and stored != now:
+        differ = sorted(k for k in stored.keys() | now.keys() if stored.get(k) != now.get(k))
+        raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, built from other world "
+                                         f"files ({', '.join(differ)} differ); collect into another dataset")
 
 
 def _cannot_write_into(dataset_path: Path, err: OSError) -> bool:
@@ -287,7 +306,11 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     """
     from tqdm import tqdm
 
-    dataset_path = Dataset(dataset_path, create=True).path.resolve()
+    dataset = Dataset(dataset_path, create=True)
+    for spec in specs:  # before any run starts: a refusal then costs nothing
+        if spec.run_id in dataset.run_ids:
+            _check_same_world(spec, dataset)
+    dataset_path = dataset.path.resolve()
     total = sum(s.n_epochs for s in specs)
     # Costliest runs first, so that parallel jobs finish together. A bumpy
     # ground's height-field contacts make its steps about twice as slow.

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from puppy_data.dataset import Dataset
 from puppy_data.schema import SENSOR_NAMES, TRUTH_NAMES
 
-from conftest import assert_one_line_error, puppy
+from conftest import assert_one_line_error, puppy, stored_files
 
 
 def test_the_same_command_and_seed_give_identical_samples_whatever_the_jobs(tmp_path):
@@ -45,6 +46,19 @@ def test_a_collected_run_is_a_complete_simulated_run(tmp_path):
 def test_an_unknown_ground_is_one_line(tmp_path):
     result = puppy("collect", "sim", "--ground", "lava", "--epochs", "5", "--out", tmp_path / "ds")
     assert result.returncode == 1 and "unknown ground lava" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "ds").exists()
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--epochs", "0", "--epochs must be at least 1"),
+    ("--jobs", "0", "--jobs must be at least 1"),
+    ("--seed", "-1", "--seed must be 0 or more"),
+])
+def test_bad_numbers_are_one_line_before_anything_is_made(tmp_path, option, value, words):
+    args = {"--epochs": "2", "--jobs": "1", "--seed": "0", option: value}
+    result = puppy("collect", "sim", "--ground", "foil", *[x for kv in args.items() for x in kv],
+                   "--out", tmp_path / "ds")
+    assert result.returncode == 1 and words in result.stderr, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "ds").exists()
 
 
@@ -88,3 +102,14 @@ def test_a_run_records_the_checksums_of_its_world_files_and_the_versions(tmp_pat
     assert {"mujoco", "numpy", "puppy-smc", "python"} <= set(params["versions"])
     info = puppy("info", dataset.raw_path(run_id))
     assert "data_files_sha256" in info.stdout and "sim_seed" in info.stdout
+
+
+def test_a_stored_run_built_from_other_world_files_is_not_passed_off_as_the_one_asked_for(tmp_path):
+    out = tmp_path / "ds"
+    args = ("collect", "sim", "--ground", "foil", "--epochs", "2", "--seed", "1", "--out", out, "--quiet")
+    assert puppy(*args).returncode == 0
+    before = stored_files(out)
+    user = tmp_path / "retuned.toml"  # the same id, other gaits: once reported as "unchanged"
+    user.write_text("[gaits.walk]\nf = 0.5\nA = [0.1, 0.1, 0.1, 0.1]\nB = [0, 0, 0, 0]\nphi = [0, 0.5, 0.5, 0]\n")
+    assert_one_line_error(puppy(*args, "--gaits", user), out, "sim-foil-random-s1-e2", "user_gaits differ")
+    assert stored_files(out) == before

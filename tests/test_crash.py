@@ -135,16 +135,23 @@ def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     assert len(Dataset(dataset_path).run_ids) == 2 and not list((dataset_path / ".tmp").glob("*.mcap"))
 
 
-def test_an_interrupted_run_keeps_its_file_for_resume(tmp_path):
+def test_an_interrupted_run_keeps_its_file_for_resume_and_the_progress_adds_up(tmp_path, monkeypatch):
+    import collect.collector
+
     dataset = Dataset(tmp_path / "ds", create=True)
     spec = SimRunSpec("foil", 30, seed=2)
 
     def interrupt(n):
         raise KeyboardInterrupt  # as Ctrl-C would, at the first progress report
 
-    with pytest.raises(KeyboardInterrupt):
-        collect_run(spec, dataset.path, on_epochs=interrupt)
+    with monkeypatch.context() as m:
+        m.setattr(collect.collector, "PROGRESS_EVERY", 10)  # so 10 epochs are kept: not a multiple of the next
+        with pytest.raises(KeyboardInterrupt):
+            collect_run(spec, dataset.path, on_epochs=interrupt)
     kept = dataset.partial_files(spec.run_id)
     assert len(kept) == 1 and open_run_file(kept[0]).checkpoint is not None
-    assert collect_run(spec, dataset.path, resume=True) == (spec.run_id, True)
+    assert len(open_run_file(kept[0]).run.epoch_starts()) == 10
+    reports = []
+    assert collect_run(spec, dataset.path, resume=True, on_epochs=reports.append) == (spec.run_id, True)
+    assert reports[0] == 10 and sum(reports) == 30  # the bar ends at 100%, not past it
     assert dataset.partial_files(spec.run_id) == []
