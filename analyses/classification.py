@@ -57,6 +57,7 @@ from sklearn.utils.validation import check_is_fitted
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
 from puppy_data.features import FEATURE_NAMES
+from puppy_data.progress import progress_bar
 
 from .esmc_discrimination import esmc_ground_discrimination
 
@@ -424,8 +425,6 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         If the data hold no usable epochs, fewer than two grounds or gaits,
         or an unknown condition or scheme is asked for.
     """
-    from tqdm import tqdm
-
     schemes = CV_SCHEMES if cv == "both" else (cv,)
     if any(s not in CV_SCHEMES for s in schemes):
         raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
@@ -463,8 +462,7 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
 
     chosen = [c for c in CONDITIONS if c.name in names]
     rows = []
-    bar = tqdm(total=len(chosen) * len(schemes), desc="classify", unit="condition",
-               disable=None if progress else True, leave=False)
+    bar = progress_bar(len(chosen) * len(schemes), desc="classify", unit="condition", enabled=progress, leave=False)
     with bar, warnings.catch_warnings():
         # Small per-key subsets make StratifiedGroupKFold warn that it cannot
         # balance them exactly; the skip rule already guards the folds.

@@ -30,6 +30,7 @@ from puppy_data.dataset import Dataset
 from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
 from puppy_data.executor import executor
 from puppy_data.errors import DatasetError, RunFileError
+from puppy_data.progress import progress_bar
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
 from puppy_data.schema import SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, RunMeta, Source
@@ -304,8 +305,6 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     same path (a shared filesystem). The samples do not depend on either.
     ``resume`` continues interrupted runs (see :func:`collect_run`).
     """
-    from tqdm import tqdm
-
     dataset = Dataset(dataset_path, create=True)
     for spec in specs:  # before any run starts: a refusal then costs nothing
         if spec.run_id in dataset.run_ids:
@@ -318,7 +317,7 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     cost = [s.n_epochs * (2 if catalogs[s.grounds_file][s.ground].bumps else 1) for s in specs]
     order = sorted(range(len(specs)), key=lambda i: -cost[i])
     results: dict[int, tuple[str, bool]] = {}
-    with tqdm(total=total, unit="epoch", desc="collect", disable=not progress or None, smoothing=0.05) as bar:
+    with progress_bar(total, desc="collect", unit="epoch", enabled=progress, smoothing=0.05) as bar:
         if backend == "local" and (jobs <= 1 or len(specs) == 1):
             for i in order:
                 results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update, resume=resume)

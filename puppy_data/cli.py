@@ -77,15 +77,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_ingest(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from .dataset import Dataset
+    from .progress import progress_bar
 
     new = not args.into.exists()
     dataset = Dataset(args.into, create=True)
     failed = 0
+    bar = progress_bar(len(args.files), desc="ingest", unit="run", leave=False)
     try:
-        for path in tqdm(args.files, desc="ingest", unit="run", disable=None, leave=False):
+        for path in args.files:
             try:
                 run_id, added = dataset.ingest(path)
             except PuppyError as err:
@@ -93,9 +93,11 @@ def cmd_ingest(args: argparse.Namespace) -> int:
                     raise
                 print(f"puppy: error: {err}", file=sys.stderr)
                 failed += 1
-                continue
-            print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+            else:
+                print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+            bar.update()
     finally:
+        bar.close()
         if new and not dataset.run_ids:
             shutil.rmtree(dataset.path, ignore_errors=True)  # every file refused: leave no empty dataset behind
     return 1 if failed else 0
