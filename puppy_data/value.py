@@ -103,10 +103,9 @@ class ValueFunction:
 
     @property
     def bounds(self) -> tuple[float, float]:
-        """The lowest and the highest value the function can give."""
-        low = self.offset - abs(self.tumble_weight) - abs(self.irregularity_weight) - max(0.0, -self.speed_weight)
-        high = self.offset + max(0.0, self.speed_weight)
-        return low, high
+        """The lowest and the highest value the function can give (each component lies in [0, 1])."""
+        signed = (-self.tumble_weight, -self.irregularity_weight, self.speed_weight)  # as they enter v
+        return (self.offset + sum(min(0.0, w) for w in signed), self.offset + sum(max(0.0, w) for w in signed))
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)

@@ -68,16 +68,21 @@ def test_speed_is_normalised_to_the_maximum_and_clipped():
 
 @settings(max_examples=60, deadline=None)
 @given(arrays(np.float64, (4, EPOCH_SAMPLES), elements=st.floats(-3, 3)),
-       st.floats(-12, 12), st.floats(0, 1))
-def test_the_value_stays_in_its_bounds(knees, acc_z, speed):
+       st.floats(-12, 12), st.floats(0, 1), st.sampled_from([(1.0, 0.4, 0.1), (-1.0, -0.4, -0.1), (0.5, -2.0, 0.3)]))
+def test_the_value_stays_in_its_bounds_whatever_the_signs_of_the_weights(knees, acc_z, speed, weights):
     arrays_ = epoch(np.zeros(50), acc_z=acc_z, speed_m_s=speed)
     for name, row in zip(KNEES, knees):
         arrays_[name] = row[None]
-    f = ValueFunction()
+    f = ValueFunction(**dict(zip(("tumble_weight", "irregularity_weight", "speed_weight"), weights)))
     c = f.components(arrays_)
     low, high = f.bounds
     assert 0 <= c["irregularity"][0] <= 1
     assert low <= c["value"][0] <= high
+
+
+def test_the_bounds_are_reached():
+    assert ValueFunction().bounds == pytest.approx((-1.5, 0.0))  # tumbled and irregular; at full speed
+    assert ValueFunction(tumble_weight=-1.0, speed_weight=-0.1).bounds == pytest.approx((-0.6, 0.9))
 
 
 def test_one_epoch_and_a_table_of_epochs_give_bit_identical_values():
