@@ -136,12 +136,12 @@ class EsmcLearner:
             raise ValueError(f"value_range must be (low, high) with low < high, got {value_range!r}")
         self.gaits = tuple(gaits)
         self.seed = seed
-        EsmcModel(max_history=max_history)._check_params()  # now, not after calibration
         self.max_history = max_history
         self.calibration_epochs = calibration_epochs
         self.value_range = (float(low), float(high))
         self._rng = np.random.default_rng(seed)
         self.model_ = EsmcModel(max_history=max_history, n_features=len(FEATURE_NAMES))
+        self.model_._check_params()  # now, not when calibration ends
         self.quantizer_: FeatureQuantizer | None = None
         self._weights = np.int64(1) << np.arange(len(FEATURE_NAMES), dtype=np.int64)
         self._buffer: list[tuple[str, np.ndarray, float | None, bool]] = []
@@ -229,10 +229,12 @@ class EsmcLearner:
         # After a break not yet followed by a usable epoch (at the end of a
         # discarded epoch), the model's history still ends before the break:
         # no context spans a break, so there is none, nor a last value.
-        history = () if self._break else model.history_
-        last_value = None if self._break else model.last_value_
-        recorded = model.expected_values(() if self._break else None, actions=self.gaits)
-        last = history[-1].gait if history else None
+        if self._break:
+            recorded, last, last_value = dict.fromkeys(self.gaits), None, None
+        else:
+            recorded = model.expected_values(actions=self.gaits)
+            last = model.history_[-1].gait if model.history_ else None
+            last_value = model.last_value_
         expected, source = {}, {}
         for gait, drawn in zip(self.gaits, random_values.tolist()):
             record = recorded[gait]

@@ -42,6 +42,12 @@ def test_calibration_walks_random_gaits_then_learns_every_usable_epoch_it_saw():
     assert all(s != "calibrating" for s in learner.decide().source.values())
 
 
+@pytest.mark.parametrize("max_history", [-1, 101, 2.0])
+def test_a_bad_history_length_is_refused_at_once_not_when_calibration_ends(max_history):
+    with pytest.raises(ValueError, match="max_history must be"):
+        EsmcLearner(GAITS, max_history=max_history)
+
+
 def test_discarded_epochs_are_not_learned_and_break_the_history_and_a_reset_starts_a_new_one():
     learner = calibrated()
     n = learner.model_.n_updates_
