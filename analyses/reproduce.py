@@ -5,7 +5,9 @@ are collected with random gaits (Sec. 4.1) and with the eSMC agent
 (Sec. 4.2), and how the studies are run. Collection goes through the
 ``puppy collect sim`` command in a child process -- the analyses never import
 the simulator -- into ``DIR/dataset``; runs already there with the same
-parameters are reused (a run's id encodes them). Then the classification study
+parameters are reused (a run's id encodes them; a stored run built from other
+world files or by another revision of the simulation is refused, see
+``collect.collector.SIM_REVISION``). Then the classification study
 (random runs only), the adaptation study, the figures and ``DIR/report.html``.
 """
 

@@ -125,7 +125,8 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
                         "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
                         "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
                         "value_function": value_function.to_dict(),
-                        "data_files_sha256": _data_file_checksums(spec), "versions": _versions(),
+                        "data_files_sha256": _data_file_checksums(spec), "sim_revision": SIM_REVISION,
+                        "versions": _versions(),
                         **agent_parameters},
             software_version=__version__,
         )
@@ -201,6 +202,15 @@ def _data_file_checksums(spec: SimRunSpec) -> dict[str, str]:
     return {name: file_sha256(path) for name, path in files.items()}
 
 
+#: Revision of what the simulation does with a spec, apart from the world files
+#: (checksummed on their own): raise it with any change to the runner or the
+#: agents that alters the samples or events a spec gives, so that runs of an
+#: earlier revision are not passed off as this one's. 1: until 2026-12-15
+#: (runs without the parameter); 2: the wall reflex turns until the heading
+#: points away, the eSMC agent decides without context after a break.
+SIM_REVISION = 2
+
+
 def _versions() -> dict[str, str]:
     """Versions of what shapes the samples: the simulator and the numerics."""
     return {"puppy-smc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
@@ -212,7 +222,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
     """Simulate one run into the dataset; return (run id, whether it was added).
 
     A run already in the dataset is not simulated again; if it was built
-    from other world files (robot, gaits, grounds), DatasetError. An interrupted
+    from other world files (robot, gaits, grounds) or by another
+    :data:`SIM_REVISION`, DatasetError. An interrupted
     attempt leaves its file (complete up to its last epoch) in the dataset's
     ``.tmp/``; with ``resume`` the run continues from the latest such file
     that has a checkpoint, which is removed once the run is in.
@@ -249,18 +260,25 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 
 
 def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
-    """Refuse to pass a stored run off as ``spec``'s when it was built from other world files.
+    """Refuse to pass a stored run off as ``spec``'s when it was built from other world files or
+    by another :data:`SIM_REVISION`.
 
     The run id names the ground, agent, seed and length, not the robot,
-    gait and ground files (a user's or edited built-in ones), so the same id
-    can mean other samples.
+    gait and ground files (a user's or edited built-in ones) nor the
+    simulation's code, so the same id can mean other samples.
     """
-    stored = dataset.run_meta(spec.run_id).parameters.get("data_files_sha256")
+    parameters = dataset.run_meta(spec.run_id).parameters
+    stored = parameters.get("data_files_sha256")
     now = _data_file_checksums(spec)
     if stored is not None and stored != now:
         differ = sorted(k for k in stored.keys() | now.keys() if stored.get(k) != now.get(k))
         raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, built from other world "
                                          f"files ({', '.join(differ)} differ); collect into another dataset")
+    revision = parameters.get("sim_revision", 1)
+    if revision != SIM_REVISION:
+        raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, simulated by revision "
+                                         f"{revision} of the simulation (this is {SIM_REVISION}, whose samples "
+                                         "differ); collect into another dataset")
 
 
 def _cannot_write_into(dataset_path: Path, err: OSError) -> bool:

@@ -27,6 +27,8 @@ def progress_bar(total: int, *, desc: str, unit: str, enabled: bool = True, **tq
 
     if not enabled:
         return tqdm(total=total, disable=True)
+    if sys.stderr is None:  # no stderr at all (closed, or a windowed process)
+        return tqdm(total=total, disable=True)
     if sys.stderr.isatty():
         return tqdm(total=total, desc=desc, unit=unit, **tqdm_options)
     return LogProgress(total, desc=desc, unit=unit)

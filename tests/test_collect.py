@@ -113,3 +113,19 @@ def test_a_stored_run_built_from_other_world_files_is_not_passed_off_as_the_one_
     user.write_text("[gaits.walk]\nf = 0.5\nA = [0.1, 0.1, 0.1, 0.1]\nB = [0, 0, 0, 0]\nphi = [0, 0.5, 0.5, 0]\n")
     assert_one_line_error(puppy(*args, "--gaits", user), out, "sim-foil-random-s1-e2", "user_gaits differ")
     assert stored_files(out) == before
+
+
+def test_a_stored_run_of_another_revision_of_the_simulation_is_not_passed_off_as_this_ones(tmp_path, monkeypatch):
+    import collect.collector
+    from collect.collector import SimRunSpec, collect_run
+    from puppy_data.errors import DatasetError
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 2, seed=1)
+    collect_run(spec, dataset.path)
+    assert collect_run(spec, dataset.path) == (spec.run_id, False)  # the same simulation: reused
+    before = stored_files(dataset.path)
+    monkeypatch.setattr(collect.collector, "SIM_REVISION", collect.collector.SIM_REVISION + 1)
+    with pytest.raises(DatasetError, match=f"{spec.run_id} is already in the dataset, simulated by revision"):
+        collect_run(spec, dataset.path)
+    assert stored_files(dataset.path) == before
