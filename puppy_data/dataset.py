@@ -26,7 +26,6 @@ Ingests from several processes are serialised by a lock file.
 from __future__ import annotations
 
 import os
-import tempfile
 import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -57,6 +56,7 @@ from .schema import (
     RunMeta,
     check_name,
 )
+from .tempfiles import new_file
 
 if TYPE_CHECKING:
     from .quantizer import FeatureQuantizer
@@ -73,14 +73,6 @@ FORMAT = "puppy-smc dataset"
 
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
-
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-_UMASK = _read_umask()
 
 _GROUND = pa.schema([("ground", pa.string())])
 
@@ -213,12 +205,9 @@ class Dataset:
     def _tmp_path(self, suffix: str) -> Path:
         tmp = self.path / TMP_DIR
         tmp.mkdir(exist_ok=True)
-        fd, name = tempfile.mkstemp(dir=tmp, suffix=suffix)
-        # mkstemp makes files private (0600); dataset files are shared like
-        # any file the user creates, so give them the umask's permissions.
-        os.fchmod(fd, 0o666 & ~_UMASK)
-        os.close(fd)
-        return Path(name)
+        f, path = new_file(tmp, suffix=suffix)
+        f.close()
+        return path
 
     def _commit(self, tmp: Path, final: Path) -> None:
         with open(tmp, "rb+") as f:

@@ -40,7 +40,6 @@ import gzip
 import math
 import numbers
 import os
-import secrets
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -49,6 +48,7 @@ import numpy as np
 import orjson
 
 from .errors import PuppyError
+from .tempfiles import new_file
 
 #: Written in every model file; a file of another version is refused.
 FORMAT_NAME = "puppy-esmc"
@@ -730,11 +730,8 @@ class EsmcModel:
         if path.name.endswith(".gz"):
             # mtime=0: the same model always gives the same bytes.
             data = gzip.compress(data, mtime=0)
-        # A fresh name opened exclusively, not mkstemp: its files are private
-        # (0600), and a saved model gets the umask's permissions like any file.
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
         try:
-            f = open(tmp, "xb")
+            f, tmp = new_file(path.parent, prefix=f".{path.name}.", suffix=".tmp")
         except OSError as err:
             raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
         try:
@@ -742,10 +739,10 @@ class EsmcModel:
                 f.write(data)
             os.replace(tmp, path)
         except OSError as err:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise
         return path
 
