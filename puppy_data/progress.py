@@ -25,9 +25,7 @@ def progress_bar(total: int, *, desc: str, unit: str, enabled: bool = True, **tq
     """
     from tqdm import tqdm
 
-    if not enabled:
-        return tqdm(total=total, disable=True)
-    if sys.stderr is None:  # no stderr at all (closed, or a windowed process)
+    if not enabled or sys.stderr is None:  # off, or no stderr at all (closed, a windowed process)
         return tqdm(total=total, disable=True)
     if sys.stderr.isatty():
         return tqdm(total=total, desc=desc, unit=unit, **tqdm_options)
