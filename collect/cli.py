@@ -7,9 +7,6 @@ from pathlib import Path
 
 from puppy_data.errors import PuppyError
 
-from collect.gaits import GaitError
-from collect.grounds import GroundError
-
 
 class CollectError(PuppyError):
     """A collection was asked for something the simulator cannot do."""
@@ -101,11 +98,8 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     from collect.gaits import load_gaits
     from collect.grounds import load_grounds
 
-    try:
-        catalog = load_grounds(args.grounds)
-        load_gaits(args.gaits)
-    except (GaitError, GroundError) as err:
-        raise CollectError(None, str(err)) from err
+    catalog = load_grounds(args.grounds)
+    load_gaits(args.gaits)
     grounds = list(catalog) if args.ground == "all" else args.ground.split(",")
     unknown = [g for g in grounds if g not in catalog]
     if unknown:
@@ -250,6 +244,6 @@ def cmd_render(args: argparse.Namespace) -> int:
                                height=height)
         save_frames(frames, args.out, args.fps)
     except RenderError as err:
-        raise CollectError(args.source, str(err)) from err
+        raise CollectError(err.path or args.source, err.problem) from err
     print(f"{args.out}: {len(frames)} frame(s) of run {run.meta.run_id} from {args.start:g} s")
     return 0

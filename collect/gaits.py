@@ -16,13 +16,14 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from puppy_data.errors import PuppyError
 from puppy_data.schema import LEGS, check_name
 
 GAITS_FILE = Path(__file__).parent / "data" / "gaits.toml"
 
 
-class GaitError(ValueError):
-    """A gait table or gait name is not usable."""
+class GaitError(PuppyError, ValueError):
+    """A gait table or gait name is not usable (a :class:`ValueError` too)."""
 
 
 class Gait(NamedTuple):
@@ -46,26 +47,31 @@ class Gait(NamedTuple):
 
 
 def _parse(name: str, entry: Mapping[str, Any], source: str) -> Gait:
-    where = f"gait {name!r} in {source}"
+    where = f"gait {name!r}"
     try:
         check_name("gait", name)
     except ValueError as err:
-        raise GaitError(f"{where}: {err}") from err
+        raise GaitError(source, f"{where}: {err}") from err
     if not name.isidentifier():
-        raise GaitError(f"{where}: gait names must be Python identifiers (letters, digits, '_')")
+        raise GaitError(source, f"{where}: gait names must be Python identifiers (letters, digits, '_')")
     missing = {"f", "A", "B", "phi"} - set(entry)
     if missing:
-        raise GaitError(f"{where}: missing {sorted(missing)}; a gait needs f, A, B and phi")
+        raise GaitError(source, f"{where}: missing {sorted(missing)}; a gait needs f, A, B and phi")
     per_leg = {}
     for key in ("A", "B", "phi"):
         values = entry[key]
-        if not isinstance(values, list) or len(values) != len(LEGS):
-            raise GaitError(f"{where}: {key} must be a list of {len(LEGS)} numbers ({', '.join(LEGS)}), got {values!r}")
+        if not isinstance(values, list) or len(values) != len(LEGS) or not all(_is_number(v) for v in values):
+            raise GaitError(source, f"{where}: {key} must be a list of {len(LEGS)} numbers ({', '.join(LEGS)}), "
+                                    f"got {values!r}")
         per_leg[key] = tuple(float(v) for v in values)
-    f = float(entry["f"])
+    f = float(entry["f"]) if _is_number(entry["f"]) else float("nan")
     if not f > 0:
-        raise GaitError(f"{where}: f must be > 0 Hz, got {f}")
+        raise GaitError(source, f"{where}: f must be a number > 0 Hz, got {entry['f']!r}")
     return Gait(name, f, per_leg["A"], per_leg["B"], per_leg["phi"])
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def read_gait_file(path: str | Path) -> dict[str, Gait]:
@@ -75,10 +81,10 @@ def read_gait_file(path: str | Path) -> dict[str, Gait]:
         with path.open("rb") as fh:
             table = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as err:
-        raise GaitError(f"cannot read gait file {path}: {err}") from err
+        raise GaitError(path, f"cannot read the gait file: {getattr(err, 'strerror', None) or err}") from err
     gaits = table.get("gaits")
     if not isinstance(gaits, dict) or not gaits:
-        raise GaitError(f"{path} has no [gaits.<name>] tables")
+        raise GaitError(path, "no [gaits.<name>] tables")
     return {name: _parse(name, entry, str(path)) for name, entry in gaits.items()}
 
 

@@ -14,13 +14,14 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from puppy_data.errors import PuppyError
 from puppy_data.schema import check_name
 
 GROUNDS_FILE = Path(__file__).parent / "data" / "grounds.toml"
 
 
-class GroundError(ValueError):
-    """A ground catalog or ground name is not usable."""
+class GroundError(PuppyError, ValueError):
+    """A ground catalog or ground name is not usable (a :class:`ValueError` too)."""
 
 
 class Bumps(NamedTuple):
@@ -69,26 +70,28 @@ def _load(path: Path) -> dict[str, Any]:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as err:
-        raise GroundError(f"cannot read ground file {path}: {err}") from err
+        raise GroundError(path, f"cannot read the ground file: {getattr(err, 'strerror', None) or err}") from err
 
 
 def _parse(name: str, entry: Mapping[str, Any], source: str) -> Ground:
-    where = f"ground {name!r} in {source}"
+    where = f"ground {name!r}"
     try:
         check_name("ground", name)
     except ValueError as err:
-        raise GroundError(f"{where}: {err}") from err
-    if "friction" not in entry or not float(entry["friction"]) > 0:
-        raise GroundError(f"{where}: needs friction = <mu > 0>")
+        raise GroundError(source, f"{where}: {err}") from err
+    friction = entry.get("friction")
+    if not isinstance(friction, (int, float)) or isinstance(friction, bool) or not friction > 0:
+        raise GroundError(source, f"{where}: needs friction = <mu > 0>")
     bumps = None
     if "bumps" in entry:
         try:
             bumps = Bumps(**{k: float(v) for k, v in entry["bumps"].items()})
-        except TypeError as err:
-            raise GroundError(f"{where}: bumps needs exactly {', '.join(Bumps._fields)}") from err
+        except (TypeError, ValueError, AttributeError) as err:
+            raise GroundError(source, f"{where}: bumps needs exactly {', '.join(Bumps._fields)}, as numbers") from err
         if not (0 < bumps.height_min_m <= bumps.height_max_m and 0 < bumps.radius_min_m <= bumps.radius_max_m
                 and bumps.density_per_m2 >= 0 and bumps.cell_m > 0):
-            raise GroundError(f"{where}: bumps need 0 < min <= max for heights and radii, density >= 0, cell > 0")
+            raise GroundError(source, f"{where}: bumps need 0 < min <= max for heights and radii, density >= 0, "
+                                      "cell > 0")
     return Ground(name, float(entry["friction"]), bumps)
 
 
@@ -111,8 +114,9 @@ def load_arena(user_file: str | Path | None = None) -> Arena:
         table = {**table, **_load(Path(user_file)).get("arena", {})}
     try:
         return Arena(**{k: float(v) for k, v in table.items()})
-    except TypeError as err:
-        raise GroundError(f"[arena] needs exactly {', '.join(Arena._fields)}") from err
+    except (TypeError, ValueError) as err:
+        raise GroundError(user_file or GROUNDS_FILE, f"[arena] needs exactly {', '.join(Arena._fields)}, "
+                                                     "as numbers") from err
 
 
 def bump_heights(bumps: Bumps, arena: Arena, rng: np.random.Generator) -> np.ndarray:

@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
+from puppy_data.errors import PuppyError
 from puppy_data.run import Run
 from puppy_data.schema import LEGS, SAMPLE_RATE_HZ
 
 
-class RenderError(RuntimeError):
+class RenderError(PuppyError):
     """The run cannot be rendered (no truth channels, no OpenGL backend)."""
 
 
@@ -33,7 +34,7 @@ def _model_for(run: Run):
     params = run.meta.parameters
     ground_params = params.get("ground")
     if not run.has_truth or ground_params is None:
-        raise RenderError("only simulated runs with truth channels can be rendered (the trunk pose is needed)")
+        raise RenderError(None, "only simulated runs with truth channels can be rendered (the trunk pose is needed)")
     bumps = ground_params.get("bumps")
     ground = Ground(run.meta.ground, float(ground_params["friction"]), Bumps(**bumps) if bumps else None)
     return PuppyModel(ground, load_arena(params.get("grounds_file")), int(params.get("sim_seed", 0)))
@@ -78,12 +79,12 @@ def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: 
     step = frame_step(fps)
     last = min(run.n_samples, first + int(round(seconds * SAMPLE_RATE_HZ)))
     if first >= run.n_samples:
-        raise RenderError(f"the run lasts {run.duration_s:.1f} s; nothing to show from {start_s} s on")
+        raise RenderError(None, f"the run lasts {run.duration_s:.1f} s; nothing to show from {start_s} s on")
     try:
         renderer = mujoco.Renderer(m, height=height, width=width)
     except Exception as err:  # MuJoCo raises plain Exceptions for GL set-up failures
-        raise RenderError(f"no OpenGL for offscreen rendering ({err}); on Debian: apt-get install "
-                          "libosmesa6, and run with MUJOCO_GL=osmesa") from err
+        raise RenderError(None, f"no OpenGL for offscreen rendering ({err}); on Debian: apt-get install "
+                                "libosmesa6, and run with MUJOCO_GL=osmesa") from err
     # The arena is 25 m wide, so MuJoCo's default clipping planes (scaled to
     # the model's extent) would cut the 20-cm robot; its directional light's
     # shadow map, stretched over the arena, would speckle the ground.
@@ -119,5 +120,5 @@ def save_frames(frames: list[np.ndarray], path: str | os.PathLike[str], fps: flo
     elif path.suffix.lower() == ".gif":
         images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 * frame_step(fps) / SAMPLE_RATE_HZ)), loop=0)
     else:
-        raise RenderError(f"{path}: write .gif (animation) or .png (still)")
+        raise RenderError(path, "write .gif (animation) or .png (still)")
     return path

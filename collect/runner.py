@@ -213,7 +213,7 @@ class PuppySim:
         if isinstance(ground, str):
             catalog = load_grounds(grounds_file)
             if ground not in catalog:
-                raise GroundError(f"unknown ground {ground!r}; the catalog has {', '.join(catalog)}")
+                raise GroundError(None, f"unknown ground {ground!r}; the catalog has {', '.join(catalog)}")
             ground = catalog[ground]
         self.seed = seed
         self.config = config or RunConfig()
@@ -221,7 +221,7 @@ class PuppySim:
         c = self.config
         for name in (c.reflex_gait_backup, c.reflex_gait_turn_left, c.reflex_gait_turn_right, c.reflex_gait_away):
             if name not in self.gaits:
-                raise GaitError(f"reflex gait {name!r} is not in the repertoire ({', '.join(self.gaits)})")
+                raise GaitError(None, f"reflex gait {name!r} is not in the repertoire ({', '.join(self.gaits)})")
         unknown = set(self.config.noise_std) - set(SENSOR_NAMES)
         if unknown:
             raise ValueError(f"noise_std names unknown channels {sorted(unknown)}; sensor channels are {SENSOR_NAMES}")
@@ -315,7 +315,7 @@ class PuppySim:
         last target sent.
         """
         if gait not in self.gaits:
-            raise GaitError(f"unknown gait {gait!r}; the repertoire has {', '.join(self.gaits)}")
+            raise GaitError(None, f"unknown gait {gait!r}; the repertoire has {', '.join(self.gaits)}")
         start = self._hip_target if start is None else start
         return rate_limit(self.gaits[gait].targets(self._t_s), start, self._max_step)
 

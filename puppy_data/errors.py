@@ -1,7 +1,11 @@
-"""Errors of the data layer.
+"""The toolkit's errors: one base class, one constructor.
 
-Every error names the file it is about, so that the command line can print
-one line, ``FILE: problem``, and exit non-zero.
+Every error the toolkit reports to a user is a :class:`PuppyError`, built as
+``SomeError(path, problem)``: the file it is about (or None) and what is
+wrong with it, so that the command line can print one line,
+``FILE: problem``, and exit non-zero. Subclasses add no constructor of their
+own, so every one pickles the same way and reaches the command line intact
+from a worker process.
 """
 
 from __future__ import annotations
@@ -10,7 +14,15 @@ import os
 
 
 class PuppyError(Exception):
-    """Base of all errors the toolkit reports to a user as one line."""
+    """Base of all errors the toolkit reports to a user as one line.
+
+    Parameters
+    ----------
+    path : str, path-like or None
+        The file or folder the problem is about; None when it is about no file.
+    problem : str
+        What is wrong, and where it helps, what to do about it.
+    """
 
     def __init__(self, path: str | os.PathLike[str] | None, problem: str):
         self.path = None if path is None else os.fspath(path)

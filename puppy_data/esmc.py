@@ -59,14 +59,11 @@ _GZIP_MAGIC = b"\x1f\x8b"
 
 
 class EsmcError(PuppyError, ValueError):
-    """An eSMC model file cannot be read, or data given to the model break its contract.
+    """An eSMC model file cannot be read, or what the model or its learner is given breaks its contract.
 
     Also a :class:`ValueError`, so that code written against scikit-learn's
     habit of raising ``ValueError`` on bad input catches it too.
     """
-
-    def __init__(self, problem: str, path: str | os.PathLike[str] | None = None):
-        super().__init__(path, problem)
 
 
 class AO(NamedTuple):
@@ -124,11 +121,11 @@ def pack_bits(levels: Sequence[int] | np.ndarray) -> int:
     """Pack feature levels of shape (n_features,) into one int, feature i as bit i."""
     arr = np.asarray(levels)
     if arr.ndim != 1:
-        raise EsmcError(f"expected feature levels of shape (n_features,), got shape {arr.shape}")
+        raise EsmcError(None, f"expected feature levels of shape (n_features,), got shape {arr.shape}")
     if arr.size > 62:
-        raise EsmcError(f"at most 62 features can be packed into one int, got {arr.size}")
+        raise EsmcError(None, f"at most 62 features can be packed into one int, got {arr.size}")
     if not np.isin(arr, (0, 1)).all():
-        raise EsmcError(f"feature levels must be 0 or 1, got {np.unique(arr).tolist()}")
+        raise EsmcError(None, f"feature levels must be 0 or 1, got {np.unique(arr).tolist()}")
     return int(arr.astype(np.int64) @ (np.int64(1) << np.arange(arr.size, dtype=np.int64)))
 
 
@@ -145,14 +142,14 @@ def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]])
     """
     lv = np.asarray(levels)
     if lv.ndim != 2:
-        raise EsmcError(f"expected levels of shape (n_epochs, n_features), got shape {lv.shape}; "
+        raise EsmcError(None, f"expected levels of shape (n_epochs, n_features), got shape {lv.shape}; "
                         "for one epoch use AO.from_levels")
     if len(gaits) != lv.shape[0]:
-        raise EsmcError(f"got {len(gaits)} gaits but {lv.shape[0]} rows of levels")
+        raise EsmcError(None, f"got {len(gaits)} gaits but {lv.shape[0]} rows of levels")
     if lv.shape[1] > 62:
-        raise EsmcError(f"at most 62 features can be packed into one int, got {lv.shape[1]}")
+        raise EsmcError(None, f"at most 62 features can be packed into one int, got {lv.shape[1]}")
     if lv.size and not np.isin(lv, (0, 1)).all():
-        raise EsmcError(f"feature levels must be 0 or 1, got {np.unique(lv).tolist()}")
+        raise EsmcError(None, f"feature levels must be 0 or 1, got {np.unique(lv).tolist()}")
     weights = np.int64(1) << np.arange(lv.shape[1], dtype=np.int64)
     packed = lv.astype(np.int64) @ weights
     return [AO(str(g), int(b)) for g, b in zip(gaits, packed.tolist())]
@@ -211,9 +208,9 @@ class EsmcModel:
         for name, low, high in (("max_history", 0, MAX_HISTORY), ("n_features", 0, 62)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-                raise EsmcError(f"{name} must be an int, got {value!r}")
+                raise EsmcError(None, f"{name} must be an int, got {value!r}")
             if not low <= value <= high:
-                raise EsmcError(f"{name} must be in [{low}, {high}], got {value!r}")
+                raise EsmcError(None, f"{name} must be in [{low}, {high}], got {value!r}")
 
     def _init_state(self) -> None:
         self._check_params()
@@ -245,14 +242,14 @@ class EsmcModel:
         try:
             gait, bits = ao
         except (TypeError, ValueError):
-            raise EsmcError(f"expected an action-observation pair (gait, bits), got {ao!r}") from None
+            raise EsmcError(None, f"expected an action-observation pair (gait, bits), got {ao!r}") from None
         if not isinstance(gait, str) or not gait:
-            raise EsmcError(f"the gait of a pair must be a non-empty str, got {gait!r}")
+            raise EsmcError(None, f"the gait of a pair must be a non-empty str, got {gait!r}")
         if isinstance(bits, (bool, np.bool_)) or not isinstance(bits, numbers.Integral):
-            raise EsmcError(f"the bits of a pair must be an int (features packed with pack_bits), got {bits!r}")
+            raise EsmcError(None, f"the bits of a pair must be an int (features packed with pack_bits), got {bits!r}")
         bits = int(bits)
         if not 0 <= bits < (1 << self.n_features):
-            raise EsmcError(f"bits {bits} do not fit n_features={self.n_features} "
+            raise EsmcError(None, f"bits {bits} do not fit n_features={self.n_features} "
                             f"(expected 0 <= bits < {1 << self.n_features})")
         # Plain str and int, so that numpy scalars from a table hash, compare and serialise like the rest.
         return ao if type(ao) is AO and type(gait) is str and type(ao.bits) is int else AO(str(gait), bits)
@@ -264,10 +261,10 @@ class EsmcModel:
         if type(value) is float and math.isfinite(value):
             return value
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-            raise EsmcError(f"a value must be a real number or None, got {value!r}")
+            raise EsmcError(None, f"a value must be a real number or None, got {value!r}")
         value = float(value)
         if not math.isfinite(value):
-            raise EsmcError(f"a value must be finite, got {value!r}; pass None for an epoch without a value")
+            raise EsmcError(None, f"a value must be finite, got {value!r}; pass None for an epoch without a value")
         return value
 
     def _check_history(self, history: Sequence[Any] | None) -> tuple[AO, ...]:
@@ -275,13 +272,13 @@ class EsmcModel:
         if history is None:
             return self.history_
         if isinstance(history, (str, bytes)) or isinstance(history, AO):
-            raise EsmcError("history must be a sequence of pairs (oldest first), "
+            raise EsmcError(None, "history must be a sequence of pairs (oldest first), "
                             f"got {type(history).__name__}; wrap a single pair as [ao]")
         return tuple(self._check_ao(ao) for ao in list(history)[-(self.max_history + 1):])
 
     def _check_h(self, h: Any) -> int:
         if isinstance(h, bool) or not isinstance(h, numbers.Integral) or not 0 <= h <= self.max_history:
-            raise EsmcError(f"h must be an int in [0, {self.max_history}], got {h!r}")
+            raise EsmcError(None, f"h must be an int in [0, {self.max_history}], got {h!r}")
         return int(h)
 
     # -- learning -------------------------------------------------------------
@@ -332,7 +329,7 @@ class EsmcModel:
         """:meth:`update` from a gait and the epoch's feature levels of shape (n_features,)."""
         levels = np.asarray(levels)
         if levels.shape != (self.n_features,):
-            raise EsmcError(f"expected {self.n_features} feature levels, got shape {levels.shape}")
+            raise EsmcError(None, f"expected {self.n_features} feature levels, got shape {levels.shape}")
         return self.update(AO.from_levels(gait, levels), value)
 
     def reset_history(self) -> EsmcModel:
@@ -377,12 +374,12 @@ class EsmcModel:
             vals: list[float | None] = [None] * n
         else:
             if isinstance(values, np.ndarray) and values.ndim != 1:
-                raise EsmcError(f"expected values of shape (n_epochs,), got shape {values.shape}")
+                raise EsmcError(None, f"expected values of shape (n_epochs,), got shape {values.shape}")
             # NaN is a table's "missing"; update() itself takes None only.
             vals = [None if isinstance(v, (float, np.floating)) and math.isnan(v) else self._check_value(v)
                     for v in values]
             if len(vals) != n:
-                raise EsmcError(f"got {n} pairs but {len(vals)} values; each epoch needs one value")
+                raise EsmcError(None, f"got {n} pairs but {len(vals)} values; each epoch needs one value")
         starts = self._break_set(breaks, n)
         for i, (ao, value) in enumerate(zip(aos, vals)):
             if i in starts:
@@ -397,14 +394,14 @@ class EsmcModel:
         arr = np.asarray(breaks)
         if arr.dtype == bool:
             if arr.shape != (n,):
-                raise EsmcError(f"a boolean breaks mask must have shape ({n},), got {arr.shape}")
+                raise EsmcError(None, f"a boolean breaks mask must have shape ({n},), got {arr.shape}")
             return set(np.flatnonzero(arr).tolist())
         if arr.size == 0:
             return set()
         if arr.ndim != 1 or not np.issubdtype(arr.dtype, np.integer):
-            raise EsmcError(f"breaks must be epoch indices (ints) or a boolean mask, got {breaks!r}")
+            raise EsmcError(None, f"breaks must be epoch indices (ints) or a boolean mask, got {breaks!r}")
         if arr.min() < 0 or arr.max() >= n:
-            raise EsmcError(f"break indices must lie in [0, {n}), got {arr.min()}..{arr.max()}")
+            raise EsmcError(None, f"break indices must lie in [0, {n}), got {arr.min()}..{arr.max()}")
         return set(arr.tolist())
 
     def fit(self, aos: Sequence[Any], values: Sequence[float] | np.ndarray | None = None,
@@ -584,12 +581,12 @@ class EsmcModel:
             raise
         except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as err:
             # The checks below name the usual problems; this catches the shapes they did not foresee.
-            raise EsmcError(f"not a valid eSMC model file: {type(err).__name__}: {err}", path) from err
+            raise EsmcError(path, f"not a valid eSMC model file: {type(err).__name__}: {err}") from err
 
     @classmethod
     def _from_dict(cls, doc: Any, path: str | os.PathLike[str] | None) -> EsmcModel:
         def fail(problem: str) -> EsmcError:
-            return EsmcError(problem, path)
+            return EsmcError(path, problem)
 
         def is_int(x: Any) -> bool:
             return isinstance(x, int) and not isinstance(x, bool)
@@ -733,14 +730,14 @@ class EsmcModel:
         try:
             f, tmp = new_file(path.parent, prefix=f".{path.name}.", suffix=".tmp")
         except OSError as err:
-            raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
+            raise EsmcError(path, f"cannot write the eSMC model file: {err.strerror or err}") from err
         try:
             with f:
                 f.write(data)
             os.replace(tmp, path)
         except OSError as err:
             tmp.unlink(missing_ok=True)
-            raise EsmcError(f"cannot write the eSMC model file: {err.strerror or err}", path) from err
+            raise EsmcError(path, f"cannot write the eSMC model file: {err.strerror or err}") from err
         except BaseException:
             tmp.unlink(missing_ok=True)
             raise
@@ -759,16 +756,16 @@ class EsmcModel:
         try:
             data = Path(path).read_bytes()
         except OSError as err:
-            raise EsmcError(f"cannot read the eSMC model file: {err.strerror or err}", path) from err
+            raise EsmcError(path, f"cannot read the eSMC model file: {err.strerror or err}") from err
         if data[:2] == _GZIP_MAGIC:
             try:
                 data = gzip.decompress(data)
             except (OSError, EOFError, ValueError) as err:
-                raise EsmcError(f"corrupt gzip data: {err}", path) from err
+                raise EsmcError(path, f"corrupt gzip data: {err}") from err
         try:
             doc = orjson.loads(data)
         except orjson.JSONDecodeError as err:
-            raise EsmcError(f"not an eSMC model file (not JSON: {err})", path) from err
+            raise EsmcError(path, f"not an eSMC model file (not JSON: {err})") from err
         return cls.from_dict(doc, path)
 
 

@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 import numpy as np
 import pandas as pd
 
-from .esmc import AO, EsmcModel
+from .esmc import AO, EsmcError, EsmcModel
 from .features import FEATURE_NAMES
 
 if TYPE_CHECKING:
@@ -126,14 +126,14 @@ class EsmcLearner:
                  calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
                  value_range: tuple[float, float] = (-1.5, 0.0)):
         if not gaits:
-            raise ValueError("the learner needs at least one gait, got an empty repertoire")
+            raise EsmcError(None, "the learner needs at least one gait, got an empty repertoire")
         if len(set(gaits)) != len(gaits):
-            raise ValueError(f"the repertoire names a gait twice: {list(gaits)}")
+            raise EsmcError(None, f"the repertoire names a gait twice: {list(gaits)}")
         if calibration_epochs < 1:
-            raise ValueError(f"calibration_epochs must be >= 1, got {calibration_epochs!r}")
+            raise EsmcError(None, f"calibration_epochs must be >= 1, got {calibration_epochs!r}")
         low, high = value_range
         if not low < high:
-            raise ValueError(f"value_range must be (low, high) with low < high, got {value_range!r}")
+            raise EsmcError(None, f"value_range must be (low, high) with low < high, got {value_range!r}")
         self.gaits = tuple(gaits)
         self.seed = seed
         self.max_history = max_history
@@ -185,7 +185,7 @@ class EsmcLearner:
         self.n_observed_ += 1
         x = np.asarray(features, dtype=np.float64)
         if x.shape != (len(FEATURE_NAMES),):
-            raise ValueError(f"expected {len(FEATURE_NAMES)} features, got shape {x.shape}")
+            raise EsmcError(None, f"expected {len(FEATURE_NAMES)} features, got shape {x.shape}")
         if reset:
             self._break = True
         if discarded or not np.isfinite(x).all():
@@ -263,9 +263,9 @@ def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
     """
     missing = [c for c in ("epoch", "gait", "value", "reset", "discarded", *FEATURE_NAMES) if c not in epochs]
     if missing:
-        raise ValueError(f"the epochs lack the columns {missing}")
+        raise EsmcError(None, f"the epochs lack the columns {missing}")
     if epochs["run_id"].nunique() > 1 if "run_id" in epochs else False:
-        raise ValueError("replay one run at a time: the epochs come from several runs")
+        raise EsmcError(None, "replay one run at a time: the epochs come from several runs")
     ordered = epochs.sort_values("epoch")
     features = ordered[list(FEATURE_NAMES)].to_numpy(np.float64)
     for row, x in zip(ordered[["gait", "value", "reset", "discarded"]].itertuples(index=False), features):

@@ -1,0 +1,64 @@
+"""Every toolkit error is a PuppyError built as (path, problem), and reaches the command line intact
+from any path: raised here, in a worker process, or after a pickle round trip."""
+
+import importlib
+import pickle
+import pkgutil
+import pytest
+
+import analyses
+import collect
+import puppy_data
+from puppy_data.errors import PuppyError
+from puppy_data.esmc import EsmcModel
+from puppy_data.esmc_agent import EsmcLearner
+
+
+def _all_error_classes() -> list[type[PuppyError]]:
+    for package in (puppy_data, collect, analyses):
+        for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+            importlib.import_module(module.name)
+    found, todo = [], [PuppyError]
+    while todo:
+        cls = todo.pop()
+        found.append(cls)
+        todo.extend(cls.__subclasses__())
+    return sorted(set(found), key=lambda c: f"{c.__module__}.{c.__qualname__}")
+
+
+ERRORS = _all_error_classes()
+
+
+def test_the_errors_of_every_subsystem_are_found():
+    names = {cls.__name__ for cls in ERRORS}
+    assert {"EsmcError", "GaitError", "GroundError", "RenderError", "DatasetError", "ImportLogError"} <= names
+
+
+@pytest.mark.parametrize("cls", ERRORS, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("path", ["/m.json", None])
+def test_every_error_pickles_back_to_the_same_message(cls, path):
+    err = cls(path, "bits 5 do not fit n_features=2")
+    again = pickle.loads(pickle.dumps(err))
+    assert type(again) is cls
+    assert (again.path, again.problem, str(again)) == (err.path, err.problem, str(err))
+    assert str(again) == ("/m.json: " if path else "") + "bits 5 do not fit n_features=2"
+
+
+def test_no_error_class_has_a_constructor_of_its_own():
+    # One convention: SomeError(path, problem), as PuppyError takes it.
+    assert [cls for cls in ERRORS if cls.__init__ is not PuppyError.__init__] == []
+
+
+def test_the_learners_bad_arguments_are_toolkit_errors():
+    with pytest.raises(PuppyError, match="names a gait twice"):
+        EsmcLearner(["walk", "walk"])
+    with pytest.raises(PuppyError, match="calibration_epochs must be >= 1"):
+        EsmcLearner(["walk"], calibration_epochs=0)
+
+
+def test_a_bad_model_file_names_itself_first(tmp_path):
+    path = tmp_path / "m.json"
+    path.write_text("{}")
+    with pytest.raises(PuppyError) as info:
+        EsmcModel.load(path)
+    assert info.value.path == str(path) and str(info.value).startswith(f"{path}: not an eSMC model file")
