@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
+import signal
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -29,7 +31,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # so that a closed pipe shows here, not at exit
+        return code
     except PuppyError as err:
         if args.debug:
             raise
@@ -38,6 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("puppy: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (`puppy info DATASET | head -1`): end quietly, as
+        # Unix tools do on SIGPIPE. Output still buffered for stdout goes to
+        # /dev/null, so that flushing it at exit raises nothing more.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + int(signal.SIGPIPE)
     except Exception as err:  # a bug, not bad input: say so in one line
         if args.debug:
             raise

@@ -409,17 +409,23 @@ class Dataset:
 
     def _read_table(self, table: str, schema: pa.Schema, ground, source, run, gait, columns) -> pd.DataFrame:
         run_ids = self._select(ground, source, run)
-        files = [str(self._inside(self._manifest["runs"][r][table], f"run {r}")) for r in run_ids]
+        files = [self._inside(self._manifest["runs"][r][table], f"run {r}") for r in run_ids]
         full_schema = schema.append(pa.field("ground", pa.string()))
         if not files:
             return full_schema.empty_table().to_pandas() if columns is None else \
                 full_schema.empty_table().select(columns).to_pandas()
-        dataset = pads.dataset(files, schema=full_schema, format="parquet",
-                               partitioning=pads.partitioning(_GROUND, flavor="hive"),
-                               partition_base_dir=str((self.path / table).resolve()))
+        missing = [r for r, f in zip(run_ids, files) if not f.is_file()]
+        if missing:
+            raise DatasetError(self.path, f"the {table} table of run {missing[0]} is missing "
+                                          f"({self._manifest['runs'][missing[0]][table]})"
+                               + (f", and those of {len(missing) - 1} more runs" if len(missing) > 1 else "")
+                               + "; puppy validate lists every problem")
         gaits = _as_list(gait)
         filt = pads.field("gait").isin(gaits) if gaits is not None else None
         try:
+            dataset = pads.dataset([str(f) for f in files], schema=full_schema, format="parquet",
+                                   partitioning=pads.partitioning(_GROUND, flavor="hive"),
+                                   partition_base_dir=str((self.path / table).resolve()))
             return dataset.to_table(columns=columns, filter=filt).to_pandas()
         except (OSError, pa.ArrowInvalid) as err:
             raise DatasetError(self.path, f"cannot read the {table} table: {err}") from err
@@ -553,6 +559,9 @@ class Dataset:
                 found.append(f"{e['raw']}: checksum differs from the manifest")
             for table, key in ((SAMPLES_DIR, "n_samples"), (EPOCHS_DIR, "n_epochs")):
                 rel = e[table]
+                if not self._inside(rel, f"run {run_id}").is_file():
+                    found.append(f"{rel}: missing")
+                    continue
                 try:
                     rows = pq.ParquetFile(self._inside(rel, f"run {run_id}")).metadata.num_rows
                 except (OSError, pa.ArrowInvalid) as err:

@@ -1,11 +1,17 @@
 """Every bad input gets one line naming the file and the problem, a non-zero
 exit, no traceback, and nothing already stored is lost."""
 
+import os
+import signal
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
 from puppy_data import runfile
 from puppy_data.dataset import MANIFEST, Dataset
+from puppy_data.errors import DatasetError
 from puppy_data.run import Run
 from puppy_data.runfile import write_run
 from signals import make_run
@@ -133,3 +139,26 @@ def test_an_ingest_that_refuses_every_file_leaves_no_new_dataset_behind(tmp_path
     result = puppy("ingest", bad, "--into", tmp_path / "new")
     assert_one_line_error(result, bad, "not an MCAP file")
     assert not (tmp_path / "new").exists()
+
+
+def test_a_dataset_missing_its_samples_table_is_one_line(dataset):
+    table = dataset.path / dataset._entry("kept")["samples"]
+    table.unlink()
+    with pytest.raises(DatasetError, match=r"the samples table of run kept is missing \(samples/"):
+        dataset.samples()
+    result = puppy("analyze", "classify", dataset.path, "--out", dataset.path.parent / "out")
+    assert_one_line_error(result, dataset.path, "samples table of run kept is missing")
+    validate = puppy("validate", dataset.path)
+    assert validate.returncode == 1 and f"{table.relative_to(dataset.path)}: missing" in validate.stderr
+
+
+def test_a_closed_pipe_ends_a_command_quietly(dataset):
+    # `puppy info DATASET | head -1`, with the reader gone before the first write.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        result = subprocess.run([sys.executable, "-m", "puppy_data.cli", "info", str(dataset.path)],
+                                stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120)
+    finally:
+        os.close(write_end)
+    assert result.stderr == "" and result.returncode == 128 + signal.SIGPIPE  # as a Unix tool the signal ends
