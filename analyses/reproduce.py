@@ -157,7 +157,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     sections = [
         ("What was run", _summary_html(s, scale_name, runs, results, summary)),
         ("Dataset", table_html(runs[["run_id", "ground", "n_epochs", "duration_s"]], floatfmt="{:.0f}")
-         + _flags_html(dataset)),
+         + _flags_html(dataset) + _run_versions_html(dataset)),
         ("Fig. 2: ground classification with action context", image_tag(figures / "fig2.png", "Fig. 2")
          + table_html(_classification_table(results))),
         ("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
@@ -233,6 +233,17 @@ def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame
                  "the scale says otherwise; grouped folds in the tables. Values: the paper's v(t), "
                  "docs/esmc.md.</p>")
     return "\n".join(lines)
+
+
+def _run_versions_html(dataset: Dataset) -> str:
+    """The software each run was simulated with, as recorded in it: one row per set of versions."""
+    recorded = pd.DataFrame([{"run_id": r, **(dataset.run_meta(r).parameters.get("versions") or {})}
+                             for r in dataset.run_ids]).fillna("not recorded")
+    packages = [c for c in recorded.columns if c != "run_id"]
+    if not packages:
+        return "<p>The runs record no software versions.</p>"
+    table = recorded.groupby(packages, as_index=False).agg(runs=("run_id", "size"))
+    return "<p>The runs were simulated with (as recorded in each run):</p>" + table_html(table)
 
 
 def _flags_html(dataset: Dataset) -> str:

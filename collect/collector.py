@@ -211,10 +211,31 @@ def _data_file_checksums(spec: SimRunSpec) -> dict[str, str]:
 SIM_REVISION = 2
 
 
+#: The packages whose release decides a spec's samples: MuJoCo's physics, and
+#: NumPy's random streams (bumps, gait choices, noise). A stored run simulated
+#: under other releases of these is not passed off as this environment's.
+#: scripts/lock holds them at their locked versions unless asked to move them.
+SIM_PACKAGES = ("mujoco", "numpy")
+
+
 def _versions() -> dict[str, str]:
     """Versions of what shapes the samples: the simulator and the numerics."""
     return {"puppy-smc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
             "python": platform.python_version()}
+
+
+def _check_same_simulator(parameters: dict, run_id: str, path: Path, stored: str, instead: str) -> None:
+    """Refuse a stored run that other releases of :data:`SIM_PACKAGES` simulated.
+
+    ``stored`` says where the run is, ``instead`` what to do other than installing the recorded release.
+    """
+    recorded, now = parameters.get("versions") or {}, _versions()
+    for package in SIM_PACKAGES:
+        if recorded.get(package) != now[package]:
+            made = f"{package} {recorded[package]}" if package in recorded else f"an unrecorded {package}"
+            pin = f"install {package}=={recorded[package]} or " if package in recorded else ""
+            raise DatasetError(path, f"run {run_id} {stored} was simulated under {made}, this environment has "
+                                     f"{package} {now[package]}, whose samples differ: {pin}{instead}")
 
 
 def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
@@ -222,8 +243,9 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
     """Simulate one run into the dataset; return (run id, whether it was added).
 
     A run already in the dataset is not simulated again; if it was built
-    from other world files (robot, gaits, grounds) or by another
-    :data:`SIM_REVISION`, DatasetError. An interrupted
+    from other world files (robot, gaits, grounds), by another
+    :data:`SIM_REVISION` or under other releases of :data:`SIM_PACKAGES`,
+    DatasetError. An interrupted
     attempt leaves its file (complete up to its last epoch) in the dataset's
     ``.tmp/``; with ``resume`` the run continues from the latest such file
     that has a checkpoint, which is removed once the run is in.
@@ -242,6 +264,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
         except RunFileError:
             continue  # nothing readable in it: another attempt may have more
         if found.checkpoint is not None and found.run.epoch_starts():
+            _check_same_simulator(found.run.meta.parameters, spec.run_id, candidate, "interrupted in this file",
+                                  "collect without --resume to start it afresh")
             resume_from = found
             break
     # An interrupted attempt's file stays in .tmp/, complete up to its last
@@ -260,14 +284,16 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 
 
 def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
-    """Refuse to pass a stored run off as ``spec``'s when it was built from other world files or
-    by another :data:`SIM_REVISION`.
+    """Refuse to pass a stored run off as ``spec``'s when it was simulated under other releases of
+    :data:`SIM_PACKAGES`, built from other world files or by another :data:`SIM_REVISION`.
 
     The run id names the ground, agent, seed and length, not the robot,
     gait and ground files (a user's or edited built-in ones) nor the
     simulation's code, so the same id can mean other samples.
     """
     parameters = dataset.run_meta(spec.run_id).parameters
+    _check_same_simulator(parameters, spec.run_id, dataset.path, "already in the dataset",
+                          "collect into another dataset")
     stored = parameters.get("data_files_sha256")
     now = _data_file_checksums(spec)
     if stored is not None and stored != now:

@@ -154,9 +154,15 @@ def _format_run_info(info: dict) -> str:
         "  epochs per gait: " + ", ".join(f"{g} {n}" for g, n in info["epochs_per_gait"].items()),
         "  flagged epochs: " + ", ".join(f"{k} {v}" for k, v in info["flags"].items()),
     ]
-    # Provenance and parameters, one line each; nested ones are left to --json.
+    # Provenance and parameters, one line each: a flat table (the versions of the
+    # simulation stack, say) inline, deeper ones left to --json.
     for key, value in m["parameters"].items():
-        shown = "{...} (see --json)" if isinstance(value, (dict, list)) and value else repr(value)
+        if isinstance(value, dict) and value and all(isinstance(v, (str, int, float, bool)) for v in value.values()):
+            shown = ", ".join(f"{k} {v}" for k, v in value.items())
+        elif isinstance(value, (dict, list)) and value:
+            shown = "{...} (see --json)"
+        else:
+            shown = repr(value)
         lines.append(f"  {key}: {shown}")
     return "\n".join(lines)
 

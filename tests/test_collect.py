@@ -129,3 +129,50 @@ def test_a_stored_run_of_another_revision_of_the_simulation_is_not_passed_off_as
     with pytest.raises(DatasetError, match=f"{spec.run_id} is already in the dataset, simulated by revision"):
         collect_run(spec, dataset.path)
     assert stored_files(dataset.path) == before
+
+
+def _as_if_simulated_under(monkeypatch, mujoco_version):
+    """Make the collector record ``mujoco_version`` as the simulator that made its runs."""
+    import collect.collector
+
+    real = collect.collector._versions
+    monkeypatch.setattr(collect.collector, "_versions", lambda: {**real(), "mujoco": mujoco_version})
+
+
+def test_a_stored_run_simulated_under_another_mujoco_is_refused_naming_both_versions(tmp_path, monkeypatch):
+    import mujoco
+
+    from collect.collector import SimRunSpec, collect_run
+
+    out = tmp_path / "ds"
+    with monkeypatch.context() as patch:
+        _as_if_simulated_under(patch, "3.9.9")
+        collect_run(SimRunSpec("foil", 2, seed=1), Dataset(out, create=True).path)
+    before = stored_files(out)
+    result = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--seed", "1", "--out", out, "--quiet")
+    assert_one_line_error(result, out, "sim-foil-random-s1-e2", "mujoco 3.9.9", f"mujoco {mujoco.__version__}",
+                          "install mujoco==3.9.9 or collect into another dataset")
+    assert stored_files(out) == before
+    info = puppy("info", Dataset(out).raw_path("sim-foil-random-s1-e2"))
+    versions = next(line for line in info.stdout.splitlines() if line.strip().startswith("versions:"))
+    assert "mujoco 3.9.9" in versions and "numpy " in versions
+
+
+def test_an_interrupted_run_of_another_mujoco_is_not_resumed(tmp_path, monkeypatch):
+    from collect.collector import SimRunSpec, collect_run
+    from puppy_data.errors import DatasetError
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 50, seed=1)
+
+    def interrupt(n):
+        raise KeyboardInterrupt  # Ctrl-C after the first epochs: the file stays in .tmp/ for --resume
+
+    with monkeypatch.context() as patch, pytest.raises(KeyboardInterrupt):
+        _as_if_simulated_under(patch, "3.9.9")
+        collect_run(spec, dataset.path, on_epochs=interrupt)
+    (partial,) = dataset.partial_files(spec.run_id)
+    with pytest.raises(DatasetError, match="interrupted in this file was simulated under mujoco 3.9.9") as info:
+        collect_run(spec, dataset.path, resume=True)
+    assert info.value.path == str(partial) and "collect without --resume" in info.value.problem
+    assert dataset.partial_files(spec.run_id) == [partial] and Dataset(dataset.path).run_ids == []
