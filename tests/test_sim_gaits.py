@@ -1,8 +1,9 @@
 """Each gait of the simulator moves the way its name says (paper, Section 3.1).
 
 Measured in the trunk's heading frame at the start of each epoch, from the
-truth channels, over a few epochs of one gait on each flat ground; the first
-epoch (starting from rest) is left out.
+truth channels, over a few epochs of one gait on each flat ground, from
+several start poses: a gait must move as named from every one of them. The
+first epoch (starting from rest) is left out.
 """
 
 import numpy as np
@@ -30,18 +31,22 @@ EXPECTED = {
 }
 MIN_FORWARD_M = 0.005  # per epoch (walk on rubber is slow)
 MIN_TURN_RAD = np.radians(2.0)  # per epoch
+#: Start poses (x m, y m, heading rad), away from the walls.
+STARTS = ((0.0, 0.0, 0.0), (3.0, -2.0, 2.1), (-4.0, 5.0, -2.2))
 
 
 @pytest.fixture(scope="module")
 def walked():
-    """ground -> gait -> list of EpochResult (EPOCHS epochs of that gait from rest)."""
+    """ground -> gait -> one list of EpochResult per start (EPOCHS epochs of that gait from rest)."""
     out = {}
     for ground in FLAT_GROUNDS:
         sim = PuppySim(ground, seed=0)
         out[ground] = {}
         for gait in sim.gaits:
-            sim.put_down(0.0, 0.0, 0.0)
-            out[ground][gait] = list(run_epochs(sim, FixedAgent(gait), EPOCHS))
+            out[ground][gait] = []
+            for x, y, yaw in STARTS:
+                sim.put_down(x, y, yaw)
+                out[ground][gait].append(list(run_epochs(sim, FixedAgent(gait), EPOCHS)))
     return out
 
 
@@ -52,21 +57,22 @@ def test_the_repertoire_is_the_papers_nine_gaits():
 @pytest.mark.parametrize("ground", FLAT_GROUNDS)
 @pytest.mark.parametrize("gait", sorted(EXPECTED))
 def test_each_gait_moves_the_way_its_name_says(walked, ground, gait):
-    results = walked[ground][gait][1:]
-    motion = np.array([r.motion() for r in results])  # forward m, left m, turn rad
     kind, sign = EXPECTED[gait]
-    if kind == "forward":
-        forward = sign * motion[:, 0].mean()
-        assert forward > MIN_FORWARD_M, f"{gait} on {ground}: {motion[:, 0].mean():+.3f} m/epoch forward"
-        assert forward > abs(motion[:, 1].mean()), f"{gait} on {ground} drifts sideways more than it walks"
-    else:
-        turn = sign * motion[:, 2].mean()
-        assert turn > MIN_TURN_RAD, f"{gait} on {ground}: {np.degrees(motion[:, 2].mean()):+.1f} deg/epoch"
+    for start, results in zip(STARTS, walked[ground][gait]):
+        motion = np.array([r.motion() for r in results[1:]])  # forward m, left m, turn rad
+        where = f"{gait} on {ground} from {start}"
+        if kind == "forward":
+            forward = sign * motion[:, 0].mean()
+            assert forward > MIN_FORWARD_M, f"{where}: {motion[:, 0].mean():+.3f} m/epoch forward"
+            assert forward > abs(motion[:, 1].mean()), f"{where} drifts sideways more than it walks"
+        else:
+            turn = sign * motion[:, 2].mean()
+            assert turn > MIN_TURN_RAD, f"{where}: {np.degrees(motion[:, 2].mean()):+.1f} deg/epoch"
 
 
 @pytest.mark.parametrize("ground", FLAT_GROUNDS)
 def test_the_robot_stays_upright_most_of_the_time(walked, ground):
-    epochs = [r for runs in walked[ground].values() for r in runs]
+    epochs = [r for starts in walked[ground].values() for runs in starts for r in runs]
     tumbles = [r.gait for r in epochs if r.has(EventKind.TUMBLE)]
     assert len(tumbles) <= 0.1 * len(epochs), f"tumbles on {ground}: {tumbles}"
 

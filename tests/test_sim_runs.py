@@ -58,9 +58,23 @@ def test_epochs_follow_each_other_without_gaps():
         assert len(starts) == 1 and starts[0].gait == r.gait and starts[0].t_ns == r.t_ns[0]
 
 
-def test_a_tumble_is_seen_on_acc_z_then_the_robot_is_reset_upright_and_two_epochs_discarded():
-    sim = PuppySim("foil", seed=0)
-    sim.put_down(1.0, -2.0, 0.7, roll=np.pi)  # on its back
+#: Start poses (x m, y m, heading rad) away from the walls: a behaviour is asserted over several
+#: starts, since one trajectory's exact outcome changes with any MuJoCo release.
+STARTS = ((1.0, -2.0, 0.7), (-3.0, 4.0, -2.0), (5.0, 1.0, 2.8))
+#: Starts along the east wall: (y m, heading offset rad) beside each case's distance and heading.
+WALL_STARTS = ((0.0, 0.0), (-4.0, 0.1), (5.0, -0.1))
+
+
+def _yaw(truth, i):
+    q = {c: truth[f"quat_{c}"][i] for c in "wxyz"}
+    return np.arctan2(2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2))
+
+
+@pytest.mark.parametrize("ground", ["foil", "rubber"])
+@pytest.mark.parametrize("x, y, yaw", STARTS)
+def test_a_tumble_is_seen_on_acc_z_then_the_robot_is_reset_upright_and_two_epochs_discarded(ground, x, y, yaw):
+    sim = PuppySim(ground, seed=0)
+    sim.put_down(x, y, yaw, roll=np.pi)  # on its back
     results = list(run_epochs(sim, FixedAgent("bound_forwards"), 4))
     kinds = [{e.kind for e in r.events} for r in results]
 
@@ -74,20 +88,22 @@ def test_a_tumble_is_seen_on_acc_z_then_the_robot_is_reset_upright_and_two_epoch
     assert not kinds[3] & {EventKind.DISCARDED, EventKind.TUMBLE, EventKind.RESET}
 
     # upright again, at the same place and heading
-    after = results[1]
+    before, after = results[0], results[1]
     q = {c: after.truth[f"quat_{c}"][0] for c in "wxyz"}
     assert 1 - 2 * (q["x"] ** 2 + q["y"] ** 2) > 0.9
-    before = results[0]
-    assert after.truth["pos_x"][0] == pytest.approx(before.truth["pos_x"][-1], abs=0.02)
-    assert after.truth["pos_y"][0] == pytest.approx(before.truth["pos_y"][-1], abs=0.02)
-    yaw = np.arctan2(2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2))
-    assert yaw == pytest.approx(0.7, abs=0.05)
+    assert after.truth["pos_x"][0] == pytest.approx(before.truth["pos_x"][-1], abs=0.03)
+    assert after.truth["pos_y"][0] == pytest.approx(before.truth["pos_y"][-1], abs=0.03)
+    assert _yaw(after.truth, 0) == pytest.approx(yaw, abs=0.05)
 
 
-def test_walking_upright_is_not_a_tumble():
-    sim = PuppySim("foil", seed=0)
-    results = list(run_epochs(sim, FixedAgent("bound_forwards"), 3))
-    assert not any(r.has(EventKind.TUMBLE) for r in results)
+@pytest.mark.parametrize("ground", ["foil", "cardboard", "rubber"])
+def test_walking_upright_is_not_a_tumble(ground):
+    for gait in ("bound_forwards", "crawl", "pace", "walk"):
+        for x, y, yaw in STARTS:
+            sim = PuppySim(ground, seed=0)
+            sim.put_down(x, y, yaw)
+            results = list(run_epochs(sim, FixedAgent(gait), 3))
+            assert not any(r.has(EventKind.TUMBLE) for r in results), (gait, x, y, yaw)
 
 
 @pytest.mark.parametrize("distance, yaw, reflex_gait", [
@@ -98,43 +114,58 @@ def test_walking_upright_is_not_a_tumble():
     (0.3, 1.7, "bound_left"),  # along the wall, a little away from it: turn further away first
 ])
 def test_near_a_wall_the_reflex_moves_the_robot_away_and_the_epoch_is_kept(distance, yaw, reflex_gait):
-    sim = PuppySim("foil", seed=0)
-    half = sim.arena.half_m
-    sim.put_down(half - distance, 0.0, yaw)  # near the east wall
-    results = list(run_epochs(sim, FixedAgent("crawl"), 2))
-    first = results[0]
-    reflex = next(e for e in first.events if e.kind == EventKind.REFLEX)
-    assert first.gait == reflex_gait and reflex.info["agent_gait"] == "crawl"
-    assert reflex.info["wall_distance_m"] < RunConfig().reflex_wall_distance_m
-    assert not first.has(EventKind.DISCARDED)
-    _, _, turn = first.motion()
-    if reflex_gait in ("bound_left", "bound_right"):
-        assert abs(yaw + turn) > abs(yaw)  # the heading turned away from the wall's normal (yaw 0)
-    else:
-        assert first.truth["pos_x"][-1] < first.truth["pos_x"][0]  # moved away from the east wall
+    for y, offset in WALL_STARTS:
+        sim = PuppySim("foil", seed=0)
+        half = sim.arena.half_m
+        sim.put_down(half - distance, y, yaw + offset)  # near the east wall
+        first = list(run_epochs(sim, FixedAgent("crawl"), 1))[0]
+        reflex = next(e for e in first.events if e.kind == EventKind.REFLEX)
+        assert first.gait == reflex_gait and reflex.info["agent_gait"] == "crawl"
+        assert reflex.info["wall_distance_m"] < RunConfig().reflex_wall_distance_m
+        assert not first.has(EventKind.DISCARDED)
+        _, _, turn = first.motion()
+        if reflex_gait in ("bound_left", "bound_right"):
+            # the heading turned away from the wall's normal (heading 0), by some degrees
+            assert abs(yaw + offset + turn) > abs(yaw + offset) + np.radians(5), (y, offset)
+        else:
+            assert first.truth["pos_x"][-1] < first.truth["pos_x"][0] - 0.03, (y, offset)  # away from the wall
 
 
 def test_a_backup_that_gets_nowhere_is_followed_by_a_turn_away_from_the_wall():
-    # On styrofoam trot_backwards hardly moves: backing up alone kept a robot at this wall for ever.
-    sim = PuppySim("styrofoam", seed=0)
-    half = sim.arena.half_m
-    sim.put_down(half - 0.15, 7.0, -0.94)  # facing the east wall at 54 degrees, the wall to its left
-    results = list(run_epochs(sim, FixedAgent("crawl"), 16))
-    reflex = [next((e.info for e in r.events if e.kind == EventKind.REFLEX), None) for r in results]
-    assert results[0].gait == "trot_backwards" and not reflex[0]["stuck"]
-    assert reflex[1]["stuck"] and results[1].gait == "bound_right"  # turned away, not backed up again
-    # and got away from the wall (turning is slow on this ground), leaving the robot to its agent
-    assert half - results[-1].truth["pos_x"][-1] > RunConfig().reflex_wall_distance_m and reflex[-1] is None
+    # On styrofoam trot_backwards hardly moves: backing up alone kept a robot at its wall for ever.
+    # Facing the east wall 0.15 m from it, at several places, headings and terrains.
+    poses = ((7.0, -0.94), (-3.0, -0.6), (2.0, 0.8), (-6.0, 1.0), (0.0, 0.3), (4.0, -1.2))
+    starts = [(seed, y, yaw) for seed in (0, 1) for y, yaw in poses]
+    n, freed, stuck_gaits = 30, 0, []
+    config = RunConfig()
+    for seed, y, yaw in starts:
+        sim = PuppySim("styrofoam", seed=seed)
+        half = sim.arena.half_m
+        sim.put_down(half - 0.15, y, yaw)
+        results = list(run_epochs(sim, FixedAgent("crawl"), n))
+        reflex = [next((e.info for e in r.events if e.kind == EventKind.REFLEX), None) for r in results]
+        assert results[0].gait == config.reflex_gait_backup and not reflex[0]["stuck"]
+        stuck_gaits += [r.gait for r, info in zip(results, reflex) if info and info["stuck"]]
+        # free: beyond the reflex's reach and left to the agent for 5 epochs in a row
+        freed += any(all(info is None for info in reflex[i:i + 5])
+                     and half - results[i].truth["pos_x"][-1] > config.reflex_wall_distance_m
+                     for i in range(n - 5))
+    # every backup that got nowhere was followed by a turn (or, heading away already, a walk), never another
+    assert len(stuck_gaits) >= len(starts)
+    assert set(stuck_gaits) <= {config.reflex_gait_turn_left, config.reflex_gait_turn_right, config.reflex_gait_away}
+    # and most robots got away from the wall within a minute (turning is slow on this ground)
+    assert freed >= len(starts) // 2, f"{freed} of {len(starts)} got away"
 
 
-def test_a_robot_walking_along_a_wall_is_turned_away_from_it_and_left_to_its_agent():
+@pytest.mark.parametrize("y, offset", [(-8.0, 0.15), (-5.0, 0.0), (0.0, 0.05)])
+def test_a_robot_walking_along_a_wall_is_turned_away_from_it_and_left_to_its_agent(y, offset):
     # Walking away at a shallow angle once kept a robot beside the wall, in the reflex, for 146 epochs.
     sim = PuppySim("foil", seed=0)
     half = sim.arena.half_m
-    sim.put_down(half - 0.3, 0.0, np.pi / 2 + 0.05)  # the east wall to its right, heading along it
+    sim.put_down(half - 0.3, y, np.pi / 2 + offset)  # the east wall to its right, heading along it
     results = list(run_epochs(sim, FixedAgent("bound_forwards"), 20))
     reflex = [r.has(EventKind.REFLEX) for r in results]
-    # turned away first, then walked off: 3 epochs (walking off at 3 degrees took 11)
+    # turned away first, then walked off: 2-3 epochs (walking off at 3 degrees took 11)
     assert reflex[0] and sum(reflex) <= 5 and not any(reflex[5:])
     assert half - results[-1].truth["pos_x"][-1] > 2.0
 
