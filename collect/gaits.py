@@ -64,10 +64,10 @@ def _parse(name: str, entry: Mapping[str, Any], source: str) -> Gait:
             raise GaitError(source, f"{where}: {key} must be a list of {len(LEGS)} numbers ({', '.join(LEGS)}), "
                                     f"got {values!r}")
         per_leg[key] = tuple(float(v) for v in values)
-    f = float(entry["f"]) if _is_number(entry["f"]) else float("nan")
-    if not f > 0:
-        raise GaitError(source, f"{where}: f must be a number > 0 Hz, got {entry['f']!r}")
-    return Gait(name, f, per_leg["A"], per_leg["B"], per_leg["phi"])
+    f = entry["f"]
+    if not _is_number(f) or not f > 0:
+        raise GaitError(source, f"{where}: f must be a number > 0 Hz, got {f!r}")
+    return Gait(name, float(f), per_leg["A"], per_leg["B"], per_leg["phi"])
 
 
 def _is_number(value: Any) -> bool:

@@ -14,6 +14,8 @@ from collect.gaits import GaitError, load_gaits
 from collect.runner import PuppySim, run_epochs
 from puppy_data.schema import EventKind
 
+from conftest import assert_one_line_error, puppy
+
 FLAT_GROUNDS = ("foil", "cardboard", "rubber")
 EPOCHS = 5
 
@@ -91,8 +93,12 @@ def test_a_user_gait_file_adds_and_overrides_gaits(tmp_path):
 def test_a_gait_with_three_legs_is_refused(tmp_path):
     user = tmp_path / "bad.toml"
     user.write_text("[gaits.limp]\nf = 1.0\nA = [0, 0, 0]\nB = [0, 0, 0, 0]\nphi = [0, 0, 0, 0]\n")
-    with pytest.raises(GaitError, match="A must be a list of 4"):
+    with pytest.raises(GaitError, match="A must be a list of 4") as info:
         load_gaits(user)
+    assert info.value.path == str(user)
+    user.write_text("[gaits.limp]\nf = 'fast'\nA = [0, 0, 0, 0]\nB = [0, 0, 0, 0]\nphi = [0, 0, 0, 0]\n")
+    result = puppy("collect", "sim", "--ground", "foil", "--epochs", "1", "--gaits", user, "--out", tmp_path / "ds")
+    assert_one_line_error(result, user, "gait 'limp': f must be a number > 0 Hz, got 'fast'")
 
 
 def test_every_epoch_starts_at_phase_zero_of_its_gait():
