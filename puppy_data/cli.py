@@ -186,6 +186,9 @@ def format_dataset_info(info: dict) -> str:
         lines.append("    " + "flagged".ljust(width) + "".join(
             f"{'%d/%d/%d' % (f['tumbled'], f['reflex'], f['discarded']):>16}" for f in flagged.values()))
         lines.append("    (flagged: tumbled/reflex/discarded epochs)")
+    for entry in info.get("software_versions", []):
+        lines.append("  simulated under " + ", ".join(f"{k} {v}" for k, v in entry["versions"].items())
+                     + f" ({entry['n_runs']} run{'s' if entry['n_runs'] != 1 else ''})")
     return "\n".join(lines)
 
 

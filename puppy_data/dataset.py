@@ -598,7 +598,19 @@ class Dataset:
             "epochs_per_ground_gait": per_ground(by.size()) if len(epochs) else {},
             "tumbles_per_ground_gait": per_ground(by["tumbled"].sum()) if len(epochs) else {},
             "flagged_epochs_per_ground": {g: {k: int(v) for k, v in row.items()} for g, row in flags.iterrows()},
+            "software_versions": self._software_versions(),
         }
+
+    def _software_versions(self) -> list[dict[str, Any]]:
+        """The software versions the runs record (``parameters.versions``, as a simulator writes
+        them), one entry per distinct set: ``{"versions": {...}, "n_runs": n}``."""
+        counts: dict[bytes, int] = {}
+        for entry in self._manifest["runs"].values():
+            versions = entry["meta"].get("parameters", {}).get("versions")
+            if isinstance(versions, dict) and versions:
+                key = orjson.dumps(versions, option=orjson.OPT_SORT_KEYS)
+                counts[key] = counts.get(key, 0) + 1
+        return [{"versions": orjson.loads(key), "n_runs": n} for key, n in sorted(counts.items())]
 
 
 def samples_table(run: Run) -> pa.Table:

@@ -156,6 +156,9 @@ def test_a_stored_run_simulated_under_another_mujoco_is_refused_naming_both_vers
     info = puppy("info", Dataset(out).raw_path("sim-foil-random-s1-e2"))
     versions = next(line for line in info.stdout.splitlines() if line.strip().startswith("versions:"))
     assert "mujoco 3.9.9" in versions and "numpy " in versions
+    dataset_info = puppy("info", out).stdout  # and for the dataset, each set of versions with its runs
+    assert any("simulated under mujoco 3.9.9, numpy" in line and line.endswith("(1 run)")
+               for line in dataset_info.splitlines()), dataset_info
 
 
 def test_an_interrupted_run_of_another_mujoco_is_not_resumed(tmp_path, monkeypatch):
