@@ -524,6 +524,64 @@ def confusion_matrices(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *,
     return out
 
 
+# -- diagnostics (beyond the paper) ---------------------------------------------------------------------------------
+def mirror_pairs(gaits: Iterable[str]) -> list[tuple[str, str]]:
+    """Pairs of gaits whose names differ only by ``left`` and ``right`` (``bound_left``, ``bound_right``):
+    mirror images of each other, which the sensors tell apart only by the sign of a sideways signal."""
+    names = set(map(str, gaits))
+    return sorted((g, g.replace("left", "right")) for g in names if "left" in g and g.replace("left", "right") in names)
+
+
+def gait_diagnostics(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *, n_splits: int = 10,
+                     seed: int = 0) -> dict[str, Any]:
+    """Where the gait|sensors classifier errs: diagnostics of the gait classes, not in the paper.
+
+    Naive Bayes on one epoch's features, stratified folds, discarded epochs
+    left out, as the paper's gait|sensors condition.
+
+    Returns
+    -------
+    dict
+        ``accuracy``: gait|sensors over all grounds (fraction);
+        ``confusion``: DataFrame of counts, true gait (index) x predicted gait;
+        ``per_ground``: DataFrame, one row per ground: ``accuracy`` of a gait
+        classifier trained and tested within that ground, ``chance``,
+        ``n_examples``, ``n_gaits`` (gaits with at least ``n_splits``
+        epochs there; the others are left out);
+        ``mirrors_merged``: ``"<left>+<right>"`` -> the pooled accuracy when
+        that :func:`mirror_pairs` pair counts as one gait (and ``"all pairs"``
+        for every pair merged, when there are several).
+    """
+    feats = _as_features(data)
+    examples = sequence_examples(feats, 1)
+    if examples["gait"].nunique() < 2:
+        raise StudyError(None, "gait diagnostics need at least two gaits")
+    confusion = confusion_matrices(feats, conditions=("gait|sensors",), n_splits=n_splits, seed=seed)["gait|sensors"]
+    counts = confusion.to_numpy()
+    total, correct = counts.sum(), np.trace(counts)
+    merged, confused_within = {}, 0
+    for left, right in mirror_pairs(confusion.index):
+        within = int(confusion.loc[left, right] + confusion.loc[right, left])
+        merged[f"{left}+{right}"] = float((correct + within) / total)
+        confused_within += within
+    if len(merged) > 1:
+        merged["all pairs"] = float((correct + confused_within) / total)
+    rows = []
+    cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    for ground, group in examples.groupby("ground", sort=True):
+        sizes = group["gait"].value_counts()
+        kept = group[group["gait"].isin(sizes.index[sizes >= n_splits])]
+        y = kept["gait"].to_numpy(str)
+        accuracy = float("nan")
+        if len(np.unique(y)) >= 2:
+            pred = cross_val_predict(GaussianNB(), kept[list(FEATURE_NAMES)].to_numpy(np.float64), y, cv=cv)
+            accuracy = float((pred == y).mean())
+        rows.append({"ground": ground, "accuracy": accuracy, "chance": _majority_share(y), "n_examples": len(y),
+                     "n_gaits": len(np.unique(y))})
+    return {"accuracy": float(correct / total), "confusion": confusion, "per_ground": pd.DataFrame(rows),
+            "mirrors_merged": merged}
+
+
 __all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "PerKeyClassifier", "RESULT_COLUMNS",
            "StudyError", "classification_study", "condition_splits", "confusion_matrices", "evaluate_condition",
-           "sequence_examples"]
+           "gait_diagnostics", "mirror_pairs", "sequence_examples"]

@@ -64,7 +64,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
     from puppy_data.executor import joblib_backend
 
-    from .classification import classification_study
+    from .classification import classification_study, gait_diagnostics
     from .figures import plot_fig2
     from .paper_results import load_paper_results
 
@@ -85,6 +85,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
         results = classification_study(dataset, args.cv, n_splits=args.folds, seed=args.seed,
                                        block_epochs=args.block_epochs, progress=True,
                                        n_jobs=None if n_jobs == 1 else n_jobs)
+    diagnostics = gait_diagnostics(dataset, n_splits=args.folds, seed=args.seed)
     paper = load_paper_results("sim")
     # The paper's simulator figures beside ours, for the reader of the files.
     results = results.merge(paper.drop(columns="robot").rename(columns={"accuracy_mean": "paper_accuracy_mean",
@@ -97,6 +98,8 @@ def cmd_classify(args: argparse.Namespace) -> int:
         (args.out / "classification.json").write_text(json.dumps(rows, indent=2, default=_plain) + "\n")
         results.to_csv(args.out / "classification.csv", index=False)
         plot_fig2(results, paper, args.out / "fig2.png")
+        (args.out / "diagnostics.json").write_text(json.dumps(diagnostics_record(diagnostics), indent=2) + "\n")
+        diagnostics["confusion"].to_csv(args.out / "gait_confusion.csv", index_label="true gait")
     except OSError as err:
         raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
     for r in results.itertuples():
@@ -105,8 +108,22 @@ def cmd_classify(args: argparse.Namespace) -> int:
         groups = "" if r.best_group == "all" else f", {r.n_groups} groups used, {r.n_skipped} skipped"
         print(f"{r.cv:>10}  {r.condition:<26} {100 * r.accuracy_mean:5.1f}% +- {100 * r.accuracy_std:4.1f} "
               f"(chance {100 * r.chance:.1f}%{groups}{best})")
-    print(f"{args.out}: classification.json, classification.csv, fig2.png")
+    print(f"diagnostics (not in the paper): gait|sensors {100 * diagnostics['accuracy']:.1f}%; within one ground: "
+          + ", ".join(f"{r.ground} {100 * r.accuracy:.1f}%" for r in diagnostics["per_ground"].itertuples())
+          + "".join(f"; {pair} merged {100 * acc:.1f}%" for pair, acc in diagnostics["mirrors_merged"].items()))
+    print(f"{args.out}: classification.json, classification.csv, fig2.png, diagnostics.json, gait_confusion.csv")
     return 0
+
+
+def diagnostics_record(diagnostics: dict) -> dict:
+    """:func:`analyses.classification.gait_diagnostics` as plain JSON data (NaN as null)."""
+    per_ground = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+                  for row in diagnostics["per_ground"].to_dict("records")]
+    confusion = diagnostics["confusion"]
+    return {"note": "diagnostics of the gait classes, not conditions of the paper",
+            "gait_accuracy": diagnostics["accuracy"], "gait_accuracy_per_ground": per_ground,
+            "gait_accuracy_mirrors_merged": diagnostics["mirrors_merged"],
+            "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
 
 
 def _plain(value):

@@ -33,7 +33,7 @@ from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
 
 from .adaptation import adaptation_study
-from .classification import classification_study, confusion_matrices
+from .classification import classification_study, confusion_matrices, gait_diagnostics
 from .figures import plot_confusion, plot_feature_distributions, plot_fig2, plot_fig3, plot_trajectories
 from .paper_results import load_paper_preferences, load_paper_results
 from .report import image_tag, table_html, write_report
@@ -134,6 +134,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     results.to_csv(out / "classification.csv", index=False)
     matrices = confusion_matrices(random_feats, n_splits=s["folds"], seed=s["seed"])
     plot_confusion(matrices, figures / "confusion.png")
+    diagnostics = gait_diagnostics(random_feats, n_splits=s["folds"], seed=s["seed"])
     per_gait = results[(results["condition"] == "ground|sensors+gait") & (results["cv"] == "stratified")]
     gait = per_gait["best_group"].iloc[0] if len(per_gait) and per_gait["best_group"].iloc[0] else "pace"
     plot_feature_distributions(random_feats, gait, figures / "features.png")
@@ -161,6 +162,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
         ("Fig. 2: ground classification with action context", image_tag(figures / "fig2.png", "Fig. 2")
          + table_html(_classification_table(results))),
         ("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
+        ("Diagnostics (not in the paper): the gait classes", _diagnostics_html(diagnostics)),
         (f"Feature distributions per ground (gait {gait})", image_tag(figures / "features.png", "features")),
         ("Fig. 3: value and gait selection of the eSMC agent", image_tag(figures / "fig3.png", "Fig. 3")
          + table_html(_adaptation_table(summary, load_paper_preferences()))),
@@ -233,6 +235,21 @@ def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame
                  "the scale says otherwise; grouped folds in the tables. Values: the paper's v(t), "
                  "docs/esmc.md.</p>")
     return "\n".join(lines)
+
+
+def _diagnostics_html(diagnostics: dict) -> str:
+    """The gait diagnostics (:func:`analyses.classification.gait_diagnostics`) as a paragraph and two tables."""
+    per_ground = diagnostics["per_ground"].assign(accuracy=lambda t: 100 * t["accuracy"],
+                                                  chance=lambda t: 100 * t["chance"])
+    merged = pd.DataFrame([{"merged": pair, "gait accuracy (%)": 100 * acc}
+                           for pair, acc in diagnostics["mirrors_merged"].items()])
+    return (f"<p>Diagnostics of the gait classes, beside the paper's conditions: gait|sensors is "
+            f"{100 * diagnostics['accuracy']:.1f}% over all grounds (its confusion matrix is the first panel "
+            "above). Within one ground (a gait classifier trained and tested on that ground's epochs):</p>"
+            + table_html(per_ground.rename(columns={"accuracy": "gait accuracy (%)", "chance": "chance (%)"}),
+                         floatfmt="{:.1f}")
+            + ("<p>With the mirror images (left/right) of a pair counted as one gait:</p>"
+               + table_html(merged, floatfmt="{:.1f}") if len(merged) else ""))
 
 
 def _run_versions_html(dataset: Dataset) -> str:

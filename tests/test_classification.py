@@ -15,6 +15,8 @@ from analyses.classification import (
     StudyError,
     classification_study,
     condition_splits,
+    gait_diagnostics,
+    mirror_pairs,
     sequence_examples,
 )
 from conftest import assert_one_line_error, puppy
@@ -206,6 +208,13 @@ def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path
         assert 0.0 <= r["accuracy_mean"] <= 1.0
     assert len(pd.read_csv(out / "classification.csv")) == len(rows)
     assert (out / "fig2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    diagnostics = json.loads((out / "diagnostics.json").read_text())
+    assert "not conditions of the paper" in diagnostics["note"]
+    assert [r["ground"] for r in diagnostics["gait_accuracy_per_ground"]] == ["foil", "rubber"]
+    labels = diagnostics["gait_confusion"]["labels"]
+    confusion = pd.read_csv(out / "gait_confusion.csv", index_col=0)
+    assert list(confusion.index) == labels and confusion.to_numpy().tolist() == diagnostics["gait_confusion"]["counts"]
+    assert "diagnostics (not in the paper)" in result.stdout
 
 
 def test_the_command_says_in_one_line_what_is_wrong(tmp_path):
@@ -214,3 +223,32 @@ def test_the_command_says_in_one_line_what_is_wrong(tmp_path):
     assert_one_line_error(puppy("analyze", "classify", ds.path, "--out", tmp_path / "o"), ds.path, "two grounds")
     assert_one_line_error(puppy("analyze", "classify", tmp_path / "none", "--out", tmp_path / "o"),
                           tmp_path / "none", "no such dataset")
+
+
+def test_the_gait_diagnostics_show_mirror_images_confused_and_where():
+    # bound_left and bound_right differ (by the sign of feature 2) on foil only; crawl shows plainly everywhere.
+    rng = np.random.default_rng(3)
+    parts = []
+    for ground in ("foil", "rubber"):
+        gait = rng.choice(["crawl", "bound_left", "bound_right"], size=600)
+        values = rng.standard_normal((600, len(FEATURE_NAMES)))
+        values[:, 1] += 6.0 * (gait == "crawl")
+        if ground == "foil":
+            values[:, 2] += np.where(gait == "bound_left", 4.0, np.where(gait == "bound_right", -4.0, 0.0))
+        part = pd.DataFrame(values, columns=list(FEATURE_NAMES))
+        part.insert(0, "run_id", f"run-{ground}")
+        part.insert(1, "epoch", np.arange(600, dtype=np.int32))
+        part.insert(2, "gait", gait)
+        part.insert(3, "ground", ground)
+        part.insert(4, "discarded", False)
+        parts.append(part)
+    diagnostics = gait_diagnostics(pd.concat(parts, ignore_index=True), n_splits=5)
+    assert mirror_pairs(["crawl", "bound_left", "bound_right", "turn_left"]) == [("bound_left", "bound_right")]
+    confusion = diagnostics["confusion"]
+    assert confusion.to_numpy().sum() == 1200 and confusion.loc["crawl", "crawl"] >= 395
+    assert confusion.loc["bound_left", "bound_right"] > 100  # the pair confused (on rubber)
+    per_ground = diagnostics["per_ground"].set_index("ground")
+    assert per_ground.loc["foil", "accuracy"] > 0.95 and 0.55 < per_ground.loc["rubber", "accuracy"] < 0.8
+    assert per_ground["n_gaits"].eq(3).all() and per_ground["n_examples"].eq(600).all()
+    merged = diagnostics["mirrors_merged"]["bound_left+bound_right"]
+    assert merged > 0.97 and merged > diagnostics["accuracy"] + 0.1
