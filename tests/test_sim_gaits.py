@@ -110,3 +110,20 @@ def test_every_epoch_starts_at_phase_zero_of_its_gait():
     t_s = (results[1].t_ns - results[1].t_ns[0]) * 1e-9
     for k, leg in enumerate(("fl", "fr", "hl", "hr")):
         np.testing.assert_allclose(results[1].truth[f"hip_target_{leg}"][5:], gait.targets(t_s)[5:, k])
+
+
+def test_the_gait_table_measures_speed_turn_and_tumbles_from_every_start(tmp_path, capsys):
+    from collect.gait_table import format_markdown, gait_motion, main
+
+    ahead = gait_motion("foil", "bound_forwards", n_epochs=3)
+    left = gait_motion("foil", "turn_left", n_epochs=3)
+    assert ahead.n_epochs == 9 and ahead.tumbles_per_100 == 0  # 3 starts x 3 epochs
+    assert ahead.forward_m_s > 0.05 and abs(ahead.turn_deg_s) < 2 and left.turn_deg_s > 1
+    user = tmp_path / "candidates.toml"
+    user.write_text("[gaits.slow_bound]\nf = 1.0\nA = [0.28, 0.28, 0.33, 0.33]\nB = [-0.23, -0.23, -0.37, -0.37]\n"
+                    "phi = [0.0, 0.0, 0.5, 0.5]\n")
+    main(["--epochs", "2", "--gaits", str(user)])
+    table = capsys.readouterr().out.splitlines()
+    assert table[-3] == "| gait | foil | styrofoam | cardboard | rubber |"
+    assert table[-1].startswith("| slow_bound | +") and table[-1].count("m/s") == 4
+    assert format_markdown({"g": {"foil": ahead}}).splitlines()[-1].startswith(f"| g | {ahead.forward_m_s:+.3f} m/s")

@@ -1,0 +1,99 @@
+"""How each gait moves on each ground: forward speed, turn rate and tumbles.
+
+Each gait is run on its own, from rest, from a few start poses away from the
+walls; the first epoch of each start (the one that starts from rest) is left
+out of the speeds. Speeds come from the truth channels, in the trunk's
+heading frame at each epoch's start. Run as a module for a Markdown table::
+
+    python -m collect.gait_table [--epochs N] [--gaits FILE.toml] [--grounds FILE.toml]
+
+``--gaits`` merges a user's gait table over the built-in one (to measure
+candidate rows); only the user's gaits are then measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Iterable, NamedTuple
+
+import numpy as np
+
+from puppy_data.schema import EventKind
+
+from collect.agents import FixedAgent
+from collect.gaits import load_gaits, read_gait_file
+from collect.grounds import load_grounds
+from collect.runner import PuppySim, run_epochs
+
+#: Start poses (x m, y m, heading rad), away from the walls.
+STARTS = ((0.0, 0.0, 0.0), (3.0, -2.0, 2.1), (-4.0, 5.0, -2.2))
+
+
+class GaitMotion(NamedTuple):
+    """How one gait moved on one ground: means over the measured epochs."""
+
+    forward_m_s: float  #: forward speed, m/s (backwards negative)
+    turn_deg_s: float  #: turn rate, deg/s (counter-clockwise, i.e. left, positive)
+    tumbles_per_100: float  #: tumbles per 100 epochs run (the first epochs included)
+    n_epochs: int  #: epochs run
+
+
+def gait_motion(ground: str, gait: str, *, n_epochs: int = 8, gaits_file: str | Path | None = None,
+                grounds_file: str | Path | None = None, starts: Iterable[tuple[float, float, float]] = STARTS,
+                seed: int = 0) -> GaitMotion:
+    """Run ``gait`` for ``n_epochs`` epochs from each start on ``ground`` and measure how it moved.
+
+    Epochs after a tumble (the robot is put upright, two epochs discarded)
+    and epochs the wall reflex took over are left out of the speeds.
+    """
+    sim = PuppySim(ground, seed=seed, gaits=load_gaits(gaits_file), grounds_file=grounds_file)
+    motion, tumbles, run = [], 0, 0
+    for x, y, yaw in starts:
+        sim.put_down(x, y, yaw)
+        for result in run_epochs(sim, FixedAgent(gait), n_epochs):
+            run += 1
+            tumbles += result.has(EventKind.TUMBLE)
+            if result.epoch > 0 and not (result.has(EventKind.DISCARDED) or result.has(EventKind.REFLEX)
+                                         or result.has(EventKind.TUMBLE)):
+                motion.append(result.motion())
+    epoch_s = 2.0
+    forward, _, turn = np.mean(motion, axis=0) if motion else (np.nan, np.nan, np.nan)
+    return GaitMotion(float(forward / epoch_s), float(np.degrees(turn) / epoch_s), 100.0 * tumbles / run, run)
+
+
+def gait_motion_table(*, n_epochs: int = 8, gaits_file: str | Path | None = None,
+                      grounds_file: str | Path | None = None) -> dict[str, dict[str, GaitMotion]]:
+    """gait -> ground -> :class:`GaitMotion`, for every gait (or, with ``gaits_file``, the file's) and ground."""
+    gaits = list(read_gait_file(gaits_file) if gaits_file else load_gaits())
+    grounds = list(load_grounds(grounds_file))
+    return {gait: {ground: gait_motion(ground, gait, n_epochs=n_epochs, gaits_file=gaits_file,
+                                       grounds_file=grounds_file) for ground in grounds} for gait in gaits}
+
+
+def format_markdown(table: dict[str, dict[str, GaitMotion]]) -> str:
+    """One row per gait, one column per ground: 'forward m/s, turn deg/s, tumbles per 100 epochs'."""
+    grounds = list(next(iter(table.values())))
+    lines = ["| gait | " + " | ".join(grounds) + " |", "|---|" + "---|" * len(grounds)]
+    for gait, row in table.items():
+        cells = (f"{m.forward_m_s:+.3f} m/s, {m.turn_deg_s:+.1f} deg/s, {m.tumbles_per_100:.0f}"
+                 for m in row.values())
+        lines.append(f"| {gait} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m collect.gait_table", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--epochs", type=int, default=8, help="epochs per start pose (default 8)")
+    parser.add_argument("--gaits", type=Path, help="measure this file's gaits (merged over the built-in table)")
+    parser.add_argument("--grounds", type=Path, help="a ground catalog merged over the built-in one")
+    args = parser.parse_args(argv)
+    if args.epochs < 2:
+        parser.error("--epochs must be at least 2 (the first epoch of each start is left out)")
+    print(f"Fixed gaits from rest, {len(STARTS)} starts x {args.epochs} epochs on each ground; "
+          "cells: forward speed, turn rate (left positive), tumbles per 100 epochs.\n")
+    print(format_markdown(gait_motion_table(n_epochs=args.epochs, gaits_file=args.gaits, grounds_file=args.grounds)))
+
+
+if __name__ == "__main__":
+    main()
