@@ -253,13 +253,11 @@ def _diagnostics_html(diagnostics: dict) -> str:
 
 
 def _run_versions_html(dataset: Dataset) -> str:
-    """The software each run was simulated with, as recorded in it: one row per set of versions."""
-    recorded = pd.DataFrame([{"run_id": r, **(dataset.run_meta(r).parameters.get("versions") or {})}
-                             for r in dataset.run_ids]).fillna("not recorded")
-    packages = [c for c in recorded.columns if c != "run_id"]
-    if not packages:
+    """The software the runs were simulated with, as each run records it: one row per set of versions."""
+    recorded = dataset.software_versions()
+    if not recorded:
         return "<p>The runs record no software versions.</p>"
-    table = recorded.groupby(packages, as_index=False).agg(runs=("run_id", "size"))
+    table = pd.DataFrame([{**entry["versions"], "runs": entry["n_runs"]} for entry in recorded])
     return "<p>The runs were simulated with (as recorded in each run):</p>" + table_html(table)
 
 

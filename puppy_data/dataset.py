@@ -598,12 +598,13 @@ class Dataset:
             "epochs_per_ground_gait": per_ground(by.size()) if len(epochs) else {},
             "tumbles_per_ground_gait": per_ground(by["tumbled"].sum()) if len(epochs) else {},
             "flagged_epochs_per_ground": {g: {k: int(v) for k, v in row.items()} for g, row in flags.iterrows()},
-            "software_versions": self._software_versions(),
+            "software_versions": self.software_versions(),
         }
 
-    def _software_versions(self) -> list[dict[str, Any]]:
-        """The software versions the runs record (``parameters.versions``, as a simulator writes
-        them), one entry per distinct set: ``{"versions": {...}, "n_runs": n}``."""
+    def software_versions(self) -> list[dict[str, Any]]:
+        """The software versions the runs record (``parameters.versions``, as the simulator writes
+        them: the releases that made the samples), one entry per distinct set:
+        ``{"versions": {package: version}, "n_runs": n}``. Runs that record none are not counted."""
         counts: dict[bytes, int] = {}
         for entry in self._manifest["runs"].values():
             versions = entry["meta"].get("parameters", {}).get("versions")
