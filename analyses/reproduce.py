@@ -37,6 +37,7 @@ from .classification import classification_study, confusion_matrices, gait_diagn
 from .figures import plot_confusion, plot_feature_distributions, plot_fig2, plot_fig3, plot_trajectories
 from .paper_results import load_paper_preferences, load_paper_results
 from .report import image_tag, table_html, write_report
+from .sensor_stats import sensor_statistics
 
 REPRODUCE_FILE = "reproduce.toml"
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
@@ -163,6 +164,11 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          + table_html(_classification_table(results))),
         ("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
         ("Diagnostics (not in the paper): the gait classes", _diagnostics_html(diagnostics)),
+        ("Diagnostics (not in the paper): sensor statistics beside the lab's Webots simulations",
+         "<p>Mean and standard deviation of every channel over all samples of the random-gait runs, beside "
+         "those PuPy ships for its Webots runs (gaits and grounds not stated; its knee angles are zero at the "
+         "spring's rest, ours at the straight leg). Units: rad, N, m/s^2.</p>"
+         + table_html(sensor_statistics(dataset, runs=random_ids).reset_index())),
         (f"Feature distributions per ground (gait {gait})", image_tag(figures / "features.png", "features")),
         ("Fig. 3: value and gait selection of the eSMC agent", image_tag(figures / "fig3.png", "Fig. 3")
          + table_html(_adaptation_table(summary, load_paper_preferences()))),

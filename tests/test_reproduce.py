@@ -40,7 +40,8 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
     page = (root / "out" / "report.html").read_text()
     for heading in ("Fig. 2", "Fig. 3", "Confusion matrices", "Feature distributions", "Trajectories",
                     "Parameters and seeds", "Software", "Wall times", "Dataset",
-                    "Diagnostics (not in the paper): the gait classes", "bound_left+bound_right"):
+                    "Diagnostics (not in the paper): the gait classes", "bound_left+bound_right",
+                    "sensor statistics beside the lab&#x27;s Webots simulations", "webots_std"):
         assert heading in page
     sources = re.findall(r'<img src="([^"]*)"', page)
     assert len(sources) == 6 and all(s.startswith("data:image/png;base64,") for s in sources)
