@@ -19,7 +19,7 @@ from typing import Iterable, NamedTuple
 
 import numpy as np
 
-from puppy_data.schema import EventKind
+from puppy_data.schema import EPOCH_DURATION_NS, EventKind
 
 from collect.agents import FixedAgent
 from collect.gaits import load_gaits, read_gait_file
@@ -57,7 +57,7 @@ def gait_motion(ground: str, gait: str, *, n_epochs: int = 8, gaits_file: str | 
             if result.epoch > 0 and not (result.has(EventKind.DISCARDED) or result.has(EventKind.REFLEX)
                                          or result.has(EventKind.TUMBLE)):
                 motion.append(result.motion())
-    epoch_s = 2.0
+    epoch_s = EPOCH_DURATION_NS * 1e-9
     forward, _, turn = np.mean(motion, axis=0) if motion else (np.nan, np.nan, np.nan)
     return GaitMotion(float(forward / epoch_s), float(np.degrees(turn) / epoch_s), 100.0 * tumbles / run, run)
 
