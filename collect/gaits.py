@@ -60,17 +60,18 @@ def _parse(name: str, entry: Mapping[str, Any], source: str) -> Gait:
     per_leg = {}
     for key in ("A", "B", "phi"):
         values = entry[key]
-        if not isinstance(values, list) or len(values) != len(LEGS) or not all(_is_number(v) for v in values):
+        if not isinstance(values, list) or len(values) != len(LEGS) or not all(is_number(v) for v in values):
             raise GaitError(source, f"{where}: {key} must be a list of {len(LEGS)} numbers ({', '.join(LEGS)}), "
                                     f"got {values!r}")
         per_leg[key] = tuple(float(v) for v in values)
     f = entry["f"]
-    if not _is_number(f) or not f > 0:
+    if not is_number(f) or not f > 0:
         raise GaitError(source, f"{where}: f must be a number > 0 Hz, got {f!r}")
     return Gait(name, float(f), per_leg["A"], per_leg["B"], per_leg["phi"])
 
 
-def _is_number(value: Any) -> bool:
+def is_number(value: Any) -> bool:
+    """Whether a value read from a world file (TOML) is a number: an int or float, not a bool."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 

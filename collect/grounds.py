@@ -17,6 +17,8 @@ import numpy as np
 from puppy_data.errors import PuppyError
 from puppy_data.schema import check_name
 
+from collect.gaits import is_number
+
 GROUNDS_FILE = Path(__file__).parent / "data" / "grounds.toml"
 
 
@@ -80,7 +82,7 @@ def _parse(name: str, entry: Mapping[str, Any], source: str) -> Ground:
     except ValueError as err:
         raise GroundError(source, f"{where}: {err}") from err
     friction = entry.get("friction")
-    if not isinstance(friction, (int, float)) or isinstance(friction, bool) or not friction > 0:
+    if not is_number(friction) or not friction > 0:
         raise GroundError(source, f"{where}: needs friction = <mu > 0>")
     bumps = None
     if "bumps" in entry:
