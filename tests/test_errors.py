@@ -4,6 +4,7 @@ from any path: raised here, in a worker process, or after a pickle round trip.""
 import importlib
 import pickle
 import pkgutil
+
 import pytest
 
 import analyses

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from collect.agents import FixedAgent
+from collect.gait_table import STARTS  # start poses away from the walls
 from collect.gaits import GaitError, load_gaits
 from collect.runner import PuppySim, run_epochs
 from puppy_data.schema import EventKind
@@ -33,8 +34,6 @@ EXPECTED = {
 }
 MIN_FORWARD_M = 0.005  # per epoch (walk on rubber is slow)
 MIN_TURN_RAD = np.radians(2.0)  # per epoch
-#: Start poses (x m, y m, heading rad), away from the walls.
-STARTS = ((0.0, 0.0, 0.0), (3.0, -2.0, 2.1), (-4.0, 5.0, -2.2))
 
 
 @pytest.fixture(scope="module")

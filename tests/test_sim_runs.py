@@ -91,8 +91,8 @@ def test_a_tumble_is_seen_on_acc_z_then_the_robot_is_reset_upright_and_two_epoch
     before, after = results[0], results[1]
     q = {c: after.truth[f"quat_{c}"][0] for c in "wxyz"}
     assert 1 - 2 * (q["x"] ** 2 + q["y"] ** 2) > 0.9
-    assert after.truth["pos_x"][0] == pytest.approx(before.truth["pos_x"][-1], abs=0.03)
-    assert after.truth["pos_y"][0] == pytest.approx(before.truth["pos_y"][-1], abs=0.03)
+    assert after.truth["pos_x"][0] == pytest.approx(before.truth["pos_x"][-1], abs=0.02)
+    assert after.truth["pos_y"][0] == pytest.approx(before.truth["pos_y"][-1], abs=0.02)
     assert _yaw(after.truth, 0) == pytest.approx(yaw, abs=0.05)
 
 
