@@ -93,8 +93,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
                             on="condition", how="left")
     try:
         args.out.mkdir(parents=True, exist_ok=True)
-        rows = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-                for row in results.to_dict("records")]
+        rows = json_records(results)
         (args.out / "classification.json").write_text(json.dumps(rows, indent=2, default=_plain) + "\n")
         results.to_csv(args.out / "classification.csv", index=False)
         plot_fig2(results, paper, args.out / "fig2.png")
@@ -115,13 +114,18 @@ def cmd_classify(args: argparse.Namespace) -> int:
     return 0
 
 
+def json_records(table) -> list[dict]:
+    """A DataFrame's rows as JSON-ready dicts, NaN as null."""
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+            for row in table.to_dict("records")]
+
+
 def diagnostics_record(diagnostics: dict) -> dict:
     """:func:`analyses.classification.gait_diagnostics` as plain JSON data (NaN as null)."""
-    per_ground = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-                  for row in diagnostics["per_ground"].to_dict("records")]
     confusion = diagnostics["confusion"]
     return {"note": "diagnostics of the gait classes, not conditions of the paper",
-            "gait_accuracy": diagnostics["accuracy"], "gait_accuracy_per_ground": per_ground,
+            "gait_accuracy": diagnostics["accuracy"],
+            "gait_accuracy_per_ground": json_records(diagnostics["per_ground"]),
             "gait_accuracy_mirrors_merged": diagnostics["mirrors_merged"],
             "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
 
