@@ -14,29 +14,35 @@ per-class diagonal covariance) on the paper's ten features
 ``ground|sensors+gait2``, ``ground|sensors+gait3``
     the ground from the concatenated features of 2 (3) consecutive epochs of
     one run, none of them discarded, one classifier per gait sequence; the
-    mean over sequences and the best one. A sequence whose examples are too
-    few for the folds (fewer than ``n_splits`` CV groups on some ground) is
-    skipped and counted.
+    mean over sequences and the best one.
 
 Two cross-validation schemes:
 
 ``stratified``
     the paper's: stratified 10-fold over examples. Neighbouring epochs of a
     run (and overlapping sequences, which share epochs) land on both sides
-    of a split.
+    of a split. A per-key condition folds each key (gait, pair, triple) at
+    its own sample size: k = min(``n_splits``, the key's smallest per-ground
+    count), or leave-one-out; a key with fewer than
+    :data:`MIN_PER_GROUND` examples on some ground is skipped and counted.
+    A label-permutation null (the same per-key study with the grounds
+    shuffled within each key) gives the chance distribution of the mean and
+    of the best key.
 ``grouped``
     :class:`~sklearn.model_selection.StratifiedGroupKFold` with groups that
     keep neighbours together: runs when every ground has at least
     ``n_splits`` runs, else time blocks of ``block_epochs`` consecutive
     epochs of a run. With time blocks, sequences that straddle two blocks
     and the last epoch of every block are left out, so that no epoch of a
-    test fold is in, or next to an epoch in, the training folds.
+    test fold is in, or next to an epoch in, the training folds. The leakage
+    check: a key needs ``n_splits`` CV groups on every ground, else it is
+    skipped and counted.
 
 For the per-key conditions the classifier is :class:`PerKeyClassifier`
 (one clone of the base estimator per gait or gait sequence) evaluated with
-:func:`~sklearn.model_selection.cross_val_predict` on folds stratified by
-(key, ground), so that each key's examples are split into stratified folds
-just as if each key were studied on its own.
+:func:`~sklearn.model_selection.cross_val_predict`; each key's examples are
+split into folds stratified by ground, just as if each key were studied on
+its own.
 """
 
 from __future__ import annotations
@@ -84,12 +90,18 @@ CONDITIONS: tuple[Condition, ...] = (
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 CV_SCHEMES = ("stratified", "grouped")
+#: How a per-key condition folds each key under the stratified scheme.
+PER_KEY_CV = ("kfold", "loo")
+#: Fewest examples of a key on every ground for the stratified per-key study:
+#: two, so that every training fold holds each ground at least once.
+MIN_PER_GROUND = 2
 
 #: The columns of :func:`classification_study`'s result, in order.
 RESULT_COLUMNS = (
-    "condition", "target", "cv", "cv_groups", "n_splits", "accuracy_mean", "accuracy_std", "spread_over",
-    "fold_accuracy_std", "n_groups", "n_skipped", "best_group", "best_accuracy", "best_n_examples", "chance",
-    "n_examples", "n_features", "seed",
+    "condition", "target", "cv", "cv_groups", "n_splits", "folds", "accuracy_mean", "accuracy_weighted",
+    "accuracy_std", "spread_over", "fold_accuracy_std", "n_groups", "n_skipped", "best_group", "best_accuracy",
+    "best_n_examples", "chance", "n_examples", "n_reflex_examples", "best_n_reflex", "n_permutations",
+    "null_mean_low", "null_mean_high", "null_best_low", "null_best_high", "p_mean", "p_best", "n_features", "seed",
 )
 
 KEY_SEPARATOR = ">"
@@ -256,9 +268,11 @@ def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int |
     -------
     DataFrame, one row per sequence
         ``run_id``, ``epoch`` (of the first epoch), ``block``, ``ground``,
-        ``gait`` (of the first epoch), ``key`` (the gaits joined by ">") and
-        the features of each epoch, named ``<feature>@<i>`` for i = 0..n-1
-        (plain feature names when n = 1).
+        ``gait`` (of the first epoch), ``key`` (the gaits joined by ">"),
+        ``reflex`` (some epoch of the sequence is a wall-reflex epoch, whose
+        gait the reflex chose; False when ``feats`` has no ``reflex``
+        column) and the features of each epoch, named ``<feature>@<i>`` for
+        i = 0..n-1 (plain feature names when n = 1).
     """
     f = feats.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
     values = f[list(FEATURE_NAMES)].to_numpy(np.float64)
@@ -275,11 +289,13 @@ def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int |
         ok &= ((epoch // block_epochs) == (epoch[last] // block_epochs)) & ((epoch[last] + 1) % block_epochs != 0)
     start = np.flatnonzero(ok)
     gaits = f["gait"].astype(str).to_numpy()
+    reflex = f["reflex"].to_numpy(bool) if "reflex" in f.columns else np.zeros(n, dtype=bool)
     out = {"run_id": f["run_id"].to_numpy()[start], "epoch": epoch[start],
            "block": epoch[start] // (block_epochs or 1), "ground": f["ground"].astype(str).to_numpy()[start],
            "gait": gaits[start],
            "key": gaits[start] if n_epochs == 1 else
-           np.array([KEY_SEPARATOR.join(t) for t in zip(*(gaits[start + j] for j in range(n_epochs)))], dtype=object)}
+           np.array([KEY_SEPARATOR.join(t) for t in zip(*(gaits[start + j] for j in range(n_epochs)))], dtype=object),
+           "reflex": np.logical_or.reduce([reflex[start + j] for j in range(n_epochs)])}
     for j in range(n_epochs):
         for i, name in enumerate(FEATURE_NAMES):
             out[name if n_epochs == 1 else f"{name}@{j}"] = values[start + j, i]
@@ -309,18 +325,31 @@ def _majority_share(y: pd.Series | np.ndarray) -> float:
 
 # -- one condition -----------------------------------------------------------------------------------------------
 def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
-                     n_splits: int = 10, seed: int = 0) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+                     n_splits: int = 10, seed: int = 0,
+                     per_key_cv: str = "kfold") -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """The examples a condition uses and its folds.
+
+    Parameters
+    ----------
+    per_key_cv : {"kfold", "loo"}, default "kfold"
+        How the stratified scheme folds each key of a per-key condition:
+        stratified k-fold with k = min(``n_splits``, the key's smallest
+        per-ground count), or leave-one-out.
 
     Returns
     -------
     keep : ndarray of bool, shape (n_examples,)
         The examples used: all, or for a per-key condition those of the keys
-        that have at least ``n_splits`` CV groups on every ground.
+        with enough examples on every ground: :data:`MIN_PER_GROUND` under
+        ``scheme="stratified"``, ``n_splits`` CV groups under ``"grouped"``.
     splits : list of (train, test) index arrays into ``examples[keep]``
-        Stratified by the target (per-key: by key and target); with
-        ``scheme="grouped"`` no group is on both sides.
+        Stratified by the target. Per key and stratified: fold j holds fold j
+        of every key that has one, and its training rows are the other rows
+        of those keys (the only ones the per-key classifier uses). Per key and
+        grouped: folds stratified by key and target, no group on both sides.
     """
+    if per_key_cv not in PER_KEY_CV:
+        raise StudyError(None, f"unknown per-key cv {per_key_cv!r}: choose {' or '.join(PER_KEY_CV)}")
     y = examples[condition.target].astype(str).to_numpy()
     cv = _splitter(scheme, n_splits, seed)
     use_groups = None if scheme == "stratified" else groups
@@ -328,20 +357,124 @@ def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: st
         return np.ones(len(y), dtype=bool), list(cv.split(np.zeros((len(y), 1)), y, use_groups))
     classes = np.unique(y)
     table = pd.DataFrame({"key": examples["key"].to_numpy(), "y": y, "g": groups})
-    per_class = table.groupby(["key", "y"])["g"].nunique().unstack(fill_value=0).reindex(columns=classes,
-                                                                                      fill_value=0)
-    kept_keys = per_class.index[(per_class >= n_splits).all(axis=1)]
+    per_class = (table.groupby(["key", "y"]).size() if scheme == "stratified" else
+                 table.groupby(["key", "y"])["g"].nunique()).unstack(fill_value=0).reindex(columns=classes,
+                                                                                          fill_value=0)
+    needed = MIN_PER_GROUND if scheme == "stratified" else n_splits
+    kept_keys = per_class.index[(per_class >= needed).all(axis=1)]
     keep = table["key"].isin(kept_keys).to_numpy()
     if not keep.any():
         return keep, []
     keys, yk = table["key"].to_numpy()[keep].astype(str), y[keep]
+    if scheme == "stratified":
+        return keep, _per_key_splits(keys, yk, per_class.min(axis=1), n_splits=n_splits, per_key_cv=per_key_cv,
+                                     seed=seed)
     strata = np.char.add(np.char.add(keys, "|"), yk.astype(str))
-    return keep, list(cv.split(np.zeros((len(yk), 1)), strata, None if use_groups is None else use_groups[keep]))
+    return keep, list(cv.split(np.zeros((len(yk), 1)), strata, use_groups[keep]))
+
+
+def _per_key_splits(keys: np.ndarray, y: np.ndarray, smallest: pd.Series, *, n_splits: int, per_key_cv: str,
+                    seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each key's own stratified folds, merged fold by fold (see :func:`condition_splits`)."""
+    fold = np.empty(len(keys), dtype=np.int64)
+    n_folds = np.empty(len(keys), dtype=np.int64)
+    for key, rows in pd.Series(np.arange(len(keys))).groupby(keys):
+        rows = rows.to_numpy()
+        if per_key_cv == "loo":
+            fold[rows], n_folds[rows] = np.arange(len(rows)), len(rows)
+            continue
+        k = int(min(n_splits, smallest[key]))
+        for j, (_, test) in enumerate(StratifiedKFold(k, shuffle=True, random_state=seed).split(rows, y[rows])):
+            fold[rows[test]] = j
+        n_folds[rows] = k
+    return [(np.flatnonzero((n_folds > j) & (fold != j)), np.flatnonzero(fold == j)) for j in range(n_folds.max())]
+
+
+def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.ndarray,
+                      var_smoothing: float) -> np.ndarray:
+    """Out-of-fold accuracy of :class:`~sklearn.naive_bayes.GaussianNB` with the rows of X permuted.
+
+    For each permutation p, GaussianNB is fitted on the training rows of
+    every fold of ``X[perms[p]]`` against the unchanged labels ``y`` and
+    folds ``fold`` and predicts the fold's test rows, as cross_val_predict
+    would; permuting the rows against fixed, stratified labels is a label
+    permutation that keeps the folds stratified. Sklearn refitted for 200
+    permutations of some 700 sequence keys takes a quarter of an hour; here
+    all permutations of a key are one array computation (the class sums of
+    every fold from those of the whole key), and
+    ``tests/test_classification.py`` checks it against GaussianNB itself.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, d)
+    y : ndarray of shape (n,)
+        Every class has at least one training row in every fold.
+    fold : ndarray of int, shape (n,)
+        Each row's test fold, 0..k-1.
+    perms : ndarray of int, shape (n_permutations, n)
+    var_smoothing : float
+        GaussianNB's: this times the training rows' largest feature variance
+        is added to every variance.
+
+    Returns
+    -------
+    ndarray of shape (n_permutations,), the share of rows predicted right.
+    """
+    X = X - X.mean(axis=0)  # a shift changes no prediction and keeps the variances below exact in float64
+    n, d = X.shape
+    _, c = np.unique(y, return_inverse=True)
+    n_classes, n_folds = c.max() + 1, fold.max() + 1
+    cell = fold * n_classes + c
+    n_test = np.bincount(cell, minlength=n_folds * n_classes).reshape(n_folds, n_classes)
+    n_train = np.bincount(c, minlength=n_classes) - n_test  # (k, C)
+    log_prior = np.log(n_train / n_train.sum(axis=1, keepdims=True))  # (k, C)
+    by_fold = np.argsort(fold, kind="stable")
+    bounds = np.searchsorted(fold[by_fold], np.arange(n_folds + 1))
+    order = np.argsort(cell, kind="stable")
+    present = np.flatnonzero(n_test.ravel())
+    starts = np.searchsorted(cell[order], present)
+    accuracy = []
+    chunk = max(1, 4_000_000 // (n * n_classes * d))  # permutations per array pass: about 32 MB
+    for at in range(0, len(perms), chunk):
+        Xp = X[perms[at:at + chunk]]  # (p, n, d)
+        p = len(Xp)
+        test = np.zeros((p, n_folds * n_classes, 2, d))
+        test[:, present, 0] = np.add.reduceat(Xp[:, order], starts, axis=1)
+        test[:, present, 1] = np.add.reduceat(Xp[:, order] ** 2, starts, axis=1)
+        test = test.reshape(p, n_folds, n_classes, 2, d)
+        train = test.sum(axis=1, keepdims=True) - test  # (p, k, C, 2, d): sums over each fold's training rows
+        mean = train[..., 0, :] / n_train[..., None]
+        var = train[..., 1, :] / n_train[..., None] - mean ** 2
+        pooled = train.sum(axis=2) / n_train.sum(axis=1)[None, :, None, None]  # (p, k, 2, d)
+        var += var_smoothing * (pooled[..., 1, :] - pooled[..., 0, :] ** 2).max(axis=-1)[..., None, None]
+        # sum over features of (x - mean)^2 / var, expanded into two matrix products per fold
+        w = 1.0 / var
+        const = log_prior - 0.5 * (np.log(2 * np.pi * var).sum(-1) + (mean ** 2 * w).sum(-1))  # (p, k, C)
+        right = np.zeros(p)
+        for j in range(n_folds):
+            rows = by_fold[bounds[j]:bounds[j + 1]]
+            x = Xp[:, rows]  # (p, n_j, d)
+            jll = const[:, j, None] - 0.5 * (x ** 2 @ w[:, j].swapaxes(1, 2)) + x @ (mean * w)[:, j].swapaxes(1, 2)
+            right += (jll.argmax(-1) == c[rows]).sum(axis=1)
+        accuracy.append(right / n)
+    return np.concatenate(accuracy)
 
 
 def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
-                       n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None) -> dict[str, Any]:
+                       n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None,
+                       per_key_cv: str = "kfold", n_permutations: int = 0) -> dict[str, Any]:
     """Cross-validate one condition on prepared examples (see :func:`sequence_examples`).
+
+    Parameters
+    ----------
+    per_key_cv : {"kfold", "loo"}
+        See :func:`condition_splits`.
+    n_permutations : int, default 0
+        For a per-key condition under the stratified scheme, the size of the
+        label-permutation null: the same study with the grounds shuffled
+        within each key, this many times (GaussianNB only). Its 95% band of
+        the mean and of the best key, and one-sided p-values
+        (1 + #null >= observed) / (1 + n_permutations), are in the row.
 
     Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
     bookkeeping (cv, cv_groups, seed) filled by the caller.
@@ -349,36 +482,68 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
     base = GaussianNB() if estimator is None else estimator
     features = [c for c in examples.columns if c.split("@")[0] in FEATURE_NAMES]
     y = examples[condition.target].astype(str).to_numpy()
-    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed)
-    row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits}
+    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed,
+                                    per_key_cv=per_key_cv)
+    reflex = examples["reflex"].to_numpy(bool) if "reflex" in examples.columns else np.zeros(len(y), dtype=bool)
+    row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits, "folds": str(n_splits),
+                           "n_permutations": 0, **dict.fromkeys(("null_mean_low", "null_mean_high", "null_best_low",
+                                                                 "null_best_high", "p_mean", "p_best"), np.nan)}
     if not condition.per_key:
         scores = cross_validate(clone(base), examples[features].to_numpy(np.float64), y, cv=splits,
                                 scoring="accuracy", n_jobs=n_jobs)["test_score"]
-        row.update(accuracy_mean=float(scores.mean()), accuracy_std=float(scores.std()), spread_over="folds",
-                   fold_accuracy_std=float(scores.std()), n_groups=1, n_skipped=0, best_group="all",
-                   best_accuracy=float(scores.mean()), best_n_examples=len(y), chance=_majority_share(y),
-                   n_examples=len(y))
+        row.update(accuracy_mean=float(scores.mean()), accuracy_weighted=float(scores.mean()), accuracy_std=float(
+                   scores.std()), spread_over="folds", fold_accuracy_std=float(scores.std()), n_groups=1, n_skipped=0,
+                   best_group="all", best_accuracy=float(scores.mean()), best_n_examples=len(y),
+                   chance=_majority_share(y), n_examples=len(y), n_reflex_examples=int(reflex.sum()),
+                   best_n_reflex=int(reflex.sum()))
         return row
 
+    if scheme == "stratified":
+        row["folds"] = "loo per key" if per_key_cv == "loo" else f"min({n_splits}, smallest ground count) per key"
     n_keys = examples["key"].nunique()
     n_kept = examples.loc[keep, "key"].nunique()
     row.update(n_groups=n_kept, n_skipped=n_keys - n_kept)
     if not n_kept:
-        row.update(accuracy_mean=np.nan, accuracy_std=np.nan, spread_over="groups", fold_accuracy_std=np.nan,
-                   best_group="", best_accuracy=np.nan, best_n_examples=0, chance=np.nan, n_examples=0)
+        row.update(accuracy_mean=np.nan, accuracy_weighted=np.nan, accuracy_std=np.nan, spread_over="groups",
+                   fold_accuracy_std=np.nan, best_group="", best_accuracy=np.nan, best_n_examples=0, chance=np.nan,
+                   n_examples=0, n_reflex_examples=0, best_n_reflex=0)
         return row
     X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
-    yk, keys = y[keep], X["key"].to_numpy()
+    yk, keys, reflex = y[keep], X["key"].to_numpy(), reflex[keep]
     pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, yk, cv=splits, n_jobs=n_jobs)
     correct = pd.Series(pred == yk)
     per_key = correct.groupby(keys).agg(["mean", "size"])
     chance = pd.Series(yk).groupby(keys).agg(_majority_share)
     fold_scores = np.array([correct.iloc[test].mean() for _, test in splits])
     best = per_key.sort_values(["mean", "size"], ascending=False).index[0]
-    row.update(accuracy_mean=float(per_key["mean"].mean()), accuracy_std=float(per_key["mean"].std(ddof=0)),
-               spread_over="groups", fold_accuracy_std=float(fold_scores.std()), best_group=str(best),
+    row.update(accuracy_mean=float(per_key["mean"].mean()), accuracy_weighted=float(correct.mean()),
+               accuracy_std=float(per_key["mean"].std(ddof=0)), spread_over="groups",
+               fold_accuracy_std=float(fold_scores.std()), best_group=str(best),
                best_accuracy=float(per_key.loc[best, "mean"]), best_n_examples=int(per_key.loc[best, "size"]),
-               chance=float(chance.mean()), n_examples=int(keep.sum()))
+               chance=float(chance.mean()), n_examples=int(keep.sum()), n_reflex_examples=int(reflex.sum()),
+               best_n_reflex=int(reflex[keys == best].sum()))
+    if scheme == "stratified" and n_permutations > 0:
+        if type(base) is not GaussianNB or base.priors is not None:
+            raise StudyError(None, "the permutation null is computed for GaussianNB without fixed priors only; "
+                                   "pass n_permutations=0 for another estimator")
+        fold = np.empty(len(yk), dtype=np.int64)
+        for j, (_, test) in enumerate(splits):
+            fold[test] = j
+        values = X[features].to_numpy(np.float64)
+        null = np.empty((len(per_key), n_permutations))  # per key (in per_key's order) x permutation
+        for i, rows in enumerate(pd.Series(np.arange(len(yk))).groupby(keys)):
+            rows = rows[1].to_numpy()
+            rng = np.random.default_rng([seed, i])
+            perms = rng.permuted(np.tile(np.arange(len(rows)), (n_permutations, 1)), axis=1)
+            null[i] = _gaussian_nb_null(values[rows], yk[rows], fold[rows], perms, base.var_smoothing)
+        null_mean, null_best = null.mean(axis=0), null.max(axis=0)
+        row.update(n_permutations=n_permutations,
+                   null_mean_low=float(np.quantile(null_mean, 0.025)),
+                   null_mean_high=float(np.quantile(null_mean, 0.975)),
+                   null_best_low=float(np.quantile(null_best, 0.025)),
+                   null_best_high=float(np.quantile(null_best, 0.975)),
+                   p_mean=float((1 + (null_mean >= row["accuracy_mean"]).sum()) / (1 + n_permutations)),
+                   p_best=float((1 + (null_best >= row["best_accuracy"]).sum()) / (1 + n_permutations)))
     return row
 
 
@@ -386,6 +551,7 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
                          block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
+                         per_key_cv: str = "kfold", n_permutations: int = 200,
                          progress: bool = False, n_jobs: int | None = None) -> pd.DataFrame:
     """Run the paper's classification study on a dataset.
 
@@ -406,6 +572,14 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         (:func:`analyses.esmc_discrimination.esmc_ground_discrimination`,
         beyond the paper) for sequences of these lengths, as rows
         ``ground|esmc-likelihood L``; empty for none.
+    per_key_cv : {"kfold", "loo"}, default "kfold"
+        How the stratified scheme folds each gait (sequence) of a per-key
+        condition: k = min(``n_splits``, its smallest per-ground count), or
+        leave-one-out (:func:`condition_splits`).
+    n_permutations : int, default 200
+        Size of the label-permutation null of the stratified per-key
+        conditions (:func:`evaluate_condition`); 200 puts the 95% band's ends
+        at the 5th and 195th of the sorted null values. 0 for none.
     progress : bool
         Show a progress bar (on a terminal).
     n_jobs : int, optional
@@ -434,6 +608,8 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         raise StudyError(None, f"unknown condition(s) {unknown}: choose from {', '.join(CONDITION_NAMES)}")
     if n_splits < 2:
         raise StudyError(None, f"n_splits must be at least 2, got {n_splits}")
+    if n_permutations < 0:
+        raise StudyError(None, f"n_permutations must be at least 0, got {n_permutations}")
     path = None if isinstance(data, pd.DataFrame) else getattr(data, "path", data)
     feats = _as_features(data)
     if feats.empty:
@@ -477,7 +653,8 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
                 examples = cache[condition.n_epochs]
                 groups, described = _cv_groups(examples, scheme, n_splits, block_epochs, runs_per_ground)
                 row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits,
-                                         seed=seed, n_jobs=n_jobs)
+                                         seed=seed, n_jobs=n_jobs, per_key_cv=per_key_cv,
+                                         n_permutations=n_permutations)
                 row.update(condition=condition.name, target=condition.target, cv=scheme, cv_groups=described,
                            seed=seed)
                 rows.append(row)
@@ -490,10 +667,12 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
             for r in found.itertuples():
                 rows.append({"condition": r.condition, "target": "ground", "cv": "grouped",
                              "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
-                             "accuracy_mean": r.accuracy_mean, "accuracy_std": r.accuracy_std, "spread_over": "folds",
-                             "fold_accuracy_std": r.accuracy_std, "n_groups": 1, "n_skipped": 0, "best_group": "all",
-                             "best_accuracy": r.accuracy_mean, "best_n_examples": r.n_examples, "chance": r.chance,
-                             "n_examples": r.n_examples, "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed})
+                             "folds": str(n_splits), "accuracy_mean": r.accuracy_mean,
+                             "accuracy_weighted": r.accuracy_mean, "accuracy_std": r.accuracy_std,
+                             "spread_over": "folds", "fold_accuracy_std": r.accuracy_std, "n_groups": 1,
+                             "n_skipped": 0, "best_group": "all", "best_accuracy": r.accuracy_mean,
+                             "best_n_examples": r.n_examples, "chance": r.chance, "n_examples": r.n_examples,
+                             "n_permutations": 0, "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed})
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
@@ -514,7 +693,8 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     cv : {"stratified", "grouped", "both"}, default "stratified"
     **study
         Passed to :func:`classification_study` (``n_splits``, ``seed`` of the
-        folds, ``block_epochs``, ...); the eSMC-likelihood rows are left out.
+        folds, ``block_epochs``, ...); the eSMC-likelihood rows and the
+        permutation null are left out.
 
     Returns
     -------
@@ -538,7 +718,7 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     if len(seeds) < 2:
         raise StudyError(dataset.path, f"the spread over collections needs random-gait runs of at least two seeds, "
                                        f"found {len(seeds)}; collect more with puppy collect sim --seed S")
-    study = {**study, "esmc_lengths": ()}
+    study = {**study, "esmc_lengths": (), "n_permutations": 0}
     rows = []
     for seed in seeds:
         ids = list(table.loc[table["seed"] == seed, "run_id"])
@@ -636,6 +816,7 @@ def gait_diagnostics(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *, n
             "mirrors_merged": merged}
 
 
-__all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "PerKeyClassifier", "RESULT_COLUMNS",
+__all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "MIN_PER_GROUND", "PER_KEY_CV",
+           "PerKeyClassifier", "RESULT_COLUMNS",
            "StudyError", "classification_study", "condition_splits", "confusion_matrices", "evaluate_condition",
            "gait_diagnostics", "mirror_pairs", "sequence_examples"]

@@ -29,7 +29,14 @@ def register(subparsers) -> None:
     p.add_argument("--folds", type=int, default=10, metavar="K", help="number of folds (default 10)")
     p.add_argument("--block-epochs", type=int, default=60, metavar="N",
                    help="epochs per time block for grouped folds (default 60, i.e. 2 min)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fold shuffling (default 0)")
+    p.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the fold shuffling and of the permutations (default 0)")
+    p.add_argument("--per-key-cv", choices=("kfold", "loo"), default="kfold",
+                   help="stratified folds of each gait (sequence): k = min(K, its smallest per-ground count), "
+                        "the default, or leave-one-out (minutes at paper scale)")
+    p.add_argument("--permutations", type=int, default=200, metavar="N",
+                   help="label permutations for the chance band of the gait (sequence) conditions, stratified "
+                        "folds (default 200; 0 for none)")
     p.add_argument("--jobs", type=int, default=1, metavar="J", help="folds evaluated in parallel (default 1)")
     p.add_argument("--backend", choices=("local", "dask"), default="local",
                    help="local processes (default) or a Dask cluster for the folds (docs/cluster.md)")
@@ -85,6 +92,8 @@ def cmd_classify(args: argparse.Namespace) -> int:
         raise AnalysisError(args.out, "is a file; --out names a folder")
     if args.jobs < 1:
         raise AnalysisError(None, f"--jobs must be at least 1, got {args.jobs}")
+    if args.permutations < 0:
+        raise AnalysisError(None, f"--permutations must be at least 0, got {args.permutations}")
     if args.address is not None and args.backend != "dask":
         raise AnalysisError(None, "--address names a Dask scheduler: use it with --backend dask")
     dataset = Dataset(args.dataset)
@@ -95,7 +104,8 @@ def cmd_classify(args: argparse.Namespace) -> int:
     try:
         with joblib_backend(args.backend, workers=args.jobs, address=args.address) as n_jobs:
             results = classification_study(features, args.cv, n_splits=args.folds, seed=args.seed,
-                                           block_epochs=args.block_epochs, progress=True,
+                                           block_epochs=args.block_epochs, per_key_cv=args.per_key_cv,
+                                           n_permutations=args.permutations, progress=True,
                                            n_jobs=None if n_jobs == 1 else n_jobs)
         diagnostics = gait_diagnostics(features, n_splits=args.folds, seed=args.seed)
     except StudyError as err:  # about the chosen runs' epochs, i.e. the dataset
@@ -124,8 +134,11 @@ def cmd_classify(args: argparse.Namespace) -> int:
         best = "" if r.best_group == "all" else \
             f", best {r.best_group} {100 * r.best_accuracy:.1f}% (n={r.best_n_examples})"
         groups = "" if r.best_group == "all" else f", {r.n_groups} groups used, {r.n_skipped} skipped"
+        null = "" if not r.n_permutations else \
+            (f"; shuffled grounds, 95%: mean {100 * r.null_mean_low:.1f}-{100 * r.null_mean_high:.1f}, "
+             f"best {100 * r.null_best_low:.1f}-{100 * r.null_best_high:.1f}")
         print(f"{r.cv:>10}  {r.condition:<26} {100 * r.accuracy_mean:5.1f}% +- {100 * r.accuracy_std:4.1f} "
-              f"(chance {100 * r.chance:.1f}%{groups}{best})")
+              f"(chance {100 * r.chance:.1f}%{groups}{best}{null})")
     print(f"diagnostics (not in the paper): gait|sensors {100 * diagnostics['accuracy']:.1f}%; within one ground: "
           + ", ".join(f"{r.ground} {100 * r.accuracy:.1f}%" for r in diagnostics["per_ground"].itertuples())
           + "".join(f"; {pair} merged {100 * acc:.1f}%" for pair, acc in diagnostics["mirrors_merged"].items()))

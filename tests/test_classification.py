@@ -13,6 +13,7 @@ from analyses.classification import (
     CONDITIONS,
     PerKeyClassifier,
     StudyError,
+    _gaussian_nb_null,
     classification_study,
     condition_splits,
     gait_diagnostics,
@@ -160,13 +161,101 @@ def test_the_ground_shows_given_the_gait_where_pooled_gaits_hide_it(cv):
 
 def test_sequences_too_few_for_the_folds_are_skipped_and_counted():
     feats = synthetic_features(500, gaits=("crawl", "walk", "pace"), gait_p=(0.6, 0.36, 0.04), seed=7)
-    result = classification_study(feats, "stratified", conditions=["ground|sensors+gait3"], n_splits=5).iloc[0]
     examples = sequence_examples(feats, 3)
     counts = examples.groupby(["key", "ground"]).size().unstack(fill_value=0)
-    enough = (counts >= 5).all(axis=1)
-    assert result["n_groups"] == enough.sum() and result["n_skipped"] == (~enough).sum() > 0
-    best = examples[examples["key"] == result["best_group"]]
-    assert result["best_n_examples"] == len(best)
+    for cv, needed in (("stratified", 2), ("grouped", 5)):  # grouped: 5 time blocks of 20 on every ground
+        result = classification_study(feats, cv, conditions=["ground|sensors+gait3"], n_splits=5, block_epochs=20,
+                                      n_permutations=0).iloc[0]
+        if cv == "stratified":
+            enough = (counts >= needed).all(axis=1)
+            assert result["n_groups"] == enough.sum() and result["n_skipped"] == (~enough).sum() > 0
+            best = examples[examples["key"] == result["best_group"]]
+            assert result["best_n_examples"] == len(best)
+        else:
+            assert 0 < result["n_groups"] < enough.sum()
+
+
+def test_each_key_is_folded_at_its_own_sample_size():
+    examples = pd.DataFrame({"key": ["a"] * 40 + ["b"] * 6 + ["c"] * 5,
+                             "ground": ["foil", "rubber"] * 20 + ["foil", "rubber"] * 3 + ["foil"] * 4 + ["rubber"]})
+    condition = BY_NAME["ground|sensors+gait"]
+    keep, splits = condition_splits(examples, condition, scheme="stratified", groups=np.arange(len(examples)),
+                                    n_splits=10)
+    assert keep.tolist() == [True] * 46 + [False] * 5  # c has one rubber example: skipped
+    kept = examples[keep].reset_index(drop=True)
+    tests = np.concatenate([test for _, test in splits])
+    assert sorted(tests) == list(range(46))  # every kept example is tested once
+    folds_of = {key: sum(1 for _, test in splits if (kept.loc[test, "key"] == key).any()) for key in "ab"}
+    assert folds_of == {"a": 10, "b": 3}  # min(10, the smallest per-ground count)
+    for train, test in splits:
+        # a fold trains on the other examples of the keys it tests, every ground present
+        assert set(kept.loc[train, "key"]) == set(kept.loc[test, "key"])
+        for key in set(kept.loc[test, "key"]):
+            assert set(kept.loc[train][kept.loc[train, "key"] == key]["ground"]) == {"foil", "rubber"}
+    _, loo = condition_splits(examples, condition, scheme="stratified", groups=np.arange(len(examples)),
+                              per_key_cv="loo")
+    assert len(loo) == 40 and all(len(test) <= 2 for _, test in loo)
+
+
+@pytest.mark.parametrize("n_classes, n_folds", [(2, 2), (4, 5), (3, 12)])
+def test_the_permutation_null_is_gaussian_nb_refitted_on_permuted_rows(n_classes, n_folds):
+    rng = np.random.default_rng(n_classes)
+    n = 12 * n_folds
+    y = np.repeat(np.array(["cardboard", "foil", "rubber", "styrofoam"][:n_classes]), n // n_classes)
+    X = rng.standard_normal((n, 6)) * [1, 2, 0.1, 5, 1, 1] + [0, 9.8, 40, 0, 0, 0]
+    X[:, 0] += (y == "foil") * 1.0
+    fold = np.empty(n, dtype=int)
+    for j, (_, test) in enumerate(StratifiedKFold(n_folds, shuffle=True, random_state=1).split(X, y)):
+        fold[test] = j
+    perms = np.vstack([np.arange(n), *(rng.permutation(n) for _ in range(4))])
+    found = _gaussian_nb_null(X, y, fold, perms, 1e-9)
+    for perm, accuracy in zip(perms, found):
+        pred = cross_val_predict(GaussianNB(), X[perm], y, cv=[(np.flatnonzero(fold != j), np.flatnonzero(fold == j))
+                                                               for j in range(n_folds)])
+        assert accuracy == pytest.approx((pred == y).mean(), abs=1e-12)
+
+
+def _ground_blind(feats, seed):
+    """The same table with every feature drawn afresh, independent of the ground."""
+    blind = feats.copy()
+    blind[list(FEATURE_NAMES)] = np.random.default_rng(seed).standard_normal((len(feats), len(FEATURE_NAMES)))
+    return blind
+
+
+def test_the_null_band_shows_what_the_best_of_many_small_classifiers_gives_by_chance():
+    feats = synthetic_features(400, grounds=("foil", "rubber", "styrofoam"), gaits=("crawl", "walk", "pace"),
+                               seed=9)
+    found = classification_study(feats, "stratified", conditions=["ground|sensors+gait", "ground|sensors+gait3"],
+                                 n_splits=5, n_permutations=100).set_index("condition")
+    single, triple = found.loc["ground|sensors+gait"], found.loc["ground|sensors+gait3"]
+    assert single["accuracy_mean"] > single["null_mean_high"] and single["p_mean"] == pytest.approx(1 / 101)
+    # 27 small triples: the best of them is well above the mean by chance alone
+    assert triple["n_groups"] > 20 and triple["null_best_low"] > triple["null_mean_high"] + 0.1
+    blind = []
+    for seed in range(4):
+        r = classification_study(_ground_blind(feats, seed), "stratified", conditions=["ground|sensors+gait3"],
+                                 n_splits=5, n_permutations=100, seed=seed).iloc[0]
+        blind.append(r)
+    # without ground information the observed figures fall inside their null, not above it
+    assert sum(r["null_mean_low"] <= r["accuracy_mean"] <= r["null_mean_high"] for r in blind) >= 3
+    assert sum(r["p_best"] > 0.05 for r in blind) >= 3
+
+
+def test_the_weighted_mean_and_the_reflex_counts():
+    feats = synthetic_features(300, gaits=("crawl", "walk", "pace"), gait_p=(0.6, 0.3, 0.1), seed=10)
+    feats["reflex"] = np.random.default_rng(1).random(len(feats)) < 0.05
+    row = classification_study(feats, "stratified", conditions=["ground|sensors+gait2"], n_splits=5,
+                               n_permutations=0).iloc[0]
+    examples = sequence_examples(feats, 2)
+    by_epoch = feats.set_index(["run_id", "epoch"])["reflex"]
+    expected = [by_epoch[(r, e)] or by_epoch[(r, e + 1)] for r, e in zip(examples["run_id"], examples["epoch"])]
+    assert examples["reflex"].tolist() == expected
+    counts = examples.groupby(["key", "ground"]).size().unstack(fill_value=0)
+    used = examples[examples["key"].isin(counts.index[(counts >= 2).all(axis=1)])]
+    assert row["n_examples"] == len(used) and row["n_reflex_examples"] == used["reflex"].sum() > 0
+    assert row["best_n_reflex"] == used.loc[used["key"] == row["best_group"], "reflex"].sum()
+    # keys of unequal size: the example-weighted mean differs from the mean over keys
+    assert row["accuracy_weighted"] != pytest.approx(row["accuracy_mean"], abs=1e-3)
 
 
 def test_the_study_is_seeded():
