@@ -1,10 +1,14 @@
 """The adaptation study (the paper's Section 4.2 and Fig. 3): does the eSMC agent learn to walk better?
 
 For each ground, the value v and the gait-selection frequencies of the
-adaptive (eSMC) agent's run over its epochs, smoothed as in the paper, beside
-a random-agent run of the same ground as the baseline; and the mean value
-over the first and the last ``window`` epochs of each with bootstrap 95%
-confidence intervals.
+adaptive (eSMC) agent's runs over their epochs, smoothed as in the paper,
+beside a random-agent run of the same ground as the baseline; and the mean
+value over the first and the last ``window`` epochs of each with bootstrap
+95% confidence intervals. The eSMC runs are told apart by the reading of the
+action selection they ran (:data:`puppy_data.esmc.SELECTIONS`), each an
+*arm* of the study (:func:`run_arm`), so that both readings are reported
+beside random; for each, also the share of decisions whose chosen action
+had a random value.
 
 Choices the paper leaves open, as made here:
 
@@ -42,7 +46,9 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
+from puppy_data.esmc_agent import DEFAULT_SELECTION
 from puppy_data.schema import EventKind
+from puppy_data.value import ValueFunction
 
 #: The paper's smoothing window and comparison window, epochs.
 PAPER_SPAN = 5000
@@ -140,28 +146,59 @@ def scaled_block(block: int, n: int, reference: int = PAPER_SPAN) -> int:
     return max(1, int(round(block * (n / reference) ** (1 / 3))))
 
 
-def agent_choices(dataset: Dataset, run_id: str, epochs: pd.DataFrame) -> pd.Series:
-    """The gait the agent chose for each epoch (``epochs`` of one run): the reflex's override undone."""
-    run = dataset.read_run(run_id)
-    overridden = {e.epoch: e.info.get("agent_gait") for e in run.events
+def agent_choices(dataset: Dataset, run_id: str, epochs: pd.DataFrame, events=None) -> pd.Series:
+    """The gait the agent chose for each epoch (``epochs`` of one run): the reflex's override undone.
+
+    ``events``: the run's events, if already read."""
+    events = dataset.read_run(run_id).events if events is None else events
+    overridden = {e.epoch: e.info.get("agent_gait") for e in events
                   if e.kind is EventKind.REFLEX and e.info.get("agent_gait")}
     return pd.Series([overridden.get(int(k), g) for k, g in zip(epochs["epoch"], epochs["gait"])],
                      index=epochs.index, name="chosen")
+
+
+def random_valued(epochs: pd.DataFrame, events) -> tuple[np.ndarray, np.ndarray]:
+    """For each epoch, how the agent's value-based decision that chose its gait stood.
+
+    From the DECISION event at the end of the epoch before (the first
+    epoch's gait has none). Returns two float arrays of shape (n_epochs,):
+    1.0 where the chosen action's expected value was a random one, else 0.0;
+    and how many of the actions had random values. NaN where there is no
+    value-based decision: the first epoch, calibration, a random agent.
+    """
+    decisions = {e.epoch: e.info for e in events if e.kind is EventKind.DECISION}
+    chosen = np.full(len(epochs), np.nan)
+    count = np.full(len(epochs), np.nan)
+    for i, k in enumerate(epochs["epoch"].to_numpy()):
+        info = decisions.get(int(k) - 1)
+        sources = info.get("source", {}) if info else {}
+        if not sources or "calibrating" in sources.values():
+            continue
+        chosen[i] = float(sources.get(info["gait"]) == "random")
+        count[i] = float(sum(v == "random" for v in sources.values()))
+    return chosen, count
 
 
 def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = PAPER_SPAN) -> pd.DataFrame:
     """One run's smoothed curves: per epoch the raw and smoothed value and each gait's smoothed frequency.
 
     Columns: ``epoch``, ``value`` (NaN for discarded epochs), ``chosen``,
-    ``value_smooth``, and ``freq_<gait>`` for each gait in ``gaits``.
+    ``value_smooth``, ``freq_<gait>`` for each gait in ``gaits``, and for
+    an agent that logs its decisions ``random_valued`` / ``n_random_valued``
+    (:func:`random_valued`) and ``random_valued_smooth``, the smoothed
+    share of decisions whose chosen action had a random value (all NaN for
+    a random agent).
     """
     epochs = dataset.epochs(run=run_id).sort_values("epoch").reset_index(drop=True)
-    chosen = agent_choices(dataset, run_id, epochs)
+    events = dataset.read_run(run_id).events
+    chosen = agent_choices(dataset, run_id, epochs, events)
     keep = ~epochs["discarded"].to_numpy()
     value = np.where(keep, epochs["value"].to_numpy(np.float64), np.nan)
     span = min(span, len(epochs))  # a longer window than the run would fit one quadratic to all of it
+    by_random, n_random = random_valued(epochs, events)
     out = {"epoch": epochs["epoch"].to_numpy(), "value": value, "chosen": chosen.to_numpy(),
-           "value_smooth": loess(value, span)}
+           "value_smooth": loess(value, span), "random_valued": by_random, "n_random_valued": n_random,
+           "random_valued_smooth": np.clip(loess(by_random, span), 0.0, 1.0)}
     for gait in gaits:
         indicator = np.where(keep, (chosen == gait).to_numpy(np.float64), np.nan)
         # a share of choices: a local quadratic can overshoot where it turns, a share cannot
@@ -185,17 +222,44 @@ def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int
     freq = last.loc[last["value"].notna(), "chosen"].value_counts(normalize=True)
     out["last_gait_frequencies"] = {g: round(float(f), 4) for g, f in freq.items()}
     out["most_selected_gaits"] = list(freq.index[:3])
+    if "random_valued" in curves and curves["random_valued"].notna().any():
+        for name, part in (("first", curves.iloc[:w]), ("last", curves.iloc[n - w:])):
+            out[f"{name}_random_valued_share"] = float(part["random_valued"].mean())
+            out[f"{name}_random_valued_actions"] = float(part["n_random_valued"].mean())
     return out
 
 
-def _runs_by_agent(dataset: Dataset) -> dict[str, dict[str, str]]:
-    """Per ground, per agent, the longest simulated run (ties: the first run id)."""
+def run_arm(parameters: dict[str, Any]) -> str:
+    """The study arm of a run, from its parameters: ``random``, or ``esmc:<selection>`` for an eSMC run
+    (``:rv<low>_<high>`` appended when its random values had another range than the value function's).
+
+    An eSMC run that does not name its selection ran ``per-action``, the only reading before there were two.
+    """
+    agent = parameters.get("agent")
+    if agent != "esmc":
+        return str(agent)
+    learner = parameters.get("learner", {})
+    arm = f"esmc:{learner.get('selection', 'per-action')}"
+    value_range = learner.get("value_range")
+    if value_range is not None and tuple(value_range) != ValueFunction().bounds:
+        arm += ":rv{:g}_{:g}".format(*value_range)
+    return arm
+
+
+def _arm_order(arm: str) -> tuple:
+    """eSMC arms first, the default reading before the other, then random."""
+    return (arm == "random", arm != f"esmc:{DEFAULT_SELECTION}", arm)
+
+
+def _runs_by_arm(dataset: Dataset) -> dict[str, dict[str, str]]:
+    """Per ground, per arm (:func:`run_arm`), the longest simulated run (ties: the first run id)."""
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
     chosen: dict[str, dict[str, str]] = {}
     for r in runs.itertuples():
         if r.agent in ("esmc", "random"):
-            chosen.setdefault(r.ground, {}).setdefault(r.agent, r.run_id)
-    return dict(sorted(chosen.items()))
+            arm = run_arm(dataset.run_meta(r.run_id).parameters)
+            chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
+    return {g: dict(sorted(by.items(), key=lambda item: _arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
 
 def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
@@ -205,19 +269,20 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     Returns
     -------
     summary : dict
-        Per ground: the run ids used, per agent :func:`window_summary`, and
-        whether the eSMC agent's last-window mean lies above the random
-        agent's with non-overlapping 95% intervals.
+        Per ground: the run ids used per arm (:func:`run_arm`), per arm
+        :func:`window_summary`, and ``above_random``: per eSMC arm, whether
+        its last-window mean lies above the random agent's with
+        non-overlapping 95% intervals.
     curves : dict
-        Per ground, per agent, :func:`run_curves`.
+        Per ground, per arm, :func:`run_curves`.
 
     Raises
     ------
     DatasetError
         If the dataset holds no eSMC run.
     """
-    runs = _runs_by_agent(dataset)
-    grounds = [g for g, by in runs.items() if "esmc" in by]
+    runs = _runs_by_arm(dataset)
+    grounds = [g for g, by in runs.items() if any(arm.startswith("esmc") for arm in by)]
     if not grounds:
         raise DatasetError(dataset.path, "no eSMC run in the dataset: collect one with "
                                          "'puppy collect sim --agent esmc ...'")
@@ -230,17 +295,18 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     for ground in grounds:
         entry: dict[str, Any] = {"runs": runs[ground]}
         curves[ground] = {}
-        for agent, run_id in runs[ground].items():
+        for arm, run_id in runs[ground].items():
             c = run_curves(dataset, run_id, gaits, span=span)
-            curves[ground][agent] = c
-            entry[agent] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
-                            "span_epochs": min(span, len(c))}
+            curves[ground][arm] = c
+            entry[arm] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
+                          "span_epochs": min(span, len(c))}
         if "random" in entry:
-            e, r = entry["esmc"], entry["random"]
-            entry["esmc_above_random"] = bool(e["last_ci95"][0] > r["last_ci95"][1])
+            high = entry["random"]["last_ci95"][1]
+            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > high) for arm in runs[ground]
+                                     if arm.startswith("esmc")}
         summary["grounds"][ground] = entry
     return summary, curves
 
 
-__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "block_bootstrap_ci", "loess", "run_curves",
-           "scaled_block", "window_summary"]
+__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "block_bootstrap_ci", "loess", "random_valued",
+           "run_arm", "run_curves", "scaled_block", "window_summary"]

@@ -205,7 +205,7 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
 
     from .adaptation import adaptation_study
-    from .figures import plot_fig3
+    from .figures import plot_fig3, plot_random_valued
 
     for name in ("span", "window", "block", "bootstrap"):
         if getattr(args, name) < 1:
@@ -219,23 +219,24 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
         plot_fig3(summary, curves, args.out / "fig3.png")
+        plot_random_valued(summary, curves, args.out / "random_valued.png")
     except OSError as err:
         raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
     for ground, entry in summary["grounds"].items():
-        for agent in ("esmc", "random"):
-            if agent not in entry:
-                continue
-            s = entry[agent]
+        for arm, run_id in entry["runs"].items():
+            s = entry[arm]
             if s["span_epochs"] < args.span:
-                print(f"note: {entry['runs'][agent]} has {s['n_epochs']} epochs, fewer than --span {args.span}: "
+                print(f"note: {run_id} has {s['n_epochs']} epochs, fewer than --span {args.span}: "
                       "smoothed over the whole run", file=sys.stderr)
-            print(f"{ground:>10} {agent:>6}: {s['n_epochs']:6d} epochs, value first {s['first_mean_value']:.3f} "
+            share = "" if "last_random_valued_share" not in s else \
+                f"; chosen action random-valued in {100 * s['last_random_valued_share']:.0f}% of the last window"
+            print(f"{ground:>10} {arm:>16}: {s['n_epochs']:6d} epochs, value first {s['first_mean_value']:.3f} "
                   f"[{s['first_ci95'][0]:.3f}, {s['first_ci95'][1]:.3f}], last {s['last_mean_value']:.3f} "
                   f"[{s['last_ci95'][0]:.3f}, {s['last_ci95'][1]:.3f}] (windows of {s['window_epochs']}); "
-                  f"most selected: {', '.join(s['most_selected_gaits'])}")
-        if "esmc_above_random" in entry:
-            print(f"{ground:>10}: eSMC above random in the last window: {'yes' if entry['esmc_above_random'] else 'NO'}")
-    print(f"{args.out}: adaptation.json, fig3.png")
+                  f"most selected: {', '.join(s['most_selected_gaits'])}{share}")
+        for arm, above in entry.get("above_random", {}).items():
+            print(f"{ground:>10}: {arm} above random in the last window: {'yes' if above else 'NO'}")
+    print(f"{args.out}: adaptation.json, fig3.png, random_valued.png")
     return 0
 
 

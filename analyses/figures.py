@@ -30,7 +30,9 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
 
     For each condition: our mean accuracy per CV scheme (error bar: the
     spread, across folds or across gaits/sequences), the paper's figure in
-    grey, a diamond at the best gait (sequence) and a tick at chance level.
+    grey, a diamond at the best gait (sequence) and a tick at chance level;
+    where the rows have a label-permutation null, its 95% ranges of the
+    mean (red) and of the best (black), drawn as thin ranges over the bar.
 
     Parameters
     ----------
@@ -72,6 +74,12 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
                 mean, spread, best, chance = r["accuracy_mean"], r["accuracy_std"], r["best_accuracy"], r["chance"]
                 if r["best_group"] == "all":
                     best = np.nan
+                for what, colour, label in (("mean", "crimson", "mean with shuffled grounds (95%)"),
+                                            ("best", "k", "best with shuffled grounds (95%)")):
+                    low, high = r.get(f"null_{what}_low", np.nan), r.get(f"null_{what}_high", np.nan)
+                    if np.isfinite(low) and np.isfinite(high):
+                        ax.plot([low, high], [y + height * 0.25] * 2, color=colour, lw=1.2, marker="|",
+                                markersize=7, label=once(label))
             err = spread if spread is not None and np.isfinite(spread) else 0.0
             if np.isfinite(mean):
                 ax.barh(y, mean, height=height * 0.9, color=_COLOURS[name],
@@ -90,21 +98,31 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     ax.set_xlabel("accuracy (mean; error bar: spread across folds or across gaits/sequences)")
     ax.set_title(title, fontsize=9)
     ax.grid(axis="x", alpha=0.3)
-    fig.legend(fontsize=7, loc="lower center", ncol=5, frameon=False)
-    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.legend(fontsize=7, loc="lower center", ncol=4, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
+def _esmc_arms(curves: dict) -> list[str]:
+    """The eSMC arms of the study's curves, in the study's order (the default reading first)."""
+    arms: list[str] = []
+    for by in curves.values():
+        arms += [arm for arm in by if arm.startswith("esmc") and arm not in arms]
+    return arms
+
+
 def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
               title: str = "Value and gait selection over time (cf. the paper's Fig. 3, simulator)") -> None:
-    """One panel per ground: smoothed gait-selection frequencies above the abscissa, the smoothed value below.
+    """One panel per ground and eSMC arm: smoothed gait-selection frequencies above the abscissa, the value below.
 
     As the paper's Fig. 3: coloured frequency curves of the eSMC agent's
     choices, its value in black under the axis; here also the random agent's
-    value on the same ground (grey, dashed) as the baseline. The value axis
-    is clipped at the eSMC curve's level after its first smoothing window,
-    as the paper clips the initially low values.
+    value on the same ground (grey, dashed) as the baseline. A row per
+    ground, a column per reading of the action selection
+    (:func:`analyses.adaptation.run_arm`). The value axis is clipped at the
+    eSMC curve's level after its first smoothing window, as the paper clips
+    the initially low values.
 
     Parameters
     ----------
@@ -114,43 +132,76 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
         The PNG to write.
     """
     grounds = list(curves)
-    cols = 2 if len(grounds) > 1 else 1
-    rows = -(-len(grounds) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.2 * cols, 3.6 * rows), squeeze=False)
+    arms = _esmc_arms(curves)
+    fig, axes = plt.subplots(len(grounds), len(arms), figsize=(6.2 * len(arms), 3.4 * len(grounds)), squeeze=False)
     gaits = sorted({c.removeprefix("freq_") for by in curves.values() for df in by.values()
                     for c in df.columns if c.startswith("freq_")})
     colours = dict(zip(gaits, plt.get_cmap("tab10").colors))
     span = summary["parameters"]["span_epochs"]
-    for ax, ground in zip(axes.flat, grounds):
-        esmc = curves[ground]["esmc"]
-        x = esmc["epoch"].to_numpy()
-        for gait in gaits:
-            ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
-        ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
-        random = curves[ground].get("random")
-        if random is not None:
-            xr = random["epoch"].to_numpy()
-            ax.plot(xr, random["value_smooth"], color="0.5", lw=1.4, ls="--", label="value (random agent)")
-        ax.axhline(0, color="0.3", lw=0.6)
-        settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
-        low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
-        if random is not None and np.isfinite(random["value_smooth"]).any():
-            low = min(low, float(np.nanmin(random["value_smooth"])))
-        ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
-        ax.set_xlim(0, x.max() if len(x) else 1)
-        entry = summary["grounds"][ground]
-        ax.set_title(f"{ground}: last-window value {entry['esmc']['last_mean_value']:.3f} (eSMC)"
-                     + (f" vs {entry['random']['last_mean_value']:.3f} (random)" if "random" in entry else ""),
-                     fontsize=9)
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("selection frequency / value")
-    for ax in list(axes.flat)[len(grounds):]:
-        ax.axis("off")
+    for row, ground in zip(axes, grounds):
+        for ax, arm in zip(row, arms):
+            esmc = curves[ground].get(arm)
+            if esmc is None:
+                ax.axis("off")
+                continue
+            x = esmc["epoch"].to_numpy()
+            for gait in gaits:
+                ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
+            ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
+            random = curves[ground].get("random")
+            if random is not None:
+                ax.plot(random["epoch"].to_numpy(), random["value_smooth"], color="0.5", lw=1.4, ls="--",
+                        label="value (random agent)")
+            ax.axhline(0, color="0.3", lw=0.6)
+            settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
+            low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
+            if random is not None and np.isfinite(random["value_smooth"]).any():
+                low = min(low, float(np.nanmin(random["value_smooth"])))
+            ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
+            ax.set_xlim(0, x.max() if len(x) else 1)
+            entry = summary["grounds"][ground]
+            ax.set_title(f"{ground}, {arm.removeprefix('esmc:')}: last-window value "
+                         f"{entry[arm]['last_mean_value']:.3f}"
+                         + (f" (random {entry['random']['last_mean_value']:.3f})" if "random" in entry else ""),
+                         fontsize=9)
+            ax.set_xlabel("epoch")
+            ax.set_ylabel("selection frequency / value")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.96))
-    fig.savefig(path, dpi=120)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str], *,
+                       title: str = "Decisions whose chosen gait had a random value (companion of Fig. 3)") -> None:
+    """One panel per ground: for each eSMC arm, the smoothed share of its decisions whose chosen action's
+    expected value was a random one, over the epochs (calibration left out)."""
+    grounds = list(curves)
+    arms = _esmc_arms(curves)
+    cols = 2 if len(grounds) > 1 else 1
+    rows = -(-len(grounds) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 3.0 * rows), squeeze=False)
+    colours = dict(zip(arms, ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b")))
+    for ax, ground in zip(axes.flat, grounds):
+        for arm in arms:
+            c = curves[ground].get(arm)
+            if c is None or not c["random_valued"].notna().any():
+                continue
+            share = summary["grounds"][ground][arm].get("last_random_valued_share", np.nan)
+            ax.plot(c["epoch"], c["random_valued_smooth"], color=colours[arm], lw=1.5,
+                    label=f"{arm.removeprefix('esmc:')} (last window {100 * share:.0f}%)")
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("share of decisions")
+        ax.set_title(ground, fontsize=9)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(grounds):]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
@@ -232,4 +283,5 @@ def plot_trajectories(paths: dict[str, pd.DataFrame], arena_half_m: float, path:
     plt.close(fig)
 
 
-__all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_trajectories"]
+__all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_random_valued",
+           "plot_trajectories"]

@@ -31,10 +31,18 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
+from puppy_data.esmc import SELECTIONS
 
 from .adaptation import adaptation_study
 from .classification import classification_study, collection_spread, confusion_matrices, gait_diagnostics
-from .figures import plot_confusion, plot_feature_distributions, plot_fig2, plot_fig3, plot_trajectories
+from .figures import (
+    plot_confusion,
+    plot_feature_distributions,
+    plot_fig2,
+    plot_fig3,
+    plot_random_valued,
+    plot_trajectories,
+)
 from .paper_results import load_paper_preferences, load_paper_results
 from .report import image_tag, table_html, write_report
 from .sensor_stats import sensor_statistics
@@ -119,10 +127,12 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     for seed in range(s["seed"], s["seed"] + seeds):
         _puppy("collect", "sim", "--ground", "all", "--epochs", s["random_epochs"], "--seed", seed, "--jobs",
                s["jobs"], "--out", data, *quiet, progress=progress)
-    say(f"[2/4] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground")
-    _puppy("collect", "sim", "--ground", "all", "--agent", "esmc", "--epochs", s["esmc_epochs"],
-           "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs", s["jobs"], "--out", data,
-           *quiet, progress=progress)
+    say(f"[2/4] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground, for each reading of the action "
+        f"selection ({', '.join(SELECTIONS)})")
+    for selection in SELECTIONS:
+        _puppy("collect", "sim", "--ground", "all", "--agent", "esmc", "--selection", selection, "--epochs",
+               s["esmc_epochs"], "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs",
+               s["jobs"], "--out", data, *quiet, progress=progress)
     timings["collection (or reuse)"] = time.perf_counter() - t
 
     dataset = Dataset(data)
@@ -163,6 +173,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"])
     (out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
     plot_fig3(summary, curves, figures / "fig3.png")
+    plot_random_valued(summary, curves, figures / "random_valued.png")
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
     paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]
              if r not in extra}
@@ -181,6 +192,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          + _flags_html(dataset) + _run_versions_html(dataset)),
         ("Fig. 2: ground classification with action context", image_tag(figures / "fig2.png", "Fig. 2")
          + table_html(_classification_table(results))),
+        ("Gait (sequence) conditions against chance (not in the paper)", _sequence_null_html(results)),
         *([("Spread over collections (not in the paper)", spread_html)] if spread_html else []),
         ("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
         ("Diagnostics (not in the paper): the gait classes", _diagnostics_html(diagnostics)),
@@ -191,7 +203,11 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          + table_html(sensor_statistics(dataset, runs=random_ids).reset_index())),
         (f"Feature distributions per ground (gait {gait})", image_tag(figures / "features.png", "features")),
         ("Fig. 3: value and gait selection of the eSMC agent", image_tag(figures / "fig3.png", "Fig. 3")
-         + table_html(_adaptation_table(summary, load_paper_preferences()))),
+         + table_html(_adaptation_table(summary, load_paper_preferences()))
+         + "<p>Both readings of the paper's action selection (docs/esmc.md): <i>per-context</i>, the longest "
+           "matching context decides alone and its untried actions get random values; <i>per-action</i>, each "
+           "action takes its value from the longest context that tried it. How often the chosen gait had a "
+           "random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
         ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
          + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),
     ]
@@ -221,6 +237,30 @@ def _spread_html(spread: pd.DataFrame, seeds: int) -> str:
             "range. Per collection: <code>classification_seeds.csv</code>.</p>" + table_html(table))
 
 
+def _sequence_null_html(results: pd.DataFrame) -> str:
+    """The per-key conditions under stratified folds beside their label-permutation null, as a table (percent)."""
+    rows = results[(results["cv"] == "stratified") & results["condition"].str.startswith("ground|sensors+gait")]
+    table = pd.DataFrame({
+        "condition": rows["condition"], "folds": rows["folds"], "used": rows["n_groups"], "skipped": rows["n_skipped"],
+        "mean (%)": 100 * rows["accuracy_mean"], "weighted (%)": 100 * rows["accuracy_weighted"],
+        "null mean 95% (%)": [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows["null_mean_low"],
+                                                                              rows["null_mean_high"])],
+        "best": rows["best_group"], "best (%)": 100 * rows["best_accuracy"], "best n": rows["best_n_examples"],
+        "best n with reflex": rows["best_n_reflex"],
+        "null best 95% (%)": [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows["null_best_low"],
+                                                                              rows["null_best_high"])],
+        "p mean": rows["p_mean"], "p best": rows["p_best"],
+        "examples with reflex": rows["n_reflex_examples"], "examples": rows["n_examples"]})
+    n = int(rows["n_permutations"].max()) if len(rows) else 0
+    return ("<p>One classifier per gait (pair, triple), each folded at its own sample size (k = the smaller of "
+            "the folds and its smallest per-ground count; at least two examples per ground). <i>mean</i> is the "
+            "paper's average over gaits (sequences), <i>weighted</i> the average over examples. The null is the "
+            f"same study with the grounds shuffled within each gait (sequence), {n} times: the best of many small "
+            "classifiers is high by chance alone. p: the share of shuffles at least as high (one-sided, "
+            "1/(n+1) at least). Examples with reflex: sequences holding a wall-reflex epoch, whose gait the "
+            "reflex chose.</p>" + table_html(table, floatfmt="{:.3g}"))
+
+
 def _classification_table(results: pd.DataFrame) -> pd.DataFrame:
     table = results[["condition", "cv", "accuracy_mean", "accuracy_std", "best_group", "best_accuracy", "chance",
                      "n_examples", "paper_accuracy_mean", "paper_best_accuracy"]].copy()
@@ -233,19 +273,18 @@ def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     paper = preferences.set_index("ground")["gaits"].to_dict()
     rows = []
     for ground, entry in summary["grounds"].items():
-        for agent in ("esmc", "random"):
-            if agent not in entry:
-                continue
-            e = entry[agent]
-            rows.append({"ground": ground, "agent": agent, "epochs": e["n_epochs"], "window": e["window_epochs"],
+        above = entry.get("above_random", {})
+        for arm in entry["runs"]:
+            e = entry[arm]
+            rows.append({"ground": ground, "agent": arm, "epochs": e["n_epochs"], "window": e["window_epochs"],
                          "first mean value": e["first_mean_value"],
                          "first 95% CI": "[{:.3f}, {:.3f}]".format(*e["first_ci95"]),
                          "last mean value": e["last_mean_value"],
                          "last 95% CI": "[{:.3f}, {:.3f}]".format(*e["last_ci95"]),
                          "most selected (last window)": ", ".join(e["most_selected_gaits"]),
-                         "paper prefers": ", ".join(paper.get(ground, [])) if agent == "esmc" else "",
-                         "eSMC above random": ("yes" if entry.get("esmc_above_random") else "no")
-                         if agent == "esmc" and "esmc_above_random" in entry else ""})
+                         "chosen random-valued, last window": e.get("last_random_valued_share"),
+                         "paper prefers": ", ".join(paper.get(ground, [])) if arm != "random" else "",
+                         "above random": ("yes" if above[arm] else "no") if arm in above else ""})
     return pd.DataFrame(rows)
 
 
@@ -262,10 +301,9 @@ def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame
                          + ("" if isinstance(paper, float) and math.isnan(paper) else f" (paper {100 * paper:.1f}%)")
                          + "</li>")
     for ground, entry in summary["grounds"].items():
-        if "esmc_above_random" in entry:
-            ok = entry["esmc_above_random"]
-            lines.append(f"<li>{ground}: the eSMC agent's last-window value "
-                         f"{entry['esmc']['last_mean_value']:.3f} vs random {entry['random']['last_mean_value']:.3f}: "
+        for arm, ok in entry.get("above_random", {}).items():
+            lines.append(f"<li>{ground}: the eSMC agent's ({arm.removeprefix('esmc:')}) last-window value "
+                         f"{entry[arm]['last_mean_value']:.3f} vs random {entry['random']['last_mean_value']:.3f}: "
                          f"<span class=\"{'pass' if ok else 'fail'}\">{'above, intervals apart' if ok else 'not above'}"
                          "</span></li>")
     lines.append("</ul><p class=\"note\">Accuracies: naive Bayes, stratified 10-fold (the paper's scheme) unless "

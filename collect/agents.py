@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Protocol, Sequence
 
 import numpy as np
 
-from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, EsmcLearner
+from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
 from puppy_data.features import epoch_feature_vector
 from puppy_data.schema import EventKind
 from puppy_data.value import ValueFunction
@@ -101,16 +101,19 @@ class EsmcAgent:
         Seed of the learner's generator.
     value_function : ValueFunction, optional
         Default: the paper's.
-    calibration_epochs, max_history
+    calibration_epochs, max_history, selection
         Passed to the learner.
+    random_values : (float, float), optional
+        The learner's ``value_range``; default the value function's bounds.
     """
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
-                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4):
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4,
+                 selection: str = DEFAULT_SELECTION, random_values: tuple[float, float] | None = None):
         self.value_function = value_function or ValueFunction()
         self.learner = EsmcLearner(
-            gaits, seed=seed, max_history=max_history, value_range=self.value_function.bounds,
-            calibration_epochs=calibration_epochs)
+            gaits, seed=seed, max_history=max_history, calibration_epochs=calibration_epochs, selection=selection,
+            value_range=self.value_function.bounds if random_values is None else random_values)
         self._decision: dict | None = None
 
     def first_gait(self) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from puppy_data.errors import PuppyError
@@ -33,6 +34,13 @@ def register(subparsers) -> None:
     p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
                    help="eSMC agent: random-gait epochs before the feature thresholds are fixed and "
                         "learning starts (default 500)")
+    p.add_argument("--selection", choices=("per-context", "per-action"), default=None,
+                   help="eSMC agent: the reading of the paper's action selection (docs/esmc.md): the longest "
+                        "matching context decides alone (per-context, the default) or each action takes its value "
+                        "from the longest context that tried it (per-action)")
+    p.add_argument("--random-values", metavar="LOW,HIGH",
+                   help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value "
+                        "function's range)")
     p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
     p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
     p.add_argument("--noise", default="", metavar="PREFIX=STD,...",
@@ -92,7 +100,7 @@ def register(subparsers) -> None:
 
 def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
-    from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
+    from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION
 
     from collect.collector import SimRunSpec, collect_sim
     from collect.gaits import load_gaits
@@ -110,14 +118,18 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
     if args.seed < 0:
         raise CollectError(None, f"--seed must be 0 or more, got {args.seed}")
-    if args.calibration_epochs is not None and args.agent != "esmc":
-        raise CollectError(None, "--calibration-epochs applies to --agent esmc only")
+    for flag, given in (("--calibration-epochs", args.calibration_epochs), ("--selection", args.selection),
+                        ("--random-values", args.random_values)):
+        if given is not None and args.agent != "esmc":
+            raise CollectError(None, f"{flag} applies to --agent esmc only")
+    random_values = None if args.random_values is None else parse_range(args.random_values, "--random-values")
     calibration = DEFAULT_CALIBRATION_EPOCHS if args.calibration_epochs is None else args.calibration_epochs
     if calibration < 1:
         raise CollectError(None, f"--calibration-epochs must be at least 1, got {calibration}")
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
     specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, noise=noise, calibration_epochs=calibration,
+                        selection=args.selection or DEFAULT_SELECTION, random_values=random_values,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]
@@ -218,6 +230,17 @@ def parse_noise(text: str) -> tuple[tuple[str, float], ...]:
                                      f"{', '.join(SENSOR_NAMES)} or a prefix (knee, foot, acc)")
         noise.update({n: std for n in channels})
     return tuple(sorted(noise.items()))
+
+
+def parse_range(text: str, flag: str) -> tuple[float, float]:
+    """``'-1.5,0'`` -> (low, high), finite with low < high."""
+    try:
+        low, high = (float(v) for v in text.split(","))
+    except ValueError:
+        low = high = float("nan")
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise CollectError(None, f"{flag} {text!r}: expected LOW,HIGH, two finite numbers with LOW < HIGH")
+    return low, high
 
 
 def cmd_render(args: argparse.Namespace) -> int:

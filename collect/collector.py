@@ -27,7 +27,8 @@ import orjson
 
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
-from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS
+from puppy_data.esmc import SELECTIONS
+from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION
 from puppy_data.executor import executor
 from puppy_data.errors import DatasetError, RunFileError
 from puppy_data.progress import progress_bar
@@ -72,16 +73,28 @@ class SimRunSpec:
     noise: tuple[tuple[str, float], ...] = ()
     #: eSMC agent only: random-gait epochs before the quantization thresholds are fixed.
     calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS
+    #: eSMC agent only: the reading of the action selection (puppy_data.esmc.SELECTIONS).
+    selection: str = DEFAULT_SELECTION
+    #: eSMC agent only: (low, high) of the random values of untried actions; None for the value function's range.
+    random_values: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
             raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}")
+        if self.selection not in SELECTIONS:
+            raise ValueError(f"unknown selection {self.selection!r}; choose from {', '.join(SELECTIONS)}")
 
     @property
     def run_id(self) -> str:
         run_id = f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
-        if self.agent == "esmc" and self.calibration_epochs != DEFAULT_CALIBRATION_EPOCHS:
-            run_id += f"-c{self.calibration_epochs}"
+        if self.agent == "esmc":
+            if self.calibration_epochs != DEFAULT_CALIBRATION_EPOCHS:
+                run_id += f"-c{self.calibration_epochs}"
+            # always named: runs of both readings live side by side, and ids from before the choice existed
+            # (per-action without saying so) do not pass for the default's
+            run_id += f"-{self.selection}"
+            if self.random_values is not None:
+                run_id += "-rv{:g}_{:g}".format(*self.random_values)
         if self.noise:  # noisy samples are another run
             run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
         return run_id
@@ -113,7 +126,8 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
         agent_parameters: dict = {}
         if spec.agent == "esmc":
             agent = EsmcAgent(list(sim.gaits), seed=agent_seed, value_function=value_function,
-                              calibration_epochs=spec.calibration_epochs)
+                              calibration_epochs=spec.calibration_epochs, selection=spec.selection,
+                              random_values=spec.random_values)
             agent_parameters = {"learner": agent.learner.get_params()}
         else:
             agent = RandomAgent(list(sim.gaits), seed=agent_seed)

@@ -90,6 +90,11 @@ class AO(NamedTuple):
         return unpack_bits(self.bits, n_features)
 
 
+#: The two readings of the paper's action selection (Section 3.4) that
+#: :meth:`EsmcModel.expected_values` implements; docs/esmc.md argues between them.
+SELECTIONS = ("per-context", "per-action")
+
+
 class Expected(NamedTuple):
     """The recorded value of one action in the current context.
 
@@ -477,15 +482,18 @@ class EsmcModel:
         records = self.values_[h].get(hist[len(hist) - h - 1:], {})
         return {g: ActionRecord(n, s / n) for g, (n, s) in sorted(records.items())}
 
-    def expected_values(self, history: Sequence[AO] | None = None,
-                        actions: Iterable[str] | None = None) -> dict[str, Expected | None]:
-        """Each action's recorded mean value, from the longest matching history that tried it.
+    def expected_values(self, history: Sequence[AO] | None = None, actions: Iterable[str] | None = None, *,
+                        selection: str = "per-action") -> dict[str, Expected | None]:
+        """Each action's recorded mean value in the current context, by one of two readings of the paper.
 
-        For each action, h runs from the longest the history allows down to
-        0; the first context c^h(t) in which the action was taken (with a
-        value) gives its mean. This is what the paper's action selection
-        needs; it then fills in the None entries itself (random values, or the
-        last epoch's value for the most recent action, see :attr:`last_value_`).
+        ``"per-action"``: for each action, h runs from the longest the history
+        allows down to 0; the first context c^h(t) in which the action was
+        taken (with a value) gives its mean. ``"per-context"``: the longest
+        context c^h(t) that holds any value record decides alone; the actions
+        it never saw get None, whatever shorter contexts recorded. The
+        paper's action selection fills in the None entries itself (random
+        values, or the last epoch's value for the most recent action, see
+        :attr:`last_value_`).
 
         Parameters
         ----------
@@ -494,13 +502,17 @@ class EsmcModel:
         actions : iterable of str, optional
             The gaits to evaluate, e.g. the repertoire; default: every gait the
             model has a value for, sorted.
+        selection : {"per-action", "per-context"}, default "per-action"
 
         Returns
         -------
         dict
             gait -> :class:`Expected` (value, h, n), or None when the action was
-            never taken in any matching context. In the order of ``actions``.
+            never taken in a matching context (``"per-context"``: in the
+            deciding one). In the order of ``actions``.
         """
+        if selection not in SELECTIONS:
+            raise EsmcError(None, f"unknown selection {selection!r}: choose {' or '.join(SELECTIONS)}")
         hist = self._check_history(history)
         if actions is None:
             actions = sorted({g for table in self.values_ for recs in table.values() for g in recs})
@@ -511,10 +523,15 @@ class EsmcModel:
         for h in range(min(len(hist), self.max_history + 1) - 1, -1, -1):
             if not missing:
                 break
-            for gait, (n, total) in self.values_[h].get(hist[len(hist) - h - 1:], {}).items():
+            records = self.values_[h].get(hist[len(hist) - h - 1:])
+            if not records:
+                continue
+            for gait, (n, total) in records.items():
                 if gait in out and out[gait] is None:
                     out[gait] = Expected(total / n, h, n)
                     missing -= 1
+            if selection == "per-context":
+                break
         return out
 
     def n_contexts(self, h: int | None = None) -> int:
@@ -770,4 +787,4 @@ class EsmcModel:
 
 
 __all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
-           "MAX_HISTORY", "ao_pairs", "pack_bits", "unpack_bits"]
+           "MAX_HISTORY", "SELECTIONS", "ao_pairs", "pack_bits", "unpack_bits"]

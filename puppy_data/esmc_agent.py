@@ -27,10 +27,13 @@ Reading of the paper (see also ``docs/esmc.md``):
   its low value. Epochs of the wall reflex are learned with the gait the
   reflex ran: that is what the robot did.
 - **Expected values** (Section 3.4): each action's mean recorded value in the
-  current context, taken from the longest matching history that tried it
-  (:meth:`~puppy_data.esmc.EsmcModel.expected_values`); else, for the action
-  of the last epoch, that epoch's value v(t); else a random value, uniform
-  over the value function's range (``value_range``, by default [-1.5, 0]).
+  current context (:meth:`~puppy_data.esmc.EsmcModel.expected_values`), by
+  one of two readings of the text (``selection``): ``"per-context"``, the
+  default, the longest matching context that holds values decides alone;
+  ``"per-action"``, each action takes its value from the longest matching
+  context that tried it. Else, for the action of the last epoch, that
+  epoch's value v(t); else a random value, uniform over ``value_range`` (by
+  default the value function's range, [-1.5, 0]).
   Random values are drawn afresh at every decision. At the end of a
   discarded epoch there is no current context (the last usable epoch lies
   before the break) and no last value: every action gets a random value.
@@ -50,7 +53,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 import numpy as np
 import pandas as pd
 
-from .esmc import AO, EsmcError, EsmcModel
+from .esmc import AO, SELECTIONS, EsmcError, EsmcModel
 from .features import FEATURE_NAMES
 
 if TYPE_CHECKING:
@@ -59,6 +62,8 @@ if TYPE_CHECKING:
 #: Usable epochs walked with random gaits before the quantization thresholds
 #: are fixed and learning starts (about 17 minutes of walking).
 DEFAULT_CALIBRATION_EPOCHS = 500
+#: The reading of the action selection used unless asked otherwise (docs/esmc.md argues it from the text).
+DEFAULT_SELECTION = "per-context"
 
 
 class Decision(NamedTuple):
@@ -112,6 +117,9 @@ class EsmcLearner:
     value_range : (float, float), default (-1.5, 0.0)
         Range of the random values given to untried actions: the range of
         the value function (:attr:`puppy_data.value.ValueFunction.bounds`).
+    selection : {"per-context", "per-action"}, default "per-context"
+        Which reading of the paper's action selection gives the expected
+        values (:data:`puppy_data.esmc.SELECTIONS`).
 
     Attributes
     ----------
@@ -124,13 +132,15 @@ class EsmcLearner:
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, max_history: int = 4,
                  calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
-                 value_range: tuple[float, float] = (-1.5, 0.0)):
+                 value_range: tuple[float, float] = (-1.5, 0.0), selection: str = DEFAULT_SELECTION):
         if not gaits:
             raise EsmcError(None, "the learner needs at least one gait, got an empty repertoire")
         if len(set(gaits)) != len(gaits):
             raise EsmcError(None, f"the repertoire names a gait twice: {list(gaits)}")
         if calibration_epochs < 1:
             raise EsmcError(None, f"calibration_epochs must be >= 1, got {calibration_epochs!r}")
+        if selection not in SELECTIONS:
+            raise EsmcError(None, f"unknown selection {selection!r}: choose {' or '.join(SELECTIONS)}")
         low, high = value_range
         if not low < high:
             raise EsmcError(None, f"value_range must be (low, high) with low < high, got {value_range!r}")
@@ -139,6 +149,7 @@ class EsmcLearner:
         self.max_history = max_history
         self.calibration_epochs = calibration_epochs
         self.value_range = (float(low), float(high))
+        self.selection = selection
         self._rng = np.random.default_rng(seed)
         self.model_ = EsmcModel(max_history=max_history, n_features=len(FEATURE_NAMES))
         self.model_._check_params()  # now, not when calibration ends
@@ -150,7 +161,8 @@ class EsmcLearner:
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {"gaits": list(self.gaits), "seed": self.seed, "max_history": self.max_history,
-                "calibration_epochs": self.calibration_epochs, "value_range": list(self.value_range)}
+                "calibration_epochs": self.calibration_epochs, "value_range": list(self.value_range),
+                "selection": self.selection}
 
     @property
     def calibrated(self) -> bool:
@@ -232,7 +244,7 @@ class EsmcLearner:
         if self._break:
             recorded, last, last_value = dict.fromkeys(self.gaits), None, None
         else:
-            recorded = model.expected_values(actions=self.gaits)
+            recorded = model.expected_values(actions=self.gaits, selection=self.selection)
             last = model.history_[-1].gait if model.history_ else None
             last_value = model.last_value_
         expected, source = {}, {}
@@ -273,4 +285,4 @@ def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
     return learner
 
 
-__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "Decision", "EsmcLearner", "replay_epochs"]
+__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "DEFAULT_SELECTION", "Decision", "EsmcLearner", "replay_epochs"]

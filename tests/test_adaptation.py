@@ -3,9 +3,10 @@
 import json
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from analyses.adaptation import adaptation_study, block_bootstrap_ci, loess, scaled_block
+from analyses.adaptation import adaptation_study, block_bootstrap_ci, loess, random_valued, run_arm, scaled_block
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.run import Run
@@ -127,23 +128,23 @@ def adapted(tmp_path):
 def test_the_study_sees_the_agent_improve_beyond_the_random_baseline(adapted):
     summary, curves = adaptation_study(adapted, span=51, window=50, block=5, n_boot=500)
     entry = summary["grounds"]["foil"]
-    esmc, random = entry["esmc"], entry["random"]
-    assert entry["runs"] == {"esmc": "sim-foil-esmc", "random": "sim-foil-random"}
+    esmc, random = entry["esmc:per-action"], entry["random"]  # a run that does not name its reading: per-action
+    assert entry["runs"] == {"esmc:per-action": "sim-foil-esmc", "random": "sim-foil-random"}
     assert esmc["first_mean_value"] == pytest.approx(0.1 * np.linspace(0, 1, 400)[:50].mean() - 0.1)
     assert esmc["last_mean_value"] > -0.02 and random["last_mean_value"] == pytest.approx(-0.06)
     assert esmc["first_ci95"][0] < esmc["first_mean_value"] < esmc["first_ci95"][1]
-    assert entry["esmc_above_random"]
+    assert entry["above_random"] == {"esmc:per-action": True}
     assert esmc["most_selected_gaits"][0] == "pace"
     assert random["window_epochs"] == 50 and esmc["window_epochs"] == 50
-    c = curves["foil"]["esmc"]
+    c = curves["foil"]["esmc:per-action"]
     assert c.loc[10, "chosen"] == "pace"  # the reflex's override undone
     assert c["freq_pace"].iloc[-1] > 0.8 > 0.2 > c["freq_pace"].iloc[0]
 
 
 def test_a_span_longer_than_the_run_is_cut_to_it_and_frequencies_stay_shares(adapted, tmp_path):
     summary, curves = adaptation_study(adapted, span=5000, window=50, block=5, n_boot=200)
-    assert summary["grounds"]["foil"]["esmc"]["span_epochs"] == 400
-    freq = curves["foil"]["esmc"][["freq_pace", "freq_walk"]].to_numpy()
+    assert summary["grounds"]["foil"]["esmc:per-action"]["span_epochs"] == 400
+    freq = curves["foil"]["esmc:per-action"][["freq_pace", "freq_walk"]].to_numpy()
     assert np.nanmin(freq) >= 0 and np.nanmax(freq) <= 1
     result = puppy("analyze", "adaptation", adapted.path, "--out", tmp_path / "o", "--window", "50",
                    "--bootstrap", "100")
@@ -154,7 +155,7 @@ def test_a_span_longer_than_the_run_is_cut_to_it_and_frequencies_stay_shares(ada
 def test_a_random_run_shorter_than_two_windows_is_split_in_halves(adapted):
     summary, _ = adaptation_study(adapted, span=51, window=5000, block=5, n_boot=200)
     assert summary["grounds"]["foil"]["random"]["window_epochs"] == 100
-    assert summary["grounds"]["foil"]["esmc"]["window_epochs"] == 200
+    assert summary["grounds"]["foil"]["esmc:per-action"]["window_epochs"] == 200
 
 
 def test_puppy_analyze_adaptation_writes_the_summary_and_fig3(adapted, tmp_path):
@@ -163,8 +164,9 @@ def test_puppy_analyze_adaptation_writes_the_summary_and_fig3(adapted, tmp_path)
                    "--bootstrap", "300")
     assert result.returncode == 0, result.stderr
     summary = json.loads((out / "adaptation.json").read_text())
-    assert summary["grounds"]["foil"]["esmc_above_random"] is True
-    assert (out / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert summary["grounds"]["foil"]["above_random"] == {"esmc:per-action": True}
+    for figure in ("fig3.png", "random_valued.png"):
+        assert (out / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "foil" in result.stdout and "yes" in result.stdout
 
 
@@ -173,3 +175,25 @@ def test_a_dataset_without_an_esmc_run_gets_one_clear_line(tmp_path):
     dataset.add_run(make_run(3))
     result = puppy("analyze", "adaptation", dataset.path, "--out", tmp_path / "out")
     assert_one_line_error(result, dataset.path, "no eSMC run")
+
+
+def test_runs_of_each_reading_are_arms_of_their_own():
+    assert run_arm({"agent": "random"}) == "random"
+    assert run_arm({"agent": "esmc"}) == "esmc:per-action"  # from before there were two readings
+    assert run_arm({"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.5, 0.0]}}) == \
+        "esmc:per-context"
+    assert run_arm({"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.0, 0.0]}}) == \
+        "esmc:per-context:rv-1_0"
+
+
+def test_the_share_of_random_valued_choices_comes_from_the_logged_decisions():
+    epochs = pd.DataFrame({"epoch": np.arange(5)})
+    sources = [{"a": "calibrating", "b": "calibrating"}, {"a": "random", "b": "h2"}, {"a": "random", "b": "random"},
+               {"a": "last", "b": "random"}]
+    chosen = ["a", "b", "b", "a"]
+    events = [Event(k, EventKind.DECISION, k, "", {"gait": g, "source": src})
+              for k, (g, src) in enumerate(zip(chosen, sources))]
+    share, count = random_valued(epochs, events)
+    # epoch k's gait was chosen at the end of epoch k - 1
+    assert np.array_equal(share, [np.nan, np.nan, 0.0, 1.0, 0.0], equal_nan=True)
+    assert np.array_equal(count, [np.nan, np.nan, 1.0, 2.0, 1.0], equal_nan=True)

@@ -126,6 +126,21 @@ def test_longest_matching_history_is_preferred_per_action():
     assert list(model.expected_values([C, A])) == ["crawl", "trot"]
 
 
+def test_the_longest_matching_context_decides_alone_per_context():
+    aos = [A, B, C, A, B, A, C]
+    values = [0.0, -0.1, -0.2, -0.3, -0.8, -0.5, -0.6]
+    model = EsmcModel(max_history=1, n_features=2).fit(aos, values)
+    exp = model.expected_values([C, A], actions=["crawl", "trot", "pace"], selection="per-context")
+    # [C, A] holds crawl only: trot's value from [A] is not used
+    assert exp == {"crawl": Expected(pytest.approx(-0.8), 1, 1), "trot": None, "pace": None}
+    # where the longest context is unknown, the next shorter one that holds values decides
+    assert model.expected_values([A, A], actions=["crawl", "trot"], selection="per-context") == \
+        model.expected_values([A], actions=["crawl", "trot"]) == \
+        {"crawl": Expected(pytest.approx(-0.45), 0, 2), "trot": Expected(pytest.approx(-0.6), 0, 1)}
+    with pytest.raises(EsmcError, match="unknown selection"):
+        model.expected_values([A], selection="longest")
+
+
 def test_last_value_is_the_value_of_the_most_recent_epoch():
     model = EsmcModel(max_history=1, n_features=2)
     assert model.update(A, -0.25).last_value_ == -0.25

@@ -138,6 +138,22 @@ def test_the_same_seed_gives_the_same_choices():
     assert [d.gait for d in decisions(a, 50)] != [d.gait for d in decisions(calibrated(seed=5), 50)]
 
 
+@pytest.mark.parametrize("selection, source_c", [("per-context", "random"), ("per-action", "h0")])
+def test_the_two_readings_differ_in_what_a_longer_context_leaves_untried(selection, source_c):
+    learner = EsmcLearner(GAITS, seed=0, calibration_epochs=2, selection=selection)
+    learner.observe("a", LOW, -0.3)
+    learner.observe("c", HIGH - 1, -0.2)  # after (a) came c
+    learner.observe("b", LOW, -0.5, reset=True)
+    learner.observe("a", LOW, -0.5)
+    learner.observe("b", LOW, -0.1)  # after (b, a) came b
+    learner.observe("b", LOW, -0.5, reset=True)
+    learner.observe("a", LOW, -0.5)  # context (b, a) again: it knows b; (a) alone also knows c
+    d = learner.decide()
+    assert d.source["b"] == "h1" and d.source["a"] == "last"
+    assert d.source["c"] == source_c
+    assert learner.get_params()["selection"] == selection
+
+
 @pytest.fixture(scope="module")
 def closed_loop(tmp_path_factory):
     dataset = Dataset(tmp_path_factory.mktemp("esmc") / "ds", create=True)
@@ -153,7 +169,8 @@ def test_replaying_the_logged_run_rebuilds_exactly_the_model_the_agent_held(clos
     held = EsmcModel.from_dict(orjson.loads(dataset.attachments(run_id)[ESMC_MODEL_ATTACHMENT]))
     params = dataset.run_meta(run_id).parameters["learner"]
     learner = EsmcLearner(params["gaits"], seed=params["seed"], max_history=params["max_history"],
-                          calibration_epochs=params["calibration_epochs"], value_range=tuple(params["value_range"]))
+                          calibration_epochs=params["calibration_epochs"], value_range=tuple(params["value_range"]),
+                          selection=params["selection"])
     replayed = replay_epochs(learner, dataset.features(run=run_id)).model_
     # enough learning for the replay to mean something: 70 epochs less the
     # tumbles and the epochs discarded after them, which teach nothing
@@ -180,7 +197,7 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     result = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12",
                    "--calibration-epochs", "5", "--quiet", "--out", tmp_path / "ds")
     assert result.returncode == 0, result.stderr
-    assert "sim-foil-esmc-s0-e12-c5" in result.stdout
+    assert "sim-foil-esmc-s0-e12-c5-per-context" in result.stdout
     wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", "--calibration-epochs", "5",
                   "--out", tmp_path / "ds2")
     assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1
