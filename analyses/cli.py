@@ -147,6 +147,10 @@ def cmd_classify(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Up to this many runs, the study prints their ids; beyond, counts per agent and ground.
+MAX_RUNS_LISTED = 12
+
+
 def study_runs(dataset, agent: str | None, run_ids: str | None):
     """The runs a study uses, as :meth:`Dataset.runs` rows, and the agent they were chosen by.
 
@@ -171,7 +175,11 @@ def study_runs(dataset, agent: str | None, run_ids: str | None):
         raise AnalysisError(dataset.path, f"no runs of agent {agent!r} among those chosen; the "
                                           f"dataset's runs are of {counts}: choose with --agent NAME or --agent all")
     agents = ", ".join(f"{a}: {n}" for a, n in chosen["agent"].value_counts().sort_index().items())
-    print(f"studying {len(chosen)} runs ({agents}): " + ", ".join(chosen["run_id"]))
+    if len(chosen) <= MAX_RUNS_LISTED:
+        print(f"studying {len(chosen)} runs ({agents}): " + ", ".join(chosen["run_id"]))
+    else:  # hundreds of ids on one line say less than a count per ground; runs.json lists them
+        grounds = ", ".join(f"{g}: {n}" for g, n in chosen["ground"].value_counts().sort_index().items())
+        print(f"studying {len(chosen)} runs ({agents}; per ground {grounds}), listed in runs.json")
     if chosen["agent"].nunique() > 1:
         print(f"note: the runs mix agents ({agents}); their gaits follow different policies, so the figures are "
               "not the paper's random-gait protocol", file=sys.stderr)

@@ -309,6 +309,20 @@ def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path
     assert "mix agents" not in result.stderr
 
 
+def test_many_runs_are_counted_per_ground_not_listed(tmp_path, capsys):
+    from analyses.cli import MAX_RUNS_LISTED, study_runs
+
+    ds = Dataset(tmp_path / "ds", create=True)
+    for i in range(MAX_RUNS_LISTED + 1):
+        ds.add_run(make_run(3, run_id=f"r{i:02d}", ground=("foil", "rubber")[i % 2], seed=i, agent="random"))
+    runs, _ = study_runs(ds, None, None)
+    printed = capsys.readouterr().out
+    assert len(runs) == MAX_RUNS_LISTED + 1 and "r00" not in printed
+    assert "studying 13 runs (random: 13; per ground foil: 7, rubber: 6), listed in runs.json" in printed
+    study_runs(ds, None, "r00,r01")
+    assert "studying 2 runs (random: 2): r00, r01" in capsys.readouterr().out
+
+
 def test_the_command_studies_the_random_gait_runs_unless_told_otherwise(tmp_path):
     ds = Dataset(tmp_path / "ds", create=True)
     for seed, ground in enumerate(("foil", "rubber")):
