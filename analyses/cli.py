@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -83,6 +82,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     from .classification import StudyError, classification_study, gait_diagnostics
     from .figures import plot_fig2
     from .paper_results import load_paper_results
+    from .report import write_csv, write_json
 
     if args.folds < 2:
         raise AnalysisError(None, f"--folds must be at least 2, got {args.folds}")
@@ -120,14 +120,14 @@ def cmd_classify(args: argparse.Namespace) -> int:
     try:
         args.out.mkdir(parents=True, exist_ok=True)
         rows = json_records(results)
-        (args.out / "classification.json").write_text(json.dumps(rows, indent=2, default=_plain) + "\n")
-        results.to_csv(args.out / "classification.csv", index=False)
+        write_json(args.out / "classification.json", rows)
+        write_csv(args.out / "classification.csv", results, index=False)
         plot_fig2(results, paper, args.out / "fig2.png")
-        (args.out / "diagnostics.json").write_text(json.dumps(diagnostics_record(diagnostics), indent=2) + "\n")
-        diagnostics["confusion"].to_csv(args.out / "gait_confusion.csv", index_label="true gait")
+        write_json(args.out / "diagnostics.json", diagnostics_record(diagnostics))
+        write_csv(args.out / "gait_confusion.csv", diagnostics["confusion"], index_label="true gait")
         # which runs the figures rest on: the agent asked for (none with --runs alone) and each run
         used = {"agent": agent, "runs": json_records(runs[["run_id", "agent", "ground", "source", "n_epochs"]])}
-        (args.out / "runs.json").write_text(json.dumps(used, indent=2, default=_plain) + "\n")
+        write_json(args.out / "runs.json", used)
     except OSError as err:
         raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
     for r in results.itertuples():
@@ -202,18 +202,13 @@ def diagnostics_record(diagnostics: dict) -> dict:
             "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
 
 
-def _plain(value):
-    """numpy scalars to JSON."""
-    if hasattr(value, "item"):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
-
 
 def cmd_adaptation(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
 
     from .adaptation import adaptation_study
     from .figures import plot_fig3, plot_random_valued
+    from .report import write_json
 
     for name in ("span", "window", "block", "bootstrap"):
         if getattr(args, name) < 1:
@@ -225,7 +220,7 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
                                        n_boot=args.bootstrap, seed=args.seed)
     try:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+        write_json(args.out / "adaptation.json", summary)
         plot_fig3(summary, curves, args.out / "fig3.png")
         plot_random_valued(summary, curves, args.out / "random_valued.png")
     except OSError as err:

@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from puppy_data.tempfiles import atomic_path  # noqa: E402
+
 _LABELS = {
     "gait|sensors": "gait | sensors\n(grounds pooled)",
     "ground|sensors": "ground | sensors\n(gaits pooled)",
@@ -22,6 +24,15 @@ _LABELS = {
     "ground|esmc-likelihood 3": "ground | eSMC likelihood,\n3 epochs (beyond the paper)",
 }
 _COLOURS = {"stratified": "#1f77b4", "grouped": "#ff7f0e", "paper": "#7f7f7f"}
+
+
+def _save(fig, path: str | os.PathLike[str], *, dpi: int) -> None:
+    """Write the figure as PNG atomically (a reader never sees half an image), and close it."""
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format="png")
+    finally:
+        plt.close(fig)
 
 
 def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLike[str], *,
@@ -100,8 +111,7 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     ax.grid(axis="x", alpha=0.3)
     fig.legend(fontsize=7, loc="lower center", ncol=4, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, dpi=120)
 
 
 def _esmc_arms(curves: dict) -> list[str]:
@@ -170,8 +180,7 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, dpi=110)
 
 
 def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str], *,
@@ -201,8 +210,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, dpi=110)
 
 
 def plot_confusion(matrices: dict[str, pd.DataFrame], path: str | os.PathLike[str], *,
@@ -233,8 +241,7 @@ def plot_confusion(matrices: dict[str, pd.DataFrame], path: str | os.PathLike[st
                      fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, dpi=110)
 
 
 def plot_feature_distributions(feats: pd.DataFrame, gait: str, path: str | os.PathLike[str]) -> None:
@@ -259,8 +266,7 @@ def plot_feature_distributions(feats: pd.DataFrame, gait: str, path: str | os.Pa
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"Feature distributions per ground, gait {gait} ({len(data)} epochs)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, dpi=110)
 
 
 def plot_trajectories(paths: dict[str, pd.DataFrame], arena_half_m: float, path: str | os.PathLike[str]) -> None:
@@ -279,8 +285,7 @@ def plot_trajectories(paths: dict[str, pd.DataFrame], arena_half_m: float, path:
     ax.set_title("Trunk trajectories in the walled arena (dots: starts)", fontsize=9)
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1))
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path, dpi=110)
 
 
 __all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_random_valued",

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import pandas as pd
+
+from puppy_data.tempfiles import atomic_write
 
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
@@ -28,6 +31,25 @@ def image_tag(path: str | os.PathLike[str], alt: str) -> str:
     mime = "image/gif" if path.suffix.lower() == ".gif" else "image/png"
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img src="data:{mime};base64,{data}" alt="{html.escape(alt)}">'
+
+
+def _plain(value):
+    """numpy scalars to JSON."""
+    if hasattr(value, "item"):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def write_json(path: str | os.PathLike[str], data: Any) -> None:
+    """``data`` as indented JSON (numpy scalars as numbers), written atomically."""
+    with atomic_write(path) as f:
+        f.write((json.dumps(data, indent=2, default=_plain) + "\n").encode("utf-8"))
+
+
+def write_csv(path: str | os.PathLike[str], frame: pd.DataFrame, **to_csv: Any) -> None:
+    """``frame.to_csv(path, **to_csv)``, written atomically."""
+    with atomic_write(path) as f:
+        frame.to_csv(f, **to_csv)
 
 
 def table_html(frame: pd.DataFrame, *, floatfmt: str = "{:.3f}") -> str:
@@ -52,9 +74,8 @@ def write_report(path: str | os.PathLike[str], *, title: str, sections: Sequence
     page = (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{html.escape(title)}</title>"
             f"<style>{_STYLE}</style></head><body>\n" + "\n".join(body) + "\n</body></html>\n")
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(page, encoding="utf-8")
-    tmp.replace(path)
+    with atomic_write(path) as f:
+        f.write(page.encode("utf-8"))
     return path
 
 

@@ -13,7 +13,6 @@ world files or by another revision of the simulation is refused, see
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -44,7 +43,7 @@ from .figures import (
     plot_trajectories,
 )
 from .paper_results import load_paper_preferences, load_paper_results
-from .report import image_tag, table_html, write_report
+from .report import image_tag, table_html, write_csv, write_json, write_report
 from .sensor_stats import sensor_statistics
 
 REPRODUCE_FILE = "reproduce.toml"
@@ -151,7 +150,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
                                                                         "best_accuracy": "paper_best_accuracy"}),
                             on="condition", how="left")
     plot_fig2(results, paper, figures / "fig2.png")
-    results.to_csv(out / "classification.csv", index=False)
+    write_csv(out / "classification.csv", results, index=False)
     matrices = confusion_matrices(random_feats, n_splits=s["folds"], seed=s["seed"])
     plot_confusion(matrices, figures / "confusion.png")
     diagnostics = gait_diagnostics(random_feats, n_splits=s["folds"], seed=s["seed"])
@@ -164,14 +163,14 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
         per_collection, spread = collection_spread(dataset, runs=collections["run_id"], cv="stratified",
                                                    n_splits=s["folds"], seed=s["seed"],
                                                    block_epochs=s["block_epochs"])
-        per_collection.to_csv(out / "classification_seeds.csv", index=False)
+        write_csv(out / "classification_seeds.csv", per_collection, index=False)
         spread_html = _spread_html(spread, seeds)
     timings["classification study"] = time.perf_counter() - t
 
     say("[4/4] adaptation study, figures and report")
     t = time.perf_counter()
     summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"])
-    (out / "adaptation.json").write_text(json.dumps(summary, indent=2, default=_plain) + "\n")
+    write_json(out / "adaptation.json", summary)
     plot_fig3(summary, curves, figures / "fig3.png")
     plot_random_valued(summary, curves, figures / "random_valued.png")
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
@@ -219,11 +218,6 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     say(f"{report}: written in {timings['total']:.0f} s")
     return report
 
-
-def _plain(value):
-    if hasattr(value, "item"):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def _spread_html(spread: pd.DataFrame, seeds: int) -> str:

@@ -57,7 +57,7 @@ from .schema import (
     check_name,
     run_agent,
 )
-from .tempfiles import new_file
+from .tempfiles import atomic_path, commit, new_file
 
 if TYPE_CHECKING:
     from .quantizer import FeatureQuantizer
@@ -225,16 +225,15 @@ class Dataset:
         f.close()
         return path
 
-    def _commit(self, tmp: Path, final: Path) -> None:
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        final.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, final)
+    def _staged(self, final: Path):
+        """:func:`~puppy_data.tempfiles.atomic_path` for a file of the dataset, staged under ``.tmp/``."""
+        tmp = self.path / TMP_DIR
+        tmp.mkdir(exist_ok=True)
+        return atomic_path(final, staging=tmp, make_folder=True)
 
     def _atomic_write_bytes(self, final: Path, data: bytes) -> None:
-        tmp = self._tmp_path(final.suffix)
-        tmp.write_bytes(data)
-        self._commit(tmp, final)
+        with self._staged(final) as tmp:
+            tmp.write_bytes(data)
 
     def incoming_path(self, run_id: str) -> Path:
         """A private path inside the dataset where a producer can write a run file."""
@@ -353,22 +352,19 @@ class Dataset:
         part = f"ground={meta.ground}/{meta.run_id}.parquet"
         samples_rel, epochs_rel = f"{SAMPLES_DIR}/{part}", f"{EPOCHS_DIR}/{part}"
 
-        samples_tmp, epochs_tmp = self._tmp_path(".parquet"), self._tmp_path(".parquet")
         epochs = run.epochs()
-        try:
+        # The tables go in place first and the raw file last; the manifest, written after all three, is what
+        # makes them a run of the dataset.
+        with self._staged(self.path / samples_rel) as samples_tmp, \
+                self._staged(self.path / epochs_rel) as epochs_tmp:
             # Dictionary encoding only pays for the label columns; trying it on
             # float channels costs time and saves nothing.
             pq.write_table(samples_table(run), samples_tmp, compression="zstd", row_group_size=250_000,
                            use_dictionary=["run_id", "gait"])
             pq.write_table(pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False), epochs_tmp,
                            compression="zstd")
-            self._commit(samples_tmp, self.path / samples_rel)
-            self._commit(epochs_tmp, self.path / epochs_rel)
-            self._commit(raw_tmp, self.path / raw_rel)
-        except BaseException:
-            samples_tmp.unlink(missing_ok=True)
-            epochs_tmp.unlink(missing_ok=True)
-            raise
+        (self.path / raw_rel).parent.mkdir(parents=True, exist_ok=True)
+        commit(raw_tmp, self.path / raw_rel)
         return {
             "meta": meta.to_dict(),
             "raw": raw_rel,
@@ -528,13 +524,8 @@ class Dataset:
         table = pa.Table.from_pandas(feats, preserve_index=False)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **key})
         try:
-            tmp = self._tmp_path(".parquet")
-            try:
+            with self._lock(), self._staged(path) as tmp:
                 pq.write_table(table, tmp, compression="zstd")
-                with self._lock():
-                    self._commit(tmp, path)
-            finally:
-                tmp.unlink(missing_ok=True)
         except (OSError, filelock.Timeout) as err:
             warnings.warn(f"{path}: cannot cache the features ({err}); computed them in memory", stacklevel=3)
         return feats

@@ -48,7 +48,7 @@ import numpy as np
 import orjson
 
 from .errors import PuppyError
-from .tempfiles import new_file
+from .tempfiles import atomic_write
 
 #: Written in every model file; a file of another version is refused.
 FORMAT_NAME = "puppy-esmc"
@@ -745,19 +745,10 @@ class EsmcModel:
             # mtime=0: the same model always gives the same bytes.
             data = gzip.compress(data, mtime=0)
         try:
-            f, tmp = new_file(path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        except OSError as err:
-            raise EsmcError(path, f"cannot write the eSMC model file: {err.strerror or err}") from err
-        try:
-            with f:
+            with atomic_write(path) as f:
                 f.write(data)
-            os.replace(tmp, path)
         except OSError as err:
-            tmp.unlink(missing_ok=True)
             raise EsmcError(path, f"cannot write the eSMC model file: {err.strerror or err}") from err
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
         return path
 
     @classmethod

@@ -50,6 +50,7 @@ import numpy as np
 from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
 from puppy_data.schema import EPOCH_SAMPLES, LEGS, SENSOR_NAMES, TRUTH_NAMES
+from puppy_data.tempfiles import atomic_path
 
 from .common import ImportLogError, LabelOptions, build_run, resolve_labels, run_id_for
 
@@ -174,15 +175,9 @@ def export_pupy(runs: Sequence[Run], path: str | Path) -> Path:
     """
     h5py = _h5py()
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with h5py.File(tmp, "w") as f:
-            for i, run in enumerate(runs):
-                _write_experiment(f.create_group(str(i)), run)
-        tmp.replace(path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        for i, run in enumerate(runs):
+            _write_experiment(f.create_group(str(i)), run)
     return path
 
 
