@@ -72,9 +72,11 @@ def test_the_run_file_reader_and_ingest(mcap_bytes, tmp_path_factory, data):
     path = tmp / "run.mcap"
     path.write_bytes(data.draw(mutations(mcap_bytes)))
     try:
-        open_run_file(path)
+        found = open_run_file(path)
     except PuppyError:
         pass
+    else:  # what the reader returns is a valid run, or, for a file cut before its first samples, an empty one
+        assert found.run.problems() in ([], ["the run holds no samples"])
     dataset = Dataset(tmp / "ds", create=True)
     try:
         dataset.ingest(path)
@@ -90,9 +92,11 @@ def test_the_pupy_reader(h5_bytes, tmp_path_factory, data):
     path = tmp_path_factory.mktemp("h") / "log.h5"
     path.write_bytes(data.draw(mutations(h5_bytes)))
     try:
-        read_pupy(path, LabelOptions(ground="foil", gait="walk"))
+        runs = read_pupy(path, LabelOptions(ground="foil", gait="walk"))
     except PuppyError:
         pass
+    else:
+        assert runs and all(run.problems() == [] for run in runs)
 
 
 CSV_MAP = """
@@ -125,9 +129,11 @@ def test_the_csv_reader_and_its_mapping(tmp_path_factory, data):
     (tmp / "log.csv").write_bytes(data.draw(mutations(csv_text)))
     (tmp / "map.toml").write_bytes(data.draw(st.one_of(st.just(CSV_MAP.encode()), mutations(CSV_MAP.encode()))))
     try:
-        read_csv_log(tmp / "log.csv", tmp / "map.toml", LabelOptions(ground="foil"))
+        run = read_csv_log(tmp / "log.csv", tmp / "map.toml", LabelOptions(ground="foil"))
     except PuppyError:
         pass
+    else:
+        assert run.problems() == []
 
 
 @pytest.fixture(scope="module")
@@ -148,9 +154,11 @@ def test_the_ros2_bag_reader(bag_folder, tmp_path_factory, data):
     target = data.draw(st.sampled_from(sorted(p.name for p in copy.iterdir())))
     (copy / target).write_bytes(data.draw(mutations((copy / target).read_bytes())))
     try:
-        read_ros2_bag(copy, mapping, LabelOptions(ground="foil"))
+        run = read_ros2_bag(copy, mapping, LabelOptions(ground="foil"))
     except PuppyError:
         pass
+    else:
+        assert run.problems() == []
 
 
 @pytest.fixture(scope="module")
