@@ -52,6 +52,12 @@ class FeatureQuantizer(TransformerMixin, BaseEstimator):
         X = validate_data(self, X, ensure_all_finite="allow-nan", reset=False)
         return (X > self.thresholds_).astype(np.int8)
 
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.allow_nan = True  # NaN rows (epochs without complete features) are left out of the fit
+        tags.transformer_tags.preserves_dtype = []  # levels are int8 whatever the input's dtype
+        return tags
+
     def get_feature_names_out(self, input_features=None):
         check_is_fitted(self, "thresholds_")
         names = getattr(self, "feature_names_in_", None)

@@ -7,6 +7,7 @@ import orjson
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from sklearn.utils.estimator_checks import parametrize_with_checks
 
 import puppy_data.dataset as dataset_module
 from puppy_data.dataset import Dataset
@@ -149,11 +150,17 @@ def test_quantizer_is_an_sklearn_transformer():
         q.transform(np.zeros((3, 3)))
 
 
-def test_features_of_many_epochs_are_vectorised(tmp_path):
-    import time
-
-    samples = make_run(2000, seed=4).samples()
-    start = time.perf_counter()
+def test_many_epochs_at_once_give_each_epoch_its_own_features():
+    # the computation is vectorised over epochs (its speed is the bench's features_epochs_per_s);
+    # what a test can hold it to is that no epoch's samples leak into another's
+    samples = make_run(300, seed=4).samples()
     feats = epoch_features(samples)
-    assert time.perf_counter() - start < 0.5  # a per-epoch loop takes seconds
-    assert len(feats) == 2000
+    assert len(feats) == 300
+    for k in (0, 1, 157, 299):
+        alone = epoch_features(samples[samples["epoch"] == k])
+        pd.testing.assert_frame_equal(feats[feats["epoch"] == k].reset_index(drop=True), alone)
+
+
+@parametrize_with_checks([FeatureQuantizer()])
+def test_the_quantizer_passes_scikit_learns_estimator_checks(estimator, check):
+    check(estimator)
