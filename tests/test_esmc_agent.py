@@ -32,7 +32,7 @@ def test_calibration_walks_random_gaits_then_learns_every_usable_epoch_it_saw():
     learner.observe("a", LOW, -0.3)
     learner.observe("b", HIGH, None, discarded=True)  # not usable: not counted
     learner.observe("c", HIGH, -0.1)
-    assert not learner.calibrated and not hasattr(learner.model_, "n_updates_")  # nothing learned yet
+    assert not learner.calibrated and learner.model_.n_contexts() == 0  # nothing learned yet
     learner.observe("a", 0.5 * HIGH, -0.2)
     assert learner.calibrated
     assert np.allclose(learner.quantizer_.thresholds_, 0.5)  # the median of 0, 1 and 0.5
