@@ -54,11 +54,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
 from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
 from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross_val_predict, cross_validate
 from sklearn.naive_bayes import GaussianNB
-from sklearn.utils.multiclass import unique_labels
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.multiclass import check_classification_targets, unique_labels
+from sklearn.utils.validation import check_array, check_is_fitted, column_or_1d
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
@@ -145,8 +146,22 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         self.key = key
         self.unknown_key = unknown_key
 
-    def _split(self, X) -> tuple[np.ndarray, np.ndarray]:
-        """The key values, shape (n_samples,), and the feature array, shape (n_samples, n_features - 1)."""
+    def _split(self, X, n_expected: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The key values, shape (n_samples,), and the feature array, shape (n_samples, n_features - 1).
+
+        ``n_expected``: the number of columns fit saw, checked first (predicting)."""
+        if not hasattr(X, "columns"):
+            if sp.issparse(X):
+                raise TypeError("sparse input is not supported: pass a dense array or a DataFrame with the key column")
+            X = np.asarray(X)
+            if X.ndim != 2:
+                raise ValueError(f"Expected 2D array, got {X.ndim}D array instead. Reshape your data: the key is a "
+                                 "column of X")
+        if n_expected is not None and X.shape[1] != n_expected:
+            raise ValueError(f"X has {X.shape[1]} features, but {type(self).__name__} is expecting {n_expected} "
+                             "features as input (the key column included)")
+        if X.shape[1] == 0:
+            raise ValueError(f"0 feature(s) (shape={X.shape}) while a minimum of 1 is required: X holds no key column")
         if hasattr(X, "columns"):
             columns = list(X.columns)
             if isinstance(self.key, str):
@@ -156,18 +171,21 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             else:
                 position = int(self.key)
             keys = X.iloc[:, position].to_numpy()
-            features = X.drop(columns=X.columns[position]).to_numpy(dtype=np.float64)
+            features = X.drop(columns=X.columns[position]).to_numpy()
         else:
-            X = np.asarray(X)
-            if X.ndim != 2:
-                raise ValueError(f"Expected 2D array, got {X.ndim}D array instead: pass the key as a column of X")
             if isinstance(self.key, str):
                 raise ValueError(f"key={self.key!r} names a column, but X is an array without column names: "
                                  "pass a DataFrame or an integer key")
             position = int(self.key)
             keys = X[:, position]
-            features = np.delete(X, position, axis=1).astype(np.float64)
-        return keys, features
+            features = np.delete(X, position, axis=1)
+        if features.shape[1] == 0:
+            raise ValueError(f"X has only the key column (n_features = {features.shape[1] + 1}): no feature to "
+                             "classify by")
+        if keys.dtype.kind == "f" and not np.isfinite(keys).all():
+            raise ValueError("Input X contains NaN or infinity in the key column")
+        # scikit-learn's own checks and messages: samples present, numbers, no NaN or infinity
+        return keys, check_array(features, dtype=np.float64, ensure_min_samples=1)
 
     def fit(self, X, y):
         """Fit one clone of ``estimator`` per key value.
@@ -180,7 +198,10 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         """
         if self.unknown_key != "error":
             raise ValueError(f"unknown_key must be 'error', got {self.unknown_key!r}")
-        y = np.asarray(y)
+        if y is None:
+            raise ValueError(f"{type(self).__name__} requires y to be passed, but the target y is None")
+        y = column_or_1d(y, warn=True)
+        check_classification_targets(y)
         keys, features = self._split(X)
         if len(y) != len(keys):
             raise ValueError(f"X has {len(keys)} rows but y has {len(y)}")
@@ -199,11 +220,7 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         return self
 
     def _per_key(self, X):
-        check_is_fitted(self, "estimators_")
-        keys, features = self._split(X)
-        if features.shape[1] + 1 != self.n_features_in_:
-            raise ValueError(f"X has {features.shape[1] + 1} columns, but {type(self).__name__} was fitted "
-                             f"with {self.n_features_in_}")
+        keys, features = self._split(X, self.n_features_in_)
         values, inverse = np.unique(keys, return_inverse=True)
         unknown = [v for v in values if v not in self.estimators_]
         if unknown:
@@ -214,6 +231,8 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
 
     def predict(self, X) -> np.ndarray:
         """Each row's label, from its key's estimator; shape (n_samples,)."""
+        check_is_fitted(self, "estimators_")
+        X = X if hasattr(X, "columns") else np.asarray(X)
         out = None
         for rows, est, features in self._per_key(X):
             pred = est.predict(features)
@@ -227,6 +246,8 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
 
         A class that a key's estimator never saw gets probability 0.
         """
+        check_is_fitted(self, "estimators_")
+        X = X if hasattr(X, "columns") else np.asarray(X)
         out = np.zeros((len(X), len(self.classes_)))
         for rows, est, features in self._per_key(X):
             cols = np.searchsorted(self.classes_, est.classes_)

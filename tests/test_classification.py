@@ -8,6 +8,7 @@ import pytest
 from sklearn.base import clone
 from sklearn.model_selection import StratifiedKFold, cross_val_predict, cross_val_score
 from sklearn.naive_bayes import GaussianNB
+from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from analyses.classification import (
     CONDITIONS,
@@ -406,3 +407,19 @@ def test_the_spread_over_collections_runs_the_study_once_per_seed(tmp_path):
     assert row["accuracy_sd"] == pytest.approx(both.std(ddof=1))
     with pytest.raises(StudyError, match="at least two seeds, found 1"):
         collection_spread(ds, runs=["random-foil-4", "random-rubber-4"], n_splits=3)
+
+
+#: scikit-learn's checks feed PerKeyClassifier(key=0) continuous data, so its key column holds a new value in
+#: every row: these checks then fit one estimator per row or predict for keys fit never saw, which a per-key
+#: model refuses by design (unknown_key="error"); a dict in the key column is a bad key, not a bad feature.
+KEYED_BY_DESIGN = {
+    "check_classifiers_one_label": "every row of the check's data is a key of its own; predict meets unseen keys",
+    "check_classifiers_train": "one training row per key: each key's GaussianNB has no variance to learn",
+    "check_fit_idempotent": "predicts for keys of another draw, unseen in fit",
+    "check_dtype_object": "the dict lands in the key column, where it is an unsortable key",
+}
+
+
+@parametrize_with_checks([PerKeyClassifier(key=0)], expected_failed_checks=lambda est: KEYED_BY_DESIGN)
+def test_the_per_key_classifier_passes_scikit_learns_estimator_checks(estimator, check):
+    check(estimator)
