@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 from sklearn.model_selection import StratifiedGroupKFold
 
-from puppy_data.esmc import AO, EsmcModel, ao_pairs
+from puppy_data.esmc import AO, EsmcModel, ao_pairs, context_of
 from puppy_data.features import FEATURE_NAMES
 from puppy_data.quantizer import FeatureQuantizer
 
@@ -80,7 +80,7 @@ class SmoothedEsmc:
         """log P(ao | history), natural log; ``history`` oldest first (may be empty)."""
         p = (self._unigram.get(ao, 0) + 1.0) / (self._total + self.n_pairs)
         for h in range(min(len(history), self.model.max_history + 1)):
-            context = history[len(history) - h - 1:]
+            context = context_of(history, h)
             total = self._context_totals[h].get(context)
             if total is None:
                 break  # longer contexts were not seen either

@@ -122,16 +122,17 @@ class ActionRecord(NamedTuple):
     mean: float
 
 
+def bit_weights(n_features: int) -> np.ndarray:
+    """2^i for feature i, int64 of shape (n_features,): levels @ bit_weights(n) packs them, feature i as bit i."""
+    return np.int64(1) << np.arange(n_features, dtype=np.int64)
+
+
 def pack_bits(levels: Sequence[int] | np.ndarray) -> int:
     """Pack feature levels of shape (n_features,) into one int, feature i as bit i."""
     arr = np.asarray(levels)
     if arr.ndim != 1:
         raise EsmcError(None, f"expected feature levels of shape (n_features,), got shape {arr.shape}")
-    if arr.size > 62:
-        raise EsmcError(None, f"at most 62 features can be packed into one int, got {arr.size}")
-    if not np.isin(arr, (0, 1)).all():
-        raise EsmcError(None, f"feature levels must be 0 or 1, got {np.unique(arr).tolist()}")
-    return int(arr.astype(np.int64) @ (np.int64(1) << np.arange(arr.size, dtype=np.int64)))
+    return ao_pairs([""], arr[None, :])[0].bits
 
 
 def unpack_bits(bits: int, n_features: int = 10) -> np.ndarray:
@@ -155,12 +156,16 @@ def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]])
         raise EsmcError(None, f"at most 62 features can be packed into one int, got {lv.shape[1]}")
     if lv.size and not np.isin(lv, (0, 1)).all():
         raise EsmcError(None, f"feature levels must be 0 or 1, got {np.unique(lv).tolist()}")
-    weights = np.int64(1) << np.arange(lv.shape[1], dtype=np.int64)
-    packed = lv.astype(np.int64) @ weights
+    packed = lv.astype(np.int64) @ bit_weights(lv.shape[1])
     return [AO(str(g), int(b)) for g, b in zip(gaits, packed.tolist())]
 
 
 Context = tuple[AO, ...]
+
+
+def context_of(history: Sequence[AO], h: int) -> Context:
+    """c^h(t): the last h + 1 pairs of ``history`` (oldest first, its last pair is ao(t))."""
+    return tuple(history[len(history) - h - 1:])
 
 #: Longest history a model may have: 100 epochs (200 s). The bound keeps a
 #: model file from asking for tables by the billion.
@@ -292,7 +297,7 @@ class EsmcModel:
         # The one place the model learns: update, partial_fit and fit all end here.
         hist = self.history_
         for h in range(min(len(hist), self.max_history + 1)):
-            context = hist[len(hist) - h - 1:]
+            context = context_of(hist, h)
             nexts = self.transitions_[h].setdefault(context, {})
             nexts[ao] = nexts.get(ao, 0) + 1
             if value is not None:
@@ -424,7 +429,7 @@ class EsmcModel:
 
     def _longest_h(self, hist: tuple[AO, ...]) -> int | None:
         for h in range(min(len(hist), self.max_history + 1) - 1, -1, -1):
-            if hist[len(hist) - h - 1:] in self.transitions_[h]:
+            if context_of(hist, h) in self.transitions_[h]:
                 return h
         return None
 
@@ -449,7 +454,7 @@ class EsmcModel:
         h = self._longest_h(hist) if h is None else self._check_h(h)
         if h is None or len(hist) < h + 1:
             return {}
-        return dict(self.transitions_[h].get(hist[len(hist) - h - 1:], {}))
+        return dict(self.transitions_[h].get(context_of(hist, h), {}))
 
     def next_distribution(self, history: Sequence[AO] | None = None, h: int | None = None) -> dict[AO, float]:
         """P^h(ao(t+1) | c^h(t)): the probability of each next pair seen after the context.
@@ -479,7 +484,7 @@ class EsmcModel:
         h = self._check_h(h)
         if len(hist) < h + 1:
             return {}
-        records = self.values_[h].get(hist[len(hist) - h - 1:], {})
+        records = self.values_[h].get(context_of(hist, h), {})
         return {g: ActionRecord(n, s / n) for g, (n, s) in sorted(records.items())}
 
     def expected_values(self, history: Sequence[AO] | None = None, actions: Iterable[str] | None = None, *,
@@ -523,7 +528,7 @@ class EsmcModel:
         for h in range(min(len(hist), self.max_history + 1) - 1, -1, -1):
             if not missing:
                 break
-            records = self.values_[h].get(hist[len(hist) - h - 1:])
+            records = self.values_[h].get(context_of(hist, h))
             if not records:
                 continue
             for gait, (n, total) in records.items():
@@ -778,4 +783,4 @@ class EsmcModel:
 
 
 __all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
-           "MAX_HISTORY", "SELECTIONS", "ao_pairs", "pack_bits", "unpack_bits"]
+           "MAX_HISTORY", "SELECTIONS", "ao_pairs", "bit_weights", "context_of", "pack_bits", "unpack_bits"]

@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 import numpy as np
 import pandas as pd
 
-from .esmc import AO, SELECTIONS, EsmcError, EsmcModel
+from .esmc import AO, SELECTIONS, EsmcError, EsmcModel, bit_weights
 from .features import FEATURE_NAMES
 
 if TYPE_CHECKING:
@@ -154,7 +154,7 @@ class EsmcLearner:
         self.model_ = EsmcModel(max_history=max_history, n_features=len(FEATURE_NAMES))
         self.model_._check_params()  # now, not when calibration ends
         self.quantizer_: FeatureQuantizer | None = None
-        self._weights = np.int64(1) << np.arange(len(FEATURE_NAMES), dtype=np.int64)
+        self._weights = bit_weights(len(FEATURE_NAMES))
         self._buffer: list[tuple[str, np.ndarray, float | None, bool]] = []
         self._break = False
         self.n_observed_ = 0

@@ -1,4 +1,4 @@
-"""The paper's ten sensory features per epoch, and their two-level quantization.
+"""The paper's ten sensory features per epoch (their two-level quantization is :mod:`puppy_data.quantizer`).
 
 Hoffmann et al. (2012), Section 3.2: the features are computed from the last
 second of each 2-s epoch (samples 50..99, the second gait period), because
