@@ -63,7 +63,7 @@ from sklearn.utils.validation import check_array, check_is_fitted, column_or_1d
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_data.features import FEATURE_NAMES
+from puppy_data.features import FEATURE_NAMES, usable_epochs
 from puppy_data.progress import progress_bar
 
 from .esmc_discrimination import esmc_ground_discrimination
@@ -297,7 +297,7 @@ def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int |
     """
     f = feats.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
     values = f[list(FEATURE_NAMES)].to_numpy(np.float64)
-    usable = ~f["discarded"].to_numpy(bool) & np.isfinite(values).all(axis=1)
+    usable = usable_epochs(f)
     run = pd.factorize(f["run_id"])[0]
     epoch = f["epoch"].to_numpy(np.int64)
     n = len(f)
@@ -635,7 +635,7 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
     feats = _as_features(data)
     if feats.empty:
         raise StudyError(path, "the dataset holds no epochs")
-    usable = feats.loc[~feats["discarded"].astype(bool)].dropna(subset=list(FEATURE_NAMES))
+    usable = feats.loc[usable_epochs(feats)]
     if usable.empty:
         raise StudyError(path, "every epoch is discarded or lacks complete features")
     for what in ("ground", "gait"):

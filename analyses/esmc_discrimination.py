@@ -40,7 +40,7 @@ import pandas as pd
 from sklearn.model_selection import StratifiedGroupKFold
 
 from puppy_data.esmc import AO, EsmcModel, ao_pairs, context_of
-from puppy_data.features import FEATURE_NAMES
+from puppy_data.features import FEATURE_NAMES, usable_epochs
 from puppy_data.quantizer import FeatureQuantizer
 
 #: Sequence lengths reported by default, epochs.
@@ -94,8 +94,7 @@ class SmoothedEsmc:
 
 def _usable(feats: pd.DataFrame) -> pd.DataFrame:
     f = feats.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
-    values = f[list(FEATURE_NAMES)].to_numpy(np.float64)
-    return f.loc[~f["discarded"].to_numpy(bool) & np.isfinite(values).all(axis=1)].reset_index(drop=True)
+    return f.loc[usable_epochs(f)].reset_index(drop=True)
 
 
 def _stretch_starts(f: pd.DataFrame, block_epochs: int) -> np.ndarray:

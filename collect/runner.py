@@ -24,6 +24,7 @@ import mujoco.rollout
 import numpy as np
 
 from puppy_data.schema import (
+    DISCARD_AFTER_TUMBLE,
     EPOCH_DURATION_NS,
     EPOCH_SAMPLES,
     LEGS,
@@ -99,7 +100,7 @@ class RunConfig:
     tumble_acc_z_max_g: float = TUMBLE_ACC_Z_MAX_G
     tumble_window_s: float = TUMBLE_WINDOW_S
     tumble_up_z_max: float = 0.15
-    discard_after_tumble: int = 2
+    discard_after_tumble: int = DISCARD_AFTER_TUMBLE
     settle_s: float = 1.0
     reflex_wall_distance_m: float = 0.5
     reflex_backup_distance_m: float = 0.25

@@ -42,7 +42,7 @@ import pyarrow.parquet as pq
 
 from . import __version__
 from .errors import DatasetError, PuppyError, RunFileError
-from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, epoch_features
+from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, epoch_features, usable_epochs
 from .run import Run
 from .runfile import file_sha256, open_run_file, read_run, write_run
 from .schema import (
@@ -559,7 +559,7 @@ class Dataset:
         except (OSError, orjson.JSONDecodeError, KeyError, TypeError, AttributeError):
             pass  # none stored yet, or unreadable: fit again
         feats = self.features()
-        kept = feats.loc[~feats["discarded"], list(FEATURE_NAMES)].dropna()
+        kept = feats.loc[usable_epochs(feats), list(FEATURE_NAMES)]
         if kept.empty:
             raise DatasetError(self.path, "no epoch that is not discarded and has complete features: "
                                           "cannot fit the quantization thresholds")

@@ -192,5 +192,15 @@ def epoch_features(samples: pd.DataFrame) -> pd.DataFrame:
     return pd.concat([keys, pd.DataFrame(values)], axis=1)
 
 
+def usable_epochs(feats: pd.DataFrame) -> np.ndarray:
+    """Which rows of a feature table the studies and the eSMC model use: bool of shape (n_rows,).
+
+    An epoch is usable when it is not discarded (the two after a tumble's
+    reset) and its ten features are finite (it had its whole last second).
+    """
+    values = feats[list(FEATURE_NAMES)].to_numpy(np.float64)
+    return ~feats["discarded"].to_numpy(bool) & np.isfinite(values).all(axis=1)
+
+
 __all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature",
-           "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows"]
+           "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows", "usable_epochs"]

@@ -25,6 +25,10 @@ SAMPLE_PERIOD_NS = 1_000_000_000 // SAMPLE_RATE_HZ  # 20 ms
 EPOCH_SAMPLES = 100  # 2 s per epoch at 50 Hz
 EPOCH_DURATION_NS = EPOCH_SAMPLES * SAMPLE_PERIOD_NS
 
+#: Epochs marked DISCARDED after a tumble's reset (the paper, Section 4.1: "two epochs following this event
+#: were discarded"); the simulator and the importers both follow it.
+DISCARD_AFTER_TUMBLE = 2
+
 LEGS = ("fl", "fr", "hl", "hr")
 
 #: The robot a run comes from when nothing else is said.

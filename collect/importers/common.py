@@ -23,6 +23,7 @@ from puppy_data import __version__
 from puppy_data.errors import PuppyError
 from puppy_data.run import RATE_TOLERANCE, Run
 from puppy_data.schema import (
+    DISCARD_AFTER_TUMBLE,
     EPOCH_SAMPLES,
     SAMPLE_PERIOD_NS,
     SENSOR_NAMES,
@@ -34,8 +35,6 @@ from puppy_data.schema import (
     check_name,
 )
 
-#: Epochs marked discarded after a tumble, as in the simulator and the paper.
-DISCARD_AFTER_TUMBLE = 2
 
 
 class ImportLogError(PuppyError):
@@ -272,5 +271,5 @@ def add_runs(dataset_path: Path, runs: Sequence[tuple[Path, Run]]) -> list[tuple
     return [(path, *dataset.add_run(run)) for path, run in runs]
 
 
-__all__ = ["DISCARD_AFTER_TUMBLE", "EpochLabels", "ImportLogError", "LabelOptions", "add_runs", "build_run",
+__all__ = ["EpochLabels", "ImportLogError", "LabelOptions", "add_runs", "build_run",
            "check_timestamps", "per_epoch", "resolve_labels", "run_id_for"]
