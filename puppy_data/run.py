@@ -7,7 +7,7 @@ arrays; the readers of every format build it that way.
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
@@ -33,6 +33,28 @@ _FLAG_COLUMNS = {EventKind.TUMBLE: "tumbled", EventKind.RESET: "reset", EventKin
 #: A sample period may deviate this much (relative) from 20 ms before the run
 #: is said to have a wrong rate or a gap.
 RATE_TOLERANCE = 0.01
+
+
+class TimingFaults(NamedTuple):
+    """What is wrong with a stream's timestamps against the 50 Hz contract (:func:`timing_faults`)."""
+
+    dt: np.ndarray  #: spacing of consecutive samples, ns, shape (n - 1,)
+    backwards: np.ndarray  #: indices i where t[i + 1] <= t[i]
+    period: float  #: median spacing, ns (NaN for fewer than two samples)
+    off_rate: bool  #: the median spacing is off 20 ms by more than RATE_TOLERANCE
+    gaps: np.ndarray  #: indices i where t[i + 1] - t[i] is longer than the period allows
+    close: np.ndarray  #: indices i where t[i + 1] - t[i] is shorter than the period allows
+
+
+def timing_faults(t_ns: np.ndarray) -> TimingFaults:
+    """The one rule for timestamps, shared by the data contract and the importers (which word it their way)."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    dt = np.diff(t)
+    period = float(np.median(dt)) if dt.size else float("nan")
+    return TimingFaults(dt, np.flatnonzero(dt <= 0), period,
+                        bool(dt.size) and abs(period - SAMPLE_PERIOD_NS) > RATE_TOLERANCE * SAMPLE_PERIOD_NS,
+                        np.flatnonzero(dt > (1 + RATE_TOLERANCE) * SAMPLE_PERIOD_NS),
+                        np.flatnonzero(dt < (1 - RATE_TOLERANCE) * SAMPLE_PERIOD_NS))
 
 
 class Run:
@@ -191,24 +213,21 @@ class Run:
         t = self.t_ns
         if self.n_samples == 0:
             return ["the run holds no samples"]
-        dt = np.diff(t)
-        back = np.flatnonzero(dt <= 0)
-        if back.size:
-            i = int(back[0]) + 1
+        timing = timing_faults(t)
+        dt = timing.dt
+        if timing.backwards.size:
+            i = int(timing.backwards[0]) + 1
             found.append(f"timestamps go backwards at sample {i} ({int(t[i])} ns after {int(t[i - 1])} ns)")
         elif dt.size:
-            period = float(np.median(dt))
-            if abs(period - SAMPLE_PERIOD_NS) > RATE_TOLERANCE * SAMPLE_PERIOD_NS:
-                found.append(f"sample rate is {1e9 / period:.4g} Hz, expected {SAMPLE_RATE_HZ} Hz")
+            if timing.off_rate:
+                found.append(f"sample rate is {1e9 / timing.period:.4g} Hz, expected {SAMPLE_RATE_HZ} Hz")
             else:
-                gaps = np.flatnonzero(dt > (1 + RATE_TOLERANCE) * SAMPLE_PERIOD_NS)
-                jitter = np.flatnonzero(dt < (1 - RATE_TOLERANCE) * SAMPLE_PERIOD_NS)
-                if gaps.size:
-                    i = int(gaps[0])
-                    found.append(f"{gaps.size} gap(s) in the 50 Hz stream, the first of "
+                if timing.gaps.size:
+                    i = int(timing.gaps[0])
+                    found.append(f"{timing.gaps.size} gap(s) in the 50 Hz stream, the first of "
                                  f"{dt[i] / 1e9:.3f} s after sample {i} (t = {t[i] / 1e9:.3f} s)")
-                if jitter.size:
-                    i = int(jitter[0]) + 1
+                if timing.close.size:
+                    i = int(timing.close[0]) + 1
                     found.append(f"samples closer than the 50 Hz period at sample {i} "
                                  f"({dt[i - 1] / 1e6:.3f} ms apart)")
         for name in SENSOR_NAMES:

@@ -21,7 +21,7 @@ import pandas as pd
 
 from puppy_data import __version__
 from puppy_data.errors import PuppyError
-from puppy_data.run import RATE_TOLERANCE, Run
+from puppy_data.run import Run, timing_faults
 from puppy_data.schema import (
     DISCARD_AFTER_TUMBLE,
     EPOCH_SAMPLES,
@@ -183,17 +183,16 @@ def check_timestamps(path: Path, t_ns: np.ndarray, what: str = "row") -> None:
     t = np.asarray(t_ns, dtype=np.int64)
     if t.size < 2:
         return
-    dt = np.diff(t)
-    back = np.flatnonzero(dt <= 0)
-    if back.size:
-        i = int(back[0]) + 1
+    timing = timing_faults(t)
+    dt = timing.dt
+    if timing.backwards.size:
+        i = int(timing.backwards[0]) + 1
         raise ImportLogError(path, f"time goes backwards (or stands still) at {what} {i}: "
                                    f"{t[i] / 1e9:.6f} s after {t[i - 1] / 1e9:.6f} s")
-    period = float(np.median(dt))
-    if abs(period - SAMPLE_PERIOD_NS) > RATE_TOLERANCE * SAMPLE_PERIOD_NS:
-        raise ImportLogError(path, f"the sample rate is {1e9 / period:.4g} Hz, expected 50 Hz "
-                                   f"(median spacing {period / 1e6:.3f} ms)")
-    gaps = np.flatnonzero(dt > (1 + RATE_TOLERANCE) * SAMPLE_PERIOD_NS)
+    if timing.off_rate:
+        raise ImportLogError(path, f"the sample rate is {1e9 / timing.period:.4g} Hz, expected 50 Hz "
+                                   f"(median spacing {timing.period / 1e6:.3f} ms)")
+    gaps = timing.gaps
     if gaps.size:
         where = ", ".join(f"{t[i] / 1e9:.3f} s ({what} {i}, {dt[i] / 1e9:.3f} s long)" for i in gaps[:5])
         raise ImportLogError(path, f"{gaps.size} gap(s) in the 50 Hz stream, after {where}"
