@@ -64,8 +64,10 @@ CHECKPOINT_TOPIC = "/puppy/checkpoint"
 METADATA_NAME = "puppy_smc.run"
 PROFILE = "puppy_smc"
 
-SAMPLES_SCHEMA = "puppy_msgs/msg/SampleBlock"
-EVENT_SCHEMA = "puppy_msgs/EpochEvent"
+#: The MCAP schema names of the two channels: a ROS 2 message type and a JSON Schema title (the dataset's
+#: Arrow table schemas are another thing, ``puppy_data.dataset.SAMPLES_SCHEMA``).
+SAMPLES_SCHEMA_NAME = "puppy_msgs/msg/SampleBlock"
+EVENT_SCHEMA_NAME = "puppy_msgs/EpochEvent"
 
 Fields = tuple[tuple[str, str], ...]
 SENSOR_FIELDS: Fields = (("t_ns", "int64"),) + tuple((n, "float64") for n in SENSOR_NAMES)
@@ -85,7 +87,7 @@ def _block_comment(channels) -> str:
 
 EVENT_JSON_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
-    "title": EVENT_SCHEMA,
+    "title": EVENT_SCHEMA_NAME,
     "description": f"An epoch event of a Puppy run (puppy-smc schema version {SCHEMA_VERSION}).",
     "type": "object",
     "properties": {
@@ -131,9 +133,9 @@ class RunWriter:
         # per record, so a second topic for truth would slow reading by a third.
         self._fields = SIM_FIELDS if truth else SENSOR_FIELDS
         channels = SENSOR_CHANNELS + (TRUTH_CHANNELS if truth else ())
-        self._samples = self._channel(SAMPLES_TOPIC, SAMPLES_SCHEMA, "ros2msg", "cdr",
+        self._samples = self._channel(SAMPLES_TOPIC, SAMPLES_SCHEMA_NAME, "ros2msg", "cdr",
                                       ros2msg_schema(self._fields, _block_comment(channels)))
-        self._events = self._channel(EVENTS_TOPIC, EVENT_SCHEMA, "jsonschema", "json",
+        self._events = self._channel(EVENTS_TOPIC, EVENT_SCHEMA_NAME, "jsonschema", "json",
                                      orjson.dumps(EVENT_JSON_SCHEMA))
         self._checkpoints: int | None = None  # registered with the first checkpoint
         self._sequence = 0
