@@ -202,3 +202,14 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
                   "--out", tmp_path / "ds2")
     assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1
     assert "--agent esmc" in wrong.stderr
+    for flags, message in ((("--selection", "per-action"), "--selection applies to --agent esmc only"),
+                           (("--agent", "esmc", "--random-values=0,-1"), "expected LOW,HIGH"),
+                           (("--agent", "esmc", "--random-values=a"), "expected LOW,HIGH")):
+        wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", *flags, "--out", tmp_path / "ds2")
+        assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1 and message in wrong.stderr
+    other = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12", "--calibration-epochs",
+                  "5", "--selection", "per-action", "--random-values=-1,0", "--quiet", "--out", tmp_path / "ds")
+    assert other.returncode == 0, other.stderr
+    assert "sim-foil-esmc-s0-e12-c5-per-action-rv-1_0" in other.stdout
+    learner = Dataset(tmp_path / "ds").run_meta("sim-foil-esmc-s0-e12-c5-per-action-rv-1_0").parameters["learner"]
+    assert learner["selection"] == "per-action" and learner["value_range"] == [-1.0, 0.0]
