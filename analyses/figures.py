@@ -177,7 +177,8 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
             ax.set_xlabel("epoch")
             ax.set_ylabel("selection frequency / value")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels)), fontsize=8, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncol=min(3 * len(arms), len(labels)), fontsize=8,
+               frameon=False)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
     _save(fig, path, dpi=110)
