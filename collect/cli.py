@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from puppy_data.errors import PuppyError
+from puppy_data.esmc import SELECTIONS
 
 
 class CollectError(PuppyError):
@@ -34,7 +35,7 @@ def register(subparsers) -> None:
     p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
                    help="eSMC agent: random-gait epochs before the feature thresholds are fixed and "
                         "learning starts (default 500)")
-    p.add_argument("--selection", choices=("per-context", "per-action"), default=None,
+    p.add_argument("--selection", choices=SELECTIONS, default=None,
                    help="eSMC agent: the reading of the paper's action selection (docs/esmc.md): the longest "
                         "matching context decides alone (per-context, the default) or each action takes its value "
                         "from the longest context that tried it (per-action)")

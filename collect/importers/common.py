@@ -36,7 +36,6 @@ from puppy_data.schema import (
 )
 
 
-
 class ImportLogError(PuppyError):
     """A log cannot be imported: names the file and the problem."""
 
