@@ -339,6 +339,13 @@ def _splitter(scheme: str, n_splits: int, seed: int):
     return StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
 
 
+def _one_classifier(mean: float, std: float, n_examples: int, chance: float) -> dict[str, Any]:
+    """The result columns of a condition with one classifier (no keys): its folds' mean and spread."""
+    return {"accuracy_mean": mean, "accuracy_weighted": mean, "accuracy_std": std, "spread_over": "folds",
+            "fold_accuracy_std": std, "n_groups": 1, "n_skipped": 0, "best_group": "all", "best_accuracy": mean,
+            "best_n_examples": n_examples, "chance": chance, "n_examples": n_examples}
+
+
 def _majority_share(y: pd.Series | np.ndarray) -> float:
     counts = pd.Series(y).value_counts()
     return float(counts.iloc[0] / counts.sum()) if len(counts) else float("nan")
@@ -512,11 +519,8 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
     if not condition.per_key:
         scores = cross_validate(clone(base), examples[features].to_numpy(np.float64), y, cv=splits,
                                 scoring="accuracy", n_jobs=n_jobs)["test_score"]
-        row.update(accuracy_mean=float(scores.mean()), accuracy_weighted=float(scores.mean()), accuracy_std=float(
-                   scores.std()), spread_over="folds", fold_accuracy_std=float(scores.std()), n_groups=1, n_skipped=0,
-                   best_group="all", best_accuracy=float(scores.mean()), best_n_examples=len(y),
-                   chance=_majority_share(y), n_examples=len(y), n_reflex_examples=int(reflex.sum()),
-                   best_n_reflex=int(reflex.sum()))
+        row.update(_one_classifier(float(scores.mean()), float(scores.std()), len(y), _majority_share(y)),
+                   n_reflex_examples=int(reflex.sum()), best_n_reflex=int(reflex.sum()))
         return row
 
     if scheme == "stratified":
@@ -688,12 +692,9 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
             for r in found.itertuples():
                 rows.append({"condition": r.condition, "target": "ground", "cv": "grouped",
                              "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
-                             "folds": str(n_splits), "accuracy_mean": r.accuracy_mean,
-                             "accuracy_weighted": r.accuracy_mean, "accuracy_std": r.accuracy_std,
-                             "spread_over": "folds", "fold_accuracy_std": r.accuracy_std, "n_groups": 1,
-                             "n_skipped": 0, "best_group": "all", "best_accuracy": r.accuracy_mean,
-                             "best_n_examples": r.n_examples, "chance": r.chance, "n_examples": r.n_examples,
-                             "n_permutations": 0, "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed})
+                             "folds": str(n_splits), "n_permutations": 0,
+                             "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed,
+                             **_one_classifier(r.accuracy_mean, r.accuracy_std, r.n_examples, r.chance)})
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
