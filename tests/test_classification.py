@@ -420,6 +420,8 @@ KEYED_BY_DESIGN = {
 }
 
 
+# GaussianNB on the checks' one-row keys divides by zero variances and warns each time; the checks judge the rest
+@pytest.mark.filterwarnings("ignore::RuntimeWarning", "ignore::numpy.exceptions.ComplexWarning")
 @parametrize_with_checks([PerKeyClassifier(key=0)], expected_failed_checks=lambda est: KEYED_BY_DESIGN)
 def test_the_per_key_classifier_passes_scikit_learns_estimator_checks(estimator, check):
     check(estimator)
