@@ -39,6 +39,7 @@ Choices the paper leaves open, as made here:
 from __future__ import annotations
 
 import os
+import zlib
 from typing import Any
 
 import numpy as np
@@ -241,12 +242,14 @@ def run_arm(parameters: dict[str, Any]) -> str:
     learner = parameters.get("learner", {})
     arm = f"esmc:{learner.get('selection', 'per-action')}"
     value_range = learner.get("value_range")
-    if value_range is not None and tuple(value_range) != ValueFunction().bounds:
+    recorded = parameters.get("value_function")
+    bounds = (ValueFunction.from_dict(recorded) if recorded else ValueFunction()).bounds  # the run's own
+    if value_range is not None and tuple(value_range) != bounds:
         arm += ":rv{:g}_{:g}".format(*value_range)
     return arm
 
 
-def _arm_order(arm: str) -> tuple:
+def arm_order(arm: str) -> tuple:
     """eSMC arms first, the default reading before the other, then random."""
     return (arm == "random", arm != f"esmc:{DEFAULT_SELECTION}", arm)
 
@@ -259,7 +262,7 @@ def _runs_by_arm(dataset: Dataset) -> dict[str, dict[str, str]]:
         if r.agent in ("esmc", "random"):
             arm = run_arm(dataset.run_meta(r.run_id).parameters)
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
-    return {g: dict(sorted(by.items(), key=lambda item: _arm_order(item[0]))) for g, by in sorted(chosen.items())}
+    return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
 
 def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
@@ -288,7 +291,6 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
                                          "'puppy collect sim --agent esmc ...'")
     gaits = sorted({g for ground in grounds for rid in runs[ground].values()
                     for g in dataset.run_meta(rid).gaits})
-    rng = np.random.default_rng(seed)
     summary: dict[str, Any] = {"parameters": {"span_epochs": span, "window_epochs": window, "block_epochs": block,
                                               "n_bootstrap": n_boot, "seed": seed}, "grounds": {}}
     curves: dict[str, dict[str, pd.DataFrame]] = {}
@@ -298,6 +300,8 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
         for arm, run_id in runs[ground].items():
             c = run_curves(dataset, run_id, gaits, span=span)
             curves[ground][arm] = c
+            # each arm its own generator: its intervals do not depend on which other runs the dataset holds
+            rng = np.random.default_rng([seed, zlib.crc32(ground.encode()), zlib.crc32(arm.encode())])
             entry[arm] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
                           "span_epochs": min(span, len(c))}
         if "random" in entry:
@@ -308,5 +312,5 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     return summary, curves
 
 
-__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "block_bootstrap_ci", "loess", "random_valued",
-           "run_arm", "run_curves", "scaled_block", "window_summary"]
+__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "block_bootstrap_ci", "loess",
+           "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]

@@ -219,37 +219,36 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             self.feature_names_in_ = np.asarray(X.columns, dtype=object)
         return self
 
-    def _per_key(self, X):
+    def _per_key(self, X) -> tuple[int, list[tuple[np.ndarray, Any, np.ndarray]]]:
+        """The number of rows of X, and per key value in X: its rows, its estimator, its features."""
+        check_is_fitted(self, "estimators_")
         keys, features = self._split(X, self.n_features_in_)
         values, inverse = np.unique(keys, return_inverse=True)
         unknown = [v for v in values if v not in self.estimators_]
         if unknown:
             raise ValueError(f"key value(s) {unknown[:5]} were not seen in fit; known: {list(self.keys_)[:10]}")
+        groups = []
         for i, value in enumerate(values):
             rows = np.flatnonzero(inverse == i)
-            yield rows, self.estimators_[value], features[rows]
+            groups.append((rows, self.estimators_[value], features[rows]))
+        return len(keys), groups
 
     def predict(self, X) -> np.ndarray:
         """Each row's label, from its key's estimator; shape (n_samples,)."""
-        check_is_fitted(self, "estimators_")
-        X = X if hasattr(X, "columns") else np.asarray(X)
-        out = None
-        for rows, est, features in self._per_key(X):
-            pred = est.predict(features)
-            if out is None:
-                out = np.empty(len(X), dtype=self.classes_.dtype)
-            out[rows] = pred
-        return np.empty(0, dtype=self.classes_.dtype) if out is None else out
+        n, groups = self._per_key(X)
+        out = np.empty(n, dtype=self.classes_.dtype)
+        for rows, est, features in groups:
+            out[rows] = est.predict(features)
+        return out
 
     def predict_proba(self, X) -> np.ndarray:
         """Class probabilities of shape (n_samples, n_classes), columns as ``classes_``.
 
         A class that a key's estimator never saw gets probability 0.
         """
-        check_is_fitted(self, "estimators_")
-        X = X if hasattr(X, "columns") else np.asarray(X)
-        out = np.zeros((len(X), len(self.classes_)))
-        for rows, est, features in self._per_key(X):
+        n, groups = self._per_key(X)
+        out = np.zeros((n, len(self.classes_)))
+        for rows, est, features in groups:
             cols = np.searchsorted(self.classes_, est.classes_)
             out[np.ix_(rows, cols)] = est.predict_proba(features)
         return out
@@ -603,8 +602,8 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         leave-one-out (:func:`condition_splits`).
     n_permutations : int, default 200
         Size of the label-permutation null of the stratified per-key
-        conditions (:func:`evaluate_condition`); 200 puts the 95% band's ends
-        at the 5th and 195th of the sorted null values. 0 for none.
+        conditions (:func:`evaluate_condition`): the band is the 2.5 and
+        97.5 percentiles of this many shuffled studies. 0 for none.
     progress : bool
         Show a progress bar (on a terminal).
     n_jobs : int, optional

@@ -115,11 +115,10 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
 
 
 def _esmc_arms(curves: dict) -> list[str]:
-    """The eSMC arms of the study's curves, in the study's order (the default reading first)."""
-    arms: list[str] = []
-    for by in curves.values():
-        arms += [arm for arm in by if arm.startswith("esmc") and arm not in arms]
-    return arms
+    """The eSMC arms of the study's curves over all grounds, the default reading first."""
+    from .adaptation import arm_order
+
+    return sorted({arm for by in curves.values() for arm in by if arm.startswith("esmc")}, key=arm_order)
 
 
 def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,

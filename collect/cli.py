@@ -41,7 +41,7 @@ def register(subparsers) -> None:
                         "from the longest context that tried it (per-action)")
     p.add_argument("--random-values", metavar="LOW,HIGH",
                    help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value "
-                        "function's range)")
+                        "function's range); write --random-values=LOW,HIGH when LOW is negative")
     p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
     p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
     p.add_argument("--noise", default="", metavar="PREFIX=STD,...",

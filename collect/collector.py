@@ -93,8 +93,9 @@ class SimRunSpec:
             # always named: runs of both readings live side by side, and ids from before the choice existed
             # (per-action without saying so) do not pass for the default's
             run_id += f"-{self.selection}"
-            if self.random_values is not None:
-                run_id += "-rv{:g}_{:g}".format(*self.random_values)
+            if self.random_values is not None and tuple(self.random_values) != ValueFunction().bounds:
+                # exact (repr), so close ranges are other runs; no "+" of an exponent, which ids refuse
+                run_id += "-rv{}_{}".format(*(repr(float(v)).replace("+", "") for v in self.random_values))
         if self.noise:  # noisy samples are another run
             run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
         return run_id

@@ -21,6 +21,7 @@ import numpy as np
 from puppy_data.errors import PuppyError
 from puppy_data.run import Run
 from puppy_data.schema import LEGS, SAMPLE_RATE_HZ
+from puppy_data.tempfiles import atomic_path
 
 
 class RenderError(PuppyError):
@@ -115,10 +116,13 @@ def save_frames(frames: list[np.ndarray], path: str | os.PathLike[str], fps: flo
 
     path = Path(path)
     images = [Image.fromarray(f) for f in frames]
-    if path.suffix.lower() == ".png":
-        images[0].save(path)
-    elif path.suffix.lower() == ".gif":
-        images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 * frame_step(fps) / SAMPLE_RATE_HZ)), loop=0)
-    else:
+    kind = path.suffix.lower()
+    if kind not in (".png", ".gif"):
         raise RenderError(path, "write .gif (animation) or .png (still)")
+    with atomic_path(path) as tmp:
+        if kind == ".png":
+            images[0].save(tmp, format="PNG")
+        else:
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=int(round(1000 * frame_step(fps) / SAMPLE_RATE_HZ)), loop=0)
     return path

@@ -93,6 +93,8 @@ class AO(NamedTuple):
 #: The two readings of the paper's action selection (Section 3.4) that
 #: :meth:`EsmcModel.expected_values` implements; docs/esmc.md argues between them.
 SELECTIONS = ("per-context", "per-action")
+#: The reading used unless asked otherwise: docs/esmc.md argues it from the paper's text.
+DEFAULT_SELECTION = "per-context"
 
 
 class Expected(NamedTuple):
@@ -488,7 +490,7 @@ class EsmcModel:
         return {g: ActionRecord(n, s / n) for g, (n, s) in sorted(records.items())}
 
     def expected_values(self, history: Sequence[AO] | None = None, actions: Iterable[str] | None = None, *,
-                        selection: str = "per-action") -> dict[str, Expected | None]:
+                        selection: str = DEFAULT_SELECTION) -> dict[str, Expected | None]:
         """Each action's recorded mean value in the current context, by one of two readings of the paper.
 
         ``"per-action"``: for each action, h runs from the longest the history
@@ -507,7 +509,7 @@ class EsmcModel:
         actions : iterable of str, optional
             The gaits to evaluate, e.g. the repertoire; default: every gait the
             model has a value for, sorted.
-        selection : {"per-action", "per-context"}, default "per-action"
+        selection : {"per-context", "per-action"}, default "per-context"
 
         Returns
         -------
@@ -783,4 +785,4 @@ class EsmcModel:
 
 
 __all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
-           "MAX_HISTORY", "SELECTIONS", "ao_pairs", "bit_weights", "context_of", "pack_bits", "unpack_bits"]
+           "DEFAULT_SELECTION", "MAX_HISTORY", "SELECTIONS", "ao_pairs", "bit_weights", "context_of", "pack_bits", "unpack_bits"]

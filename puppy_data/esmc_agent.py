@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
 import numpy as np
 import pandas as pd
 
-from .esmc import AO, SELECTIONS, EsmcError, EsmcModel, bit_weights
+from .esmc import AO, DEFAULT_SELECTION, SELECTIONS, EsmcError, EsmcModel, bit_weights
 from .features import FEATURE_NAMES
 
 if TYPE_CHECKING:
@@ -62,8 +62,6 @@ if TYPE_CHECKING:
 #: Usable epochs walked with random gaits before the quantization thresholds
 #: are fixed and learning starts (about 17 minutes of walking).
 DEFAULT_CALIBRATION_EPOCHS = 500
-#: The reading of the action selection used unless asked otherwise (docs/esmc.md argues it from the text).
-DEFAULT_SELECTION = "per-context"
 
 
 class Decision(NamedTuple):

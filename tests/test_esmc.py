@@ -110,7 +110,7 @@ def test_longest_matching_history_is_preferred_per_action():
     aos = [A, B, C, A, B, A, C]
     values = [0.0, -0.1, -0.2, -0.3, -0.8, -0.5, -0.6]
     model = EsmcModel(max_history=1, n_features=2).fit(aos, values)
-    exp = model.expected_values([C, A], actions=["crawl", "trot", "pace"])
+    exp = model.expected_values([C, A], actions=["crawl", "trot", "pace"], selection="per-action")
     assert list(exp) == ["crawl", "trot", "pace"]
     # crawl was tried after [C, A] (t = 3 -> B, v = -0.8): h = 1 wins over [A]'s mean.
     assert exp["crawl"] == Expected(pytest.approx(-0.8), 1, 1)
@@ -119,11 +119,12 @@ def test_longest_matching_history_is_preferred_per_action():
     # pace was never tried anywhere.
     assert exp["pace"] is None
     # With only [A] known, crawl's value is the h = 0 mean of -0.1 and -0.8.
-    assert model.expected_values([A], actions=["crawl"])["crawl"] == Expected(pytest.approx(-0.45), 0, 2)
+    assert model.expected_values([A], actions=["crawl"], selection="per-action")["crawl"] == \
+        Expected(pytest.approx(-0.45), 0, 2)
     # An unseen history gives no values at all.
-    assert model.expected_values([AO("pace", 3)], actions=["crawl"]) == {"crawl": None}
+    assert model.expected_values([AO("pace", 3)], actions=["crawl"], selection="per-action") == {"crawl": None}
     # Default actions: every gait with a value record.
-    assert list(model.expected_values([C, A])) == ["crawl", "trot"]
+    assert list(model.expected_values([C, A], selection="per-action")) == ["crawl", "trot"]
 
 
 def test_the_longest_matching_context_decides_alone_per_context():

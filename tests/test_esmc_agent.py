@@ -210,6 +210,6 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     other = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12", "--calibration-epochs",
                   "5", "--selection", "per-action", "--random-values=-1,0", "--quiet", "--out", tmp_path / "ds")
     assert other.returncode == 0, other.stderr
-    assert "sim-foil-esmc-s0-e12-c5-per-action-rv-1_0" in other.stdout
-    learner = Dataset(tmp_path / "ds").run_meta("sim-foil-esmc-s0-e12-c5-per-action-rv-1_0").parameters["learner"]
+    assert "sim-foil-esmc-s0-e12-c5-per-action-rv-1.0_0.0" in other.stdout
+    learner = Dataset(tmp_path / "ds").run_meta("sim-foil-esmc-s0-e12-c5-per-action-rv-1.0_0.0").parameters["learner"]
     assert learner["selection"] == "per-action" and learner["value_range"] == [-1.0, 0.0]

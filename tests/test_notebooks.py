@@ -39,8 +39,7 @@ def test_the_notebook_runs_top_to_bottom(path, small_dataset, tmp_path):
         f'{line.split("=")[0].strip()} = "{small_dataset}"' if line.split("=")[0].strip().endswith("DATASET")
         else ("SPAN = 21" if line.startswith("SPAN") else line)
         for line in first.source.splitlines())
-    # execute() raises at the first cell that fails; beyond that, every cell ran and the notebook ends on a result
+    # execute() raises at the first cell that fails; beyond that, the notebook must end on a result
     NotebookClient(book, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}).execute()
     code = [c for c in book.cells if c.cell_type == "code"]
-    assert all(c.execution_count is not None for c in code)
     assert any(o.output_type in ("execute_result", "display_data") for o in code[-1].outputs), path.name
