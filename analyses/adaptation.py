@@ -214,19 +214,19 @@ def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int
     n = len(curves)
     w = min(window, n // 2)
     out: dict[str, Any] = {"n_epochs": n, "window_epochs": w, "block_epochs": scaled_block(block, w)}
+    decides = "random_valued" in curves and curves["random_valued"].notna().any()  # an agent that logs decisions
     for name, part in (("first", curves.iloc[:w]), ("last", curves.iloc[n - w:])):
         v = part["value"].dropna().to_numpy()
         low, high = block_bootstrap_ci(v, block=out["block_epochs"], n_boot=n_boot, rng=rng)
         out[f"{name}_mean_value"] = float(v.mean()) if v.size else None
         out[f"{name}_ci95"] = [low, high]
+        if decides:
+            out[f"{name}_random_valued_share"] = float(part["random_valued"].mean())
+            out[f"{name}_random_valued_actions"] = float(part["n_random_valued"].mean())
     last = curves.iloc[n - w:]
     freq = last.loc[last["value"].notna(), "chosen"].value_counts(normalize=True)
     out["last_gait_frequencies"] = {g: round(float(f), 4) for g, f in freq.items()}
     out["most_selected_gaits"] = list(freq.index[:3])
-    if "random_valued" in curves and curves["random_valued"].notna().any():
-        for name, part in (("first", curves.iloc[:w]), ("last", curves.iloc[n - w:])):
-            out[f"{name}_random_valued_share"] = float(part["random_valued"].mean())
-            out[f"{name}_random_valued_actions"] = float(part["n_random_valued"].mean())
     return out
 
 

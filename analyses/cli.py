@@ -202,7 +202,6 @@ def diagnostics_record(diagnostics: dict) -> dict:
             "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
 
 
-
 def cmd_adaptation(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
 

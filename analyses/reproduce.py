@@ -234,15 +234,16 @@ def _spread_html(spread: pd.DataFrame, seeds: int) -> str:
 def _sequence_null_html(results: pd.DataFrame) -> str:
     """The per-key conditions under stratified folds beside their label-permutation null, as a table (percent)."""
     rows = results[(results["cv"] == "stratified") & results["condition"].str.startswith("ground|sensors+gait")]
+
+    def band(what: str) -> list[str]:
+        return [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows[f"null_{what}_low"], rows[f"null_{what}_high"])]
     table = pd.DataFrame({
         "condition": rows["condition"], "folds": rows["folds"], "used": rows["n_groups"], "skipped": rows["n_skipped"],
         "mean (%)": 100 * rows["accuracy_mean"], "weighted (%)": 100 * rows["accuracy_weighted"],
-        "null mean 95% (%)": [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows["null_mean_low"],
-                                                                              rows["null_mean_high"])],
+        "null mean 95% (%)": band("mean"),
         "best": rows["best_group"], "best (%)": 100 * rows["best_accuracy"], "best n": rows["best_n_examples"],
         "best n with reflex": rows["best_n_reflex"],
-        "null best 95% (%)": [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows["null_best_low"],
-                                                                              rows["null_best_high"])],
+        "null best 95% (%)": band("best"),
         "p mean": rows["p_mean"], "p best": rows["p_best"],
         "examples with reflex": rows["n_reflex_examples"], "examples": rows["n_examples"]})
     n = int(rows["n_permutations"].max()) if len(rows) else 0
