@@ -5,7 +5,7 @@ adaptive (eSMC) agent's runs over their epochs, smoothed as in the paper,
 beside a random-agent run of the same ground as the baseline; and the mean
 value over the first and the last ``window`` epochs of each with bootstrap
 95% confidence intervals. The eSMC runs are told apart by the reading of the
-action selection they ran (:data:`puppy_data.esmc.SELECTIONS`), each an
+action selection they ran (:data:`puppy_models.esmc.SELECTIONS`), each an
 *arm* of the study (:func:`run_arm`), so that both readings are reported
 beside random; for each, also the share of decisions whose chosen action
 had a random value.
@@ -47,9 +47,9 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.esmc_agent import DEFAULT_SELECTION
-from puppy_data.schema import EventKind
-from puppy_data.value import ValueFunction
+from puppy_data.schema import EventKind, run_agent
+from puppy_models.esmc.learner import DEFAULT_SELECTION, learner_variant
+from puppy_models.value import EPOCH_VALUES, ValueFunction
 
 #: The paper's smoothing window and comparison window, epochs.
 PAPER_SPAN = 5000
@@ -190,7 +190,7 @@ def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = P
     share of decisions whose chosen action had a random value (all NaN for
     a random agent).
     """
-    epochs = dataset.epochs(run=run_id).sort_values("epoch").reset_index(drop=True)
+    epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).sort_values("epoch").reset_index(drop=True)
     events = dataset.read_run(run_id).events
     chosen = agent_choices(dataset, run_id, epochs, events)
     keep = ~epochs["discarded"].to_numpy()
@@ -231,51 +231,61 @@ def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int
 
 
 def run_arm(parameters: dict[str, Any]) -> str:
-    """The study arm of a run, from its parameters: ``random``, or ``esmc:<selection>`` for an eSMC run
-    (``:rv<low>_<high>`` appended when its random values had another range than the value function's).
-
-    An eSMC run that does not name its selection ran ``per-action``, the only reading before there were two.
-    """
-    agent = parameters.get("agent")
-    if agent != "esmc":
-        return str(agent)
-    learner = parameters.get("learner", {})
-    arm = f"esmc:{learner.get('selection', 'per-action')}"
-    value_range = learner.get("value_range")
+    """The study arm of a run, from its parameters: the agent's name (``parameters["agent"]``), and for
+    an agent that records a learner (``parameters["learner"]``) ``:`` and the learner's variant
+    (:func:`puppy_models.esmc.learner.learner_variant`), e.g. ``esmc:per-context``."""
+    agent = run_agent(parameters)
+    learner = parameters.get("learner")
+    if learner is None:
+        return agent
     recorded = parameters.get("value_function")
     bounds = (ValueFunction.from_dict(recorded) if recorded else ValueFunction()).bounds  # the run's own
-    if value_range is not None and tuple(value_range) != bounds:
-        arm += ":rv{:g}_{:g}".format(*value_range)
-    return arm
+    return f"{agent}:{learner_variant(learner, bounds)}"
+
+
+def arm_variant(arm: str) -> str:
+    """The part of an arm's name after its agent's (``per-context`` of ``esmc:per-context``), else the name."""
+    return arm.partition(":")[2] or arm
 
 
 def arm_order(arm: str) -> tuple:
-    """eSMC arms first, the default reading before the other, then random."""
-    return (arm == "random", arm != f"esmc:{DEFAULT_SELECTION}", arm)
+    """Learning arms first, the default reading before the other, then the agents without a learner."""
+    return (":" not in arm, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 
 def _runs_by_arm(dataset: Dataset) -> dict[str, dict[str, str]]:
-    """Per ground, per arm (:func:`run_arm`), the longest simulated run (ties: the first run id)."""
+    """Per ground, per arm (:func:`run_arm`), the longest run with a value (one with global
+    coordinates; ties: the first run id)."""
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
     chosen: dict[str, dict[str, str]] = {}
     for r in runs.itertuples():
-        if r.agent in ("esmc", "random"):
+        if r.has_truth:
             arm = run_arm(dataset.run_meta(r.run_id).parameters)
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
 
+def learning_arms(summary: dict[str, Any]) -> list[str]:
+    """The arms of an :func:`adaptation_study` summary whose runs learned, over all grounds, in arm order."""
+    return sorted({arm for entry in summary["grounds"].values() for arm in entry["learning"]}, key=arm_order)
+
+
 def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
-                     n_boot: int = 2000, seed: int = 0) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
-    """The study over every ground that has an eSMC run.
+                     n_boot: int = 2000, seed: int = 0,
+                     baseline: str = "random") -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+    """The study over every ground that has a run of a learning agent (one that records a learner).
+
+    ``baseline`` is the arm the learning arms are compared with: the paper's
+    random gait selection.
 
     Returns
     -------
     summary : dict
-        Per ground: the run ids used per arm (:func:`run_arm`), per arm
-        :func:`window_summary`, and ``above_random``: per eSMC arm, whether
-        its last-window mean lies above the random agent's with
-        non-overlapping 95% intervals.
+        ``parameters`` (``baseline`` among them), and per ground: the run ids
+        used per arm (:func:`run_arm`), ``learning`` (the arms whose runs
+        learned), per arm :func:`window_summary`, and ``above_random``: per
+        learning arm, whether its last-window mean lies above the baseline's
+        with non-overlapping 95% intervals.
     curves : dict
         Per ground, per arm, :func:`run_curves`.
 
@@ -285,17 +295,20 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
         If the dataset holds no eSMC run.
     """
     runs = _runs_by_arm(dataset)
-    grounds = [g for g, by in runs.items() if any(arm.startswith("esmc") for arm in by)]
+    learning = {g: [arm for arm, rid in by.items() if "learner" in dataset.run_meta(rid).parameters]
+                for g, by in runs.items()}
+    grounds = [g for g in runs if learning[g]]
     if not grounds:
         raise DatasetError(dataset.path, "no eSMC run in the dataset: collect one with "
                                          "'puppy collect sim --agent esmc ...'")
     gaits = sorted({g for ground in grounds for rid in runs[ground].values()
                     for g in dataset.run_meta(rid).gaits})
     summary: dict[str, Any] = {"parameters": {"span_epochs": span, "window_epochs": window, "block_epochs": block,
-                                              "n_bootstrap": n_boot, "seed": seed}, "grounds": {}}
+                                              "n_bootstrap": n_boot, "seed": seed, "baseline": baseline},
+                               "grounds": {}}
     curves: dict[str, dict[str, pd.DataFrame]] = {}
     for ground in grounds:
-        entry: dict[str, Any] = {"runs": runs[ground]}
+        entry: dict[str, Any] = {"runs": runs[ground], "learning": learning[ground]}
         curves[ground] = {}
         for arm, run_id in runs[ground].items():
             c = run_curves(dataset, run_id, gaits, span=span)
@@ -304,13 +317,12 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
             rng = np.random.default_rng([seed, zlib.crc32(ground.encode()), zlib.crc32(arm.encode())])
             entry[arm] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
                           "span_epochs": min(span, len(c))}
-        if "random" in entry:
-            high = entry["random"]["last_ci95"][1]
-            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > high) for arm in runs[ground]
-                                     if arm.startswith("esmc")}
+        if baseline in entry:
+            high = entry[baseline]["last_ci95"][1]
+            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > high) for arm in learning[ground]}
         summary["grounds"][ground] = entry
     return summary, curves
 
 
-__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "block_bootstrap_ci", "loess",
-           "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]
+__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant", "block_bootstrap_ci",
+           "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]

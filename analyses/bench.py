@@ -1,6 +1,6 @@
 """Analysis benchmarks for ``puppy bench`` (meant for the ``puppy.benchmarks`` entry-point group).
 
-``features_epochs_per_s``: epochs per second of :meth:`Dataset.features`
+``features_epochs_per_s``: epochs per second of ``Dataset.epochs(derived=[EPOCH_FEATURES])``
 without a cache, on four paper-scale runs (4 x 7,200 epochs, read from the
 samples table and reduced; target: 28,800 epochs in under 1 s).
 ``classify_study_s``: seconds for the whole classification study, both CV
@@ -21,8 +21,8 @@ import numpy as np
 import pandas as pd
 
 from puppy_data.bench import benchmark_run
-from puppy_data.dataset import Dataset
-from puppy_data.features import FEATURE_NAMES
+from puppy_data.dataset import DERIVED_DIR, Dataset
+from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES
 
 from .classification import classification_study
 
@@ -60,9 +60,9 @@ def bench_analyses(quick: bool) -> dict[str, float]:
             dataset.add_run(type(run)(meta, run.t_ns, run.channels, run.events))
         times = []
         for _ in range(repeats):
-            shutil.rmtree(dataset.path / "features", ignore_errors=True)
+            shutil.rmtree(dataset.path / DERIVED_DIR / EPOCH_FEATURES.name, ignore_errors=True)
             start = time.perf_counter()
-            n_epochs = len(dataset.features())
+            n_epochs = len(dataset.epochs(derived=[EPOCH_FEATURES]))
             times.append(time.perf_counter() - start)
     feats = paper_scale_features()
     study = []

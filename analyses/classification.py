@@ -2,7 +2,7 @@
 
 Gaussian naive Bayes (one mean and one variance per class and feature, i.e. a
 per-class diagonal covariance) on the paper's ten features
-(:mod:`puppy_data.features`), with discarded epochs left out. The conditions:
+(:mod:`puppy_models.features`), with discarded epochs left out. The conditions:
 
 ``gait|sensors``
     the gait from the features of one epoch, grounds pooled;
@@ -63,7 +63,7 @@ from sklearn.utils.validation import check_array, check_is_fitted, column_or_1d
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_data.features import FEATURE_NAMES, usable_epochs
+from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES, usable_epochs
 from puppy_data.progress import progress_bar
 
 from .esmc_discrimination import esmc_ground_discrimination
@@ -260,7 +260,7 @@ def _as_features(data: Dataset | str | os.PathLike[str] | pd.DataFrame) -> pd.Da
         feats = data
     else:
         dataset = data if isinstance(data, Dataset) else Dataset(data)
-        feats = dataset.features()
+        feats = dataset.epochs(derived=[EPOCH_FEATURES])
     needed = ["run_id", "epoch", "gait", "ground", "discarded", *FEATURE_NAMES]
     missing = [c for c in needed if c not in feats.columns]
     if missing:
@@ -277,7 +277,7 @@ def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int |
     Parameters
     ----------
     feats : DataFrame
-        As :meth:`puppy_data.dataset.Dataset.features` returns.
+        As ``Dataset.epochs(derived=[EPOCH_FEATURES])`` returns.
     n_epochs : int
     block_epochs : int, optional
         Keep only sequences within one time block (``epoch // block_epochs``)
@@ -572,6 +572,65 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 
 
 # -- the study -----------------------------------------------------------------------------------------------------
+def _study_arguments(cv: str, conditions: Iterable[str] | None, n_splits: int,
+                     n_permutations: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The study's CV schemes and condition names; StudyError for arguments it cannot use."""
+    schemes = CV_SCHEMES if cv == "both" else (cv,)
+    if any(s not in CV_SCHEMES for s in schemes):
+        raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
+    names = CONDITION_NAMES if conditions is None else tuple(conditions)
+    unknown = [n for n in names if n not in CONDITION_NAMES]
+    if unknown:
+        raise StudyError(None, f"unknown condition(s) {unknown}: choose from {', '.join(CONDITION_NAMES)}")
+    if n_splits < 2:
+        raise StudyError(None, f"n_splits must be at least 2, got {n_splits}")
+    if n_permutations < 0:
+        raise StudyError(None, f"n_permutations must be at least 0, got {n_permutations}")
+    return schemes, names
+
+
+def _check_study_data(feats: pd.DataFrame, path, schemes: tuple[str, ...], n_splits: int,
+                      block_epochs: int) -> int:
+    """Refuse data the study cannot fold (StudyError naming what is short); returns the fewest runs of a ground."""
+    if feats.empty:
+        raise StudyError(path, "the dataset holds no epochs")
+    usable = feats.loc[usable_epochs(feats)]
+    if usable.empty:
+        raise StudyError(path, "every epoch is discarded or lacks complete features")
+    for what in ("ground", "gait"):
+        values = usable[what].astype(str).unique()
+        if len(values) < 2:
+            raise StudyError(path, f"the study needs at least two {what}s, the dataset has only "
+                                   f"{', '.join(values)}")
+    per_ground = usable.groupby(usable["ground"].astype(str))
+    too_few = per_ground.size()[lambda s: s < n_splits]
+    if len(too_few):
+        raise StudyError(path, f"ground {too_few.index[0]} has only {too_few.iloc[0]} usable epochs, fewer than "
+                               f"the {n_splits} folds")
+    runs_per_ground = int(per_ground["run_id"].nunique().min())
+    if "grouped" in schemes and runs_per_ground < n_splits:
+        blocks = per_ground.apply(lambda g: (g["run_id"].astype(str) + "/" + (g["epoch"] // block_epochs).astype(str))
+                                  .nunique(), include_groups=False)
+        if blocks.min() < n_splits:
+            raise StudyError(path, f"grouped CV: ground {blocks.idxmin()} has only {blocks.min()} time blocks of "
+                                   f"{block_epochs} epochs (and {runs_per_ground} run(s)), fewer than the "
+                                   f"{n_splits} folds; use shorter blocks or more epochs")
+    return runs_per_ground
+
+
+def _esmc_rows(feats: pd.DataFrame, lengths: tuple[int, ...], n_splits: int, block_epochs: int,
+               seed: int) -> list[dict[str, Any]]:
+    """The study's rows of the eSMC model's own ground discrimination (grouped folds, beyond the paper)."""
+    found = esmc_ground_discrimination(feats, lengths=lengths, n_splits=n_splits, block_epochs=block_epochs,
+                                       seed=seed)
+    return [{"condition": r.condition, "target": "ground", "cv": "grouped",
+             "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
+             "folds": str(n_splits), "n_permutations": 0,
+             "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed,
+             **_one_classifier(r.accuracy_mean, r.accuracy_std, r.n_examples, r.chance)}
+            for r in found.itertuples()]
+
+
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
                          block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
@@ -582,7 +641,7 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
     Parameters
     ----------
     data : Dataset, path or DataFrame
-        A dataset, or a feature table as :meth:`Dataset.features` returns.
+        A dataset, or a feature table as ``Dataset.epochs(derived=[EPOCH_FEATURES])`` returns.
     cv : {"stratified", "grouped", "both"}
     conditions : names from :data:`CONDITION_NAMES`, default all
     n_splits : int, default 10
@@ -623,42 +682,10 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         If the data hold no usable epochs, fewer than two grounds or gaits,
         or an unknown condition or scheme is asked for.
     """
-    schemes = CV_SCHEMES if cv == "both" else (cv,)
-    if any(s not in CV_SCHEMES for s in schemes):
-        raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
-    names = CONDITION_NAMES if conditions is None else tuple(conditions)
-    unknown = [n for n in names if n not in CONDITION_NAMES]
-    if unknown:
-        raise StudyError(None, f"unknown condition(s) {unknown}: choose from {', '.join(CONDITION_NAMES)}")
-    if n_splits < 2:
-        raise StudyError(None, f"n_splits must be at least 2, got {n_splits}")
-    if n_permutations < 0:
-        raise StudyError(None, f"n_permutations must be at least 0, got {n_permutations}")
+    schemes, names = _study_arguments(cv, conditions, n_splits, n_permutations)
     path = None if isinstance(data, pd.DataFrame) else getattr(data, "path", data)
     feats = _as_features(data)
-    if feats.empty:
-        raise StudyError(path, "the dataset holds no epochs")
-    usable = feats.loc[usable_epochs(feats)]
-    if usable.empty:
-        raise StudyError(path, "every epoch is discarded or lacks complete features")
-    for what in ("ground", "gait"):
-        values = usable[what].astype(str).unique()
-        if len(values) < 2:
-            raise StudyError(path, f"the study needs at least two {what}s, the dataset has only "
-                                   f"{', '.join(values)}")
-    per_ground = usable.groupby(usable["ground"].astype(str))
-    too_few = per_ground.size()[lambda s: s < n_splits]
-    if len(too_few):
-        raise StudyError(path, f"ground {too_few.index[0]} has only {too_few.iloc[0]} usable epochs, fewer than "
-                               f"the {n_splits} folds")
-    runs_per_ground = int(per_ground["run_id"].nunique().min())
-    if "grouped" in schemes and runs_per_ground < n_splits:
-        blocks = per_ground.apply(lambda g: (g["run_id"].astype(str) + "/" + (g["epoch"] // block_epochs).astype(str))
-                                  .nunique(), include_groups=False)
-        if blocks.min() < n_splits:
-            raise StudyError(path, f"grouped CV: ground {blocks.idxmin()} has only {blocks.min()} time blocks of "
-                                   f"{block_epochs} epochs (and {runs_per_ground} run(s)), fewer than the "
-                                   f"{n_splits} folds; use shorter blocks or more epochs")
+    runs_per_ground = _check_study_data(feats, path, schemes, n_splits, block_epochs)
 
     chosen = [c for c in CONDITIONS if c.name in names]
     rows = []
@@ -686,19 +713,13 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         lengths = tuple(esmc_lengths)
         if "grouped" in schemes and lengths:
             bar.set_postfix_str("grouped eSMC likelihood")
-            found = esmc_ground_discrimination(feats, lengths=lengths, n_splits=n_splits, block_epochs=block_epochs,
-                                               seed=seed)
-            for r in found.itertuples():
-                rows.append({"condition": r.condition, "target": "ground", "cv": "grouped",
-                             "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
-                             "folds": str(n_splits), "n_permutations": 0,
-                             "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed,
-                             **_one_classifier(r.accuracy_mean, r.accuracy_std, r.n_examples, r.chance)})
+            rows += _esmc_rows(feats, lengths, n_splits, block_epochs, seed)
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
 def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[str] | None = None,
-                      cv: str = "stratified", **study: Any) -> tuple[pd.DataFrame, pd.DataFrame]:
+                      cv: str = "stratified", *, agent: str = "random",
+                      **study: Any) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The classification study on each collection of a dataset, and its spread over them.
 
     One paper-scale dataset is one draw: the same protocol on a collection
@@ -710,7 +731,9 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     ----------
     dataset : Dataset or path
     runs : run ids, optional
-        The runs to group by seed; default those of agent ``random``.
+        The runs to group by seed; default those of ``agent``.
+    agent : str, default "random"
+        The agent whose runs are grouped when ``runs`` is not given (the paper's random gaits).
     cv : {"stratified", "grouped", "both"}, default "stratified"
     **study
         Passed to :func:`classification_study` (``n_splits``, ``seed`` of the
@@ -734,7 +757,7 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     dataset = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
     table = dataset.runs() if runs is None else dataset.runs(run=list(runs))
     if runs is None:
-        table = table[table["agent"] == "random"]
+        table = table[table["agent"] == agent]
     seeds = sorted(int(x) for x in table["seed"].dropna().unique())
     if len(seeds) < 2:
         raise StudyError(dataset.path, f"the spread over collections needs random-gait runs of at least two seeds, "
@@ -743,7 +766,7 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     rows = []
     for seed in seeds:
         ids = list(table.loc[table["seed"] == seed, "run_id"])
-        found = classification_study(dataset.features(run=ids), cv, **study)
+        found = classification_study(dataset.epochs(run=ids, derived=[EPOCH_FEATURES]), cv, **study)
         rows.append(found.assign(collection_seed=seed))
     per_collection = pd.concat(rows, ignore_index=True)
     grouped = per_collection.groupby(["condition", "cv"], sort=False)["accuracy_mean"]

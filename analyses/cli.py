@@ -78,6 +78,7 @@ def register(subparsers) -> None:
 def cmd_classify(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
     from puppy_data.executor import joblib_backend
+    from puppy_models.features import EPOCH_FEATURES
 
     from .classification import StudyError, classification_study, gait_diagnostics
     from .figures import plot_fig2
@@ -100,7 +101,7 @@ def cmd_classify(args: argparse.Namespace) -> int:
     if not dataset.run_ids:
         raise AnalysisError(args.dataset, "the dataset holds no runs")
     runs, agent = study_runs(dataset, args.agent, args.runs)
-    features = dataset.features(run=list(runs["run_id"]))
+    features = dataset.epochs(run=list(runs["run_id"]), derived=[EPOCH_FEATURES])
     try:
         with joblib_backend(args.backend, workers=args.jobs, address=args.address) as n_jobs:
             results = classification_study(features, args.cv, n_splits=args.folds, seed=args.seed,

@@ -1,14 +1,14 @@
 """Ground discrimination by the eSMC model itself: which ground's model finds a held-out sequence most likely?
 
 Beyond the paper (its Section 4.1 classifies grounds with naive Bayes). Here
-each ground gets an :class:`~puppy_data.esmc.EsmcModel` learned from the
+each ground gets an :class:`~puppy_models.esmc.EsmcModel` learned from the
 training part of its runs, and a held-out sequence of L consecutive epochs is
 given to the ground whose model assigns it the highest likelihood.
 
 - **Pairs.** Each usable epoch (not discarded, complete features) becomes
   an action-observation pair: its gait and its ten features quantized at
   thresholds fitted, label-free, on the training epochs of all grounds
-  (the medians, :class:`~puppy_data.quantizer.FeatureQuantizer`).
+  (the medians, :class:`~puppy_models.quantizer.FeatureQuantizer`).
 - **Folds.** Time blocks of ``block_epochs`` consecutive epochs of a run
   (the grouped scheme of :mod:`analyses.classification`) are split by
   :class:`~sklearn.model_selection.StratifiedGroupKFold`; the models learn
@@ -39,9 +39,9 @@ import numpy as np
 import pandas as pd
 from sklearn.model_selection import StratifiedGroupKFold
 
-from puppy_data.esmc import AO, EsmcModel, ao_pairs, context_of
-from puppy_data.features import FEATURE_NAMES, usable_epochs
-from puppy_data.quantizer import FeatureQuantizer
+from puppy_models.esmc import AO, EsmcModel, ao_pairs, context_of
+from puppy_models.features import FEATURE_NAMES, usable_epochs
+from puppy_models.quantizer import FeatureQuantizer
 
 #: Sequence lengths reported by default, epochs.
 DEFAULT_LENGTHS = (1, 2, 3, 5)
@@ -115,7 +115,7 @@ def esmc_ground_discrimination(feats: pd.DataFrame, *, lengths: tuple[int, ...] 
     Parameters
     ----------
     feats : DataFrame
-        As :meth:`puppy_data.dataset.Dataset.features` returns (with ``ground``).
+        As ``Dataset.epochs(derived=[EPOCH_FEATURES])`` returns (with ``ground``).
     lengths : tuple of int
         Sequence lengths L (epochs) to report.
     n_splits, block_epochs, seed

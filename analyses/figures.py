@@ -13,6 +13,8 @@ import pandas as pd  # noqa: E402
 
 from puppy_data.tempfiles import atomic_path  # noqa: E402
 
+from .adaptation import arm_variant, learning_arms  # noqa: E402
+
 _LABELS = {
     "gait|sensors": "gait | sensors\n(grounds pooled)",
     "ground|sensors": "ground | sensors\n(gaits pooled)",
@@ -114,13 +116,6 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     _save(fig, path, dpi=120)
 
 
-def _esmc_arms(curves: dict) -> list[str]:
-    """The eSMC arms of the study's curves over all grounds, the default reading first."""
-    from .adaptation import arm_order
-
-    return sorted({arm for by in curves.values() for arm in by if arm.startswith("esmc")}, key=arm_order)
-
-
 def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
               title: str = "Value and gait selection over time (cf. the paper's Fig. 3, simulator)") -> None:
     """One panel per ground and eSMC arm: smoothed gait-selection frequencies above the abscissa, the value below.
@@ -141,7 +136,8 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
         The PNG to write.
     """
     grounds = list(curves)
-    arms = _esmc_arms(curves)
+    arms = learning_arms(summary)
+    baseline = summary["parameters"]["baseline"]
     fig, axes = plt.subplots(len(grounds), len(arms), figsize=(6.2 * len(arms), 3.4 * len(grounds)), squeeze=False)
     gaits = sorted({c.removeprefix("freq_") for by in curves.values() for df in by.values()
                     for c in df.columns if c.startswith("freq_")})
@@ -157,10 +153,10 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
             for gait in gaits:
                 ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
             ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
-            random = curves[ground].get("random")
+            random = curves[ground].get(baseline)
             if random is not None:
                 ax.plot(random["epoch"].to_numpy(), random["value_smooth"], color="0.5", lw=1.4, ls="--",
-                        label="value (random agent)")
+                        label=f"value ({baseline} agent)")
             ax.axhline(0, color="0.3", lw=0.6)
             settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
             low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
@@ -169,9 +165,9 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
             ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
             ax.set_xlim(0, x.max() if len(x) else 1)
             entry = summary["grounds"][ground]
-            ax.set_title(f"{ground}, {arm.removeprefix('esmc:')}: last-window value "
+            ax.set_title(f"{ground}, {arm_variant(arm)}: last-window value "
                          f"{entry[arm]['last_mean_value']:.3f}"
-                         + (f" (random {entry['random']['last_mean_value']:.3f})" if "random" in entry else ""),
+                         + (f" ({baseline} {entry[baseline]['last_mean_value']:.3f})" if baseline in entry else ""),
                          fontsize=9)
             ax.set_xlabel("epoch")
             ax.set_ylabel("selection frequency / value")
@@ -188,7 +184,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
     """One panel per ground: for each eSMC arm, the smoothed share of its decisions whose chosen action's
     expected value was a random one, over the epochs (calibration left out)."""
     grounds = list(curves)
-    arms = _esmc_arms(curves)
+    arms = learning_arms(summary)
     cols = 2 if len(grounds) > 1 else 1
     rows = -(-len(grounds) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 3.0 * rows), squeeze=False)
@@ -200,7 +196,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
                 continue
             share = summary["grounds"][ground][arm].get("last_random_valued_share", np.nan)
             ax.plot(c["epoch"], c["random_valued_smooth"], color=colours[arm], lw=1.5,
-                    label=f"{arm.removeprefix('esmc:')} (last window {100 * share:.0f}%)")
+                    label=f"{arm_variant(arm)} (last window {100 * share:.0f}%)")
         ax.set_ylim(0, 1)
         ax.set_xlabel("epoch")
         ax.set_ylabel("share of decisions")
@@ -246,7 +242,7 @@ def plot_confusion(matrices: dict[str, pd.DataFrame], path: str | os.PathLike[st
 
 def plot_feature_distributions(feats: pd.DataFrame, gait: str, path: str | os.PathLike[str]) -> None:
     """Histograms of the ten features per ground, for the epochs of one gait (discarded ones left out)."""
-    from puppy_data.features import FEATURES
+    from puppy_models.features import FEATURES
 
     data = feats[(feats["gait"] == gait) & ~feats["discarded"].astype(bool)]
     grounds = sorted(data["ground"].astype(str).unique())

@@ -30,9 +30,11 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_data.esmc import SELECTIONS
+from puppy_models.esmc import SELECTIONS
+from puppy_models.features import EPOCH_FEATURES
+from puppy_models.value import EPOCH_VALUES
 
-from .adaptation import adaptation_study
+from .adaptation import adaptation_study, arm_variant
 from .classification import classification_study, collection_spread, confusion_matrices, gait_diagnostics
 from .figures import (
     plot_confusion,
@@ -47,6 +49,10 @@ from .report import image_tag, table_html, write_csv, write_json, write_report
 from .sensor_stats import sensor_statistics
 
 REPRODUCE_FILE = "reproduce.toml"
+#: The paper's two agents, by the names the runs record and ``puppy collect sim --agent`` takes: random
+#: gaits (the classification study's data and the adaptation study's baseline) and the eSMC agent.
+RANDOM_AGENT, ESMC_AGENT = "random", "esmc"
+
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
               "span_epochs", "window_epochs")
 PACKAGES = ("puppy-smc", "numpy", "pandas", "pyarrow", "scikit-learn", "mujoco", "mcap", "matplotlib", "h5py",
@@ -124,22 +130,22 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     say(f"[1/4] collecting {s['random_epochs']} random-gait epochs per ground")
     t = time.perf_counter()
     for seed in range(s["seed"], s["seed"] + seeds):
-        _puppy("collect", "sim", "--ground", "all", "--epochs", s["random_epochs"], "--seed", seed, "--jobs",
-               s["jobs"], "--out", data, *quiet, progress=progress)
+        _puppy("collect", "sim", "--ground", "all", "--agent", RANDOM_AGENT, "--epochs", s["random_epochs"],
+               "--seed", seed, "--jobs", s["jobs"], "--out", data, *quiet, progress=progress)
     say(f"[2/4] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground, for each reading of the action "
         f"selection ({', '.join(SELECTIONS)})")
     for selection in SELECTIONS:
-        _puppy("collect", "sim", "--ground", "all", "--agent", "esmc", "--selection", selection, "--epochs",
+        _puppy("collect", "sim", "--ground", "all", "--agent", ESMC_AGENT, "--selection", selection, "--epochs",
                s["esmc_epochs"], "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs",
                s["jobs"], "--out", data, *quiet, progress=progress)
     timings["collection (or reuse)"] = time.perf_counter() - t
 
     dataset = Dataset(data)
     runs = dataset.runs()
-    collections = runs.loc[(runs["agent"] == "random") & (runs["n_epochs"] == s["random_epochs"])
+    collections = runs.loc[(runs["agent"] == RANDOM_AGENT) & (runs["n_epochs"] == s["random_epochs"])
                            & runs["seed"].between(s["seed"], s["seed"] + seeds - 1)]
     random_ids = list(collections.loc[collections["seed"] == s["seed"], "run_id"])
-    random_feats = dataset.features(run=random_ids)
+    random_feats = dataset.epochs(run=random_ids, derived=[EPOCH_FEATURES])
 
     say("[3/4] classification study (random-gait runs)")
     t = time.perf_counter()
@@ -169,7 +175,8 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
 
     say("[4/4] adaptation study, figures and report")
     t = time.perf_counter()
-    summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"])
+    summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"],
+                                       baseline=RANDOM_AGENT)
     write_json(out / "adaptation.json", summary)
     plot_fig3(summary, curves, figures / "fig3.png")
     plot_random_valued(summary, curves, figures / "random_valued.png")
@@ -267,6 +274,7 @@ def _classification_table(results: pd.DataFrame) -> pd.DataFrame:
 def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     paper = preferences.set_index("ground")["gaits"].to_dict()
     rows = []
+    baseline = summary["parameters"]["baseline"]
     for ground, entry in summary["grounds"].items():
         above = entry.get("above_random", {})
         for arm in entry["runs"]:
@@ -278,7 +286,7 @@ def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
                          "last 95% CI": "[{:.3f}, {:.3f}]".format(*e["last_ci95"]),
                          "most selected (last window)": ", ".join(e["most_selected_gaits"]),
                          "chosen random-valued, last window": e.get("last_random_valued_share"),
-                         "paper prefers": ", ".join(paper.get(ground, [])) if arm != "random" else "",
+                         "paper prefers": ", ".join(paper.get(ground, [])) if arm in entry["learning"] else "",
                          "above random": ("yes" if above[arm] else "no") if arm in above else ""})
     return pd.DataFrame(rows)
 
@@ -295,10 +303,12 @@ def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame
             lines.append(f"<li><code>{condition}</code>: {100 * r['accuracy_mean']:.1f}%"
                          + ("" if isinstance(paper, float) and math.isnan(paper) else f" (paper {100 * paper:.1f}%)")
                          + "</li>")
+    baseline = summary["parameters"]["baseline"]
     for ground, entry in summary["grounds"].items():
         for arm, ok in entry.get("above_random", {}).items():
-            lines.append(f"<li>{ground}: the eSMC agent's ({arm.removeprefix('esmc:')}) last-window value "
-                         f"{entry[arm]['last_mean_value']:.3f} vs random {entry['random']['last_mean_value']:.3f}: "
+            lines.append(f"<li>{ground}: the eSMC agent's ({arm_variant(arm)}) last-window value "
+                         f"{entry[arm]['last_mean_value']:.3f} vs {baseline} "
+                         f"{entry[baseline]['last_mean_value']:.3f}: "
                          f"<span class=\"{'pass' if ok else 'fail'}\">{'above, intervals apart' if ok else 'not above'}"
                          "</span></li>")
     lines.append("</ul><p class=\"note\">Accuracies: naive Bayes, stratified 10-fold (the paper's scheme) unless "
@@ -332,7 +342,7 @@ def _run_versions_html(dataset: Dataset) -> str:
 
 
 def _flags_html(dataset: Dataset) -> str:
-    epochs = dataset.epochs()
+    epochs = dataset.epochs(derived=[EPOCH_VALUES])
     flags = epochs.groupby("run_id")[["tumbled", "reflex", "discarded"]].sum().reset_index()
     values = epochs.groupby("run_id")["value"].mean().rename("mean value").reset_index()
     return table_html(flags.merge(values, on="run_id"))

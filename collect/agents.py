@@ -1,10 +1,12 @@
-"""Agents: what chooses the gait of the next epoch.
+"""Agents: what chooses the gait of the next epoch, and the registry the collector builds them from.
 
-An agent is any object with
-
-- ``first_gait() -> str``: the gait of the run's first epoch, and
-- ``next_gait(result: EpochResult) -> str``: called at the end of every
-  epoch with that epoch's result; returns the gait of the next epoch.
+An agent is an :class:`Agent`: the runner calls ``first_gait()`` once and
+``next_gait(result)`` at the end of every epoch, logs ``decision_info()``
+and stores ``checkpoint()`` with each epoch; the collector records
+``parameters()`` in the run, attaches ``attachments()`` to its file when it
+ends and, to resume a run, calls ``restore``. :class:`AgentBase` gives the
+defaults of all but the two choices, so a new agent is one class here (or in
+a module of its own) and one line in :data:`AGENTS`.
 
 The runner may override the choice (the wall reflex); the result of the next
 epoch then carries a ``REFLEX`` event and the gait actually run. An agent
@@ -13,14 +15,16 @@ owns its random state, seeded at construction, so a run is reproducible.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, Sequence
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Sequence
 
 import numpy as np
+import orjson
 
-from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
-from puppy_data.features import epoch_feature_vector
 from puppy_data.schema import EventKind
-from puppy_data.value import ValueFunction
+from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
+from puppy_models.features import epoch_feature_vector
+from puppy_models.value import ValueFunction
 
 from collect.checkpoint import decode_rng_state, encode_rng_state
 
@@ -29,14 +33,71 @@ if TYPE_CHECKING:
 
 
 class Agent(Protocol):
-    """Chooses gaits, one per epoch."""
+    """Everything the runner and the collector call on an agent."""
 
-    def first_gait(self) -> str: ...
+    def first_gait(self) -> str:
+        """The gait of the run's first epoch."""
 
-    def next_gait(self, result: "EpochResult") -> str: ...
+    def next_gait(self, result: EpochResult) -> str:
+        """The gait of the next epoch, given the epoch that just ended."""
+
+    def decision_info(self) -> dict | None:
+        """How the last gait was chosen (JSON-serialisable), logged as a DECISION event; None for nothing."""
+
+    def checkpoint(self) -> dict | None:
+        """The agent's state after the last epoch (JSON-serialisable), to resume the run; None if stateless."""
+
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
+        """Continue from ``checkpoint``, after the run's ``epochs`` so far."""
+
+    def parameters(self) -> dict[str, Any]:
+        """What the run records of the agent, beside its name (merged into the run's parameters)."""
+
+    def attachments(self) -> dict[str, bytes]:
+        """Files attached to the run's file when the run ends: name -> bytes."""
 
 
-class RandomAgent:
+class AgentBase:
+    """The defaults of :class:`Agent` and of the collector's way of making one.
+
+    A subclass sets :attr:`options` (each option it takes, with its
+    default) and takes them as keyword arguments, beside the repertoire
+    ``gaits``, ``seed`` and ``value_function``.
+    """
+
+    #: The agent's options, name -> default (``SimRunSpec.options`` and the command line pass them).
+    options: ClassVar[Mapping[str, Any]] = {}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        """Raise ValueError for an option this agent does not take or a value it cannot use."""
+        unknown = sorted(set(options) - set(cls.options))
+        if unknown:
+            takes = ", ".join(cls.options) or "none"
+            raise ValueError(f"{cls.__name__} takes no option {unknown[0]!r} (its options: {takes})")
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        """What the run id adds for these options ("" for none): runs that differ get other ids."""
+        return ""
+
+    def decision_info(self) -> dict | None:
+        return None
+
+    def checkpoint(self) -> dict | None:
+        return None
+
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
+        pass
+
+    def parameters(self) -> dict[str, Any]:
+        return {}
+
+    def attachments(self) -> dict[str, bytes]:
+        return {}
+
+
+class RandomAgent(AgentBase):
     """Picks every gait uniformly at random from ``gaits`` (the paper's data
     collection, Section 4.1), with its own seeded generator.
 
@@ -46,9 +107,11 @@ class RandomAgent:
         The repertoire to choose from.
     seed : int
         Seed of the agent's generator (independent of the simulator's seed).
+    value_function : ValueFunction, optional
+        Not used: random choices ignore the value.
     """
 
-    def __init__(self, gaits: Sequence[str], *, seed: int = 0):
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None):
         if not gaits:
             raise ValueError("RandomAgent needs at least one gait, got an empty repertoire")
         self.gaits = tuple(gaits)
@@ -58,18 +121,18 @@ class RandomAgent:
     def first_gait(self) -> str:
         return self.gaits[int(self._rng.integers(len(self.gaits)))]
 
-    def next_gait(self, result: "EpochResult") -> str:
+    def next_gait(self, result: EpochResult) -> str:
         return self.gaits[int(self._rng.integers(len(self.gaits)))]
 
     def checkpoint(self) -> dict:
         """The generator's state (JSON-serialisable), to resume the run."""
         return {"rng": encode_rng_state(self._rng.bit_generator.state)}
 
-    def restore(self, checkpoint: dict, epochs: Sequence["EpochResult"] = ()) -> None:
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
         self._rng.bit_generator.state = decode_rng_state(checkpoint["rng"])
 
 
-class FixedAgent:
+class FixedAgent(AgentBase):
     """Runs the same gait in every epoch (for tests and per-gait surveys)."""
 
     def __init__(self, gait: str):
@@ -78,16 +141,16 @@ class FixedAgent:
     def first_gait(self) -> str:
         return self.gait
 
-    def next_gait(self, result: "EpochResult") -> str:
+    def next_gait(self, result: EpochResult) -> str:
         return self.gait
 
 
-class EsmcAgent:
+class EsmcAgent(AgentBase):
     """The paper's adaptive agent (Sections 3.3, 3.4): learns eSMCs online and
     picks the gait with the best expected value.
 
     A thin adapter from the runner's epochs to
-    :class:`puppy_data.esmc_agent.EsmcLearner`, which holds the model and the
+    :class:`puppy_models.esmc.learner.EsmcLearner`, which holds the model and the
     action selection (so that replaying a logged run rebuilds the very same
     model). After every epoch it computes the epoch's features and value
     from the logged channels, lets the learner observe them and decide, and
@@ -107,6 +170,29 @@ class EsmcAgent:
         The learner's ``value_range``; default the value function's bounds.
     """
 
+    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS,
+                                            "selection": DEFAULT_SELECTION, "random_values": None}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options(options)
+        o = {**cls.options, **options}
+        # the learner's own checks (an EsmcError is a ValueError), before anything is simulated
+        EsmcLearner(["any"], calibration_epochs=o["calibration_epochs"], selection=o["selection"],
+                    value_range=ValueFunction().bounds if o["random_values"] is None else o["random_values"])
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        o = {**cls.options, **options}
+        suffix = f"-c{o['calibration_epochs']}" if o["calibration_epochs"] != DEFAULT_CALIBRATION_EPOCHS else ""
+        # always named: runs of both readings live side by side, and ids from before the choice existed
+        # (per-action without saying so) do not pass for the default's
+        suffix += f"-{o['selection']}"
+        if o["random_values"] is not None and tuple(o["random_values"]) != ValueFunction().bounds:
+            # exact (repr), so close ranges are other runs; no "+" of an exponent, which ids refuse
+            suffix += "-rv{}_{}".format(*(repr(float(v)).replace("+", "") for v in o["random_values"]))
+        return suffix
+
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
                  calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4,
                  selection: str = DEFAULT_SELECTION, random_values: tuple[float, float] | None = None):
@@ -119,13 +205,13 @@ class EsmcAgent:
     def first_gait(self) -> str:
         return self.learner.decide().gait
 
-    def _observe(self, result: "EpochResult") -> float:
+    def _observe(self, result: EpochResult) -> float:
         value = self.value_function({**result.sensors, **result.truth})
         self.learner.observe(result.gait, epoch_feature_vector(result.sensors), value,
                              reset=result.has(EventKind.RESET), discarded=result.has(EventKind.DISCARDED))
         return value
 
-    def next_gait(self, result: "EpochResult") -> str:
+    def next_gait(self, result: EpochResult) -> str:
         value = self._observe(result)
         decision = self.learner.decide()
         self._decision = {"value": value, **decision.to_dict()}
@@ -135,13 +221,28 @@ class EsmcAgent:
         """How the last gait was chosen: the epoch's value and the decision (JSON-serialisable)."""
         return self._decision
 
+    def parameters(self) -> dict[str, Any]:
+        return {"learner": self.learner.get_params()}
+
+    def attachments(self) -> dict[str, bytes]:
+        """The model the agent holds at the end (:data:`ESMC_MODEL_ATTACHMENT`); a replay of the log rebuilds it."""
+        return {ESMC_MODEL_ATTACHMENT: orjson.dumps(self.learner.model_.to_dict())}
+
     def checkpoint(self) -> dict:
         """The learner's generator (JSON-serialisable); the model is rebuilt from the epochs on restore."""
         return {"rng": encode_rng_state(self.learner.rng_state)}
 
-    def restore(self, checkpoint: dict, epochs: Sequence["EpochResult"] = ()) -> None:
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
         """Continue after ``epochs``, the run's epochs so far: the learner observes them again (exactly
         as it did online), then takes the generator's state from the checkpoint."""
         for result in epochs:
             self._observe(result)
         self.learner.rng_state = decode_rng_state(checkpoint["rng"])
+
+
+#: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
+ESMC_MODEL_ATTACHMENT = "esmc_model.json"
+
+#: The agents the collector can run, by the name runs record and the command line takes: the paper's
+#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2).
+AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent}

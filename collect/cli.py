@@ -7,7 +7,11 @@ import math
 from pathlib import Path
 
 from puppy_data.errors import PuppyError
-from puppy_data.esmc import SELECTIONS
+from puppy_models.esmc.model import SELECTIONS
+
+from collect.agents import AGENTS
+from collect.exporters import EXPORTERS
+from collect.importers import IMPORTERS
 
 
 class CollectError(PuppyError):
@@ -29,7 +33,7 @@ def register(subparsers) -> None:
                    help="where runs go: local processes (default) or a Dask cluster (docs/cluster.md)")
     p.add_argument("--address", metavar="tcp://HOST:PORT",
                    help="a running Dask scheduler (with --backend dask; default: a local cluster of --jobs workers)")
-    p.add_argument("--agent", default="random", choices=("random", "esmc"),
+    p.add_argument("--agent", default="random", choices=tuple(AGENTS),
                    help="gait-choosing agent: random gaits (the paper's data collection) or the adaptive "
                         "eSMC agent (the paper's Section 4.2); default random")
     p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
@@ -56,13 +60,10 @@ def register(subparsers) -> None:
 
     imports = subparsers.add_parser("import", help="import logs of a real (or another) robot into a dataset")
     formats = imports.add_subparsers(title="formats", metavar="FORMAT", required=True)
-    for name, help_text, many, needs_map in (
-            ("pupy", "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5", False),
-            ("csv", "CSV files, one run each, through a mapping file", "FILE.csv", True),
-            ("ros2", "a ROS 2 bag (MCAP or .db3, file or bag folder), through a mapping file", "BAG", True)):
-        p = formats.add_parser(name, help=help_text)
-        p.add_argument("files", nargs="+", type=Path, metavar=many)
-        if needs_map:
+    for importer in IMPORTERS.values():
+        p = formats.add_parser(importer.name, help=importer.help)
+        p.add_argument("files", nargs="+", type=Path, metavar=importer.files)
+        if importer.needs_map:
             p.add_argument("--map", required=True, type=Path, metavar="MAP.toml",
                            help="which columns/topics hold which channels (see docs/importing.md)")
         p.add_argument("--into", required=True, type=Path, metavar="DATASET")
@@ -72,21 +73,20 @@ def register(subparsers) -> None:
                        help="labels, one row per epoch: gait[,ground,tumble,reset,run]")
         p.add_argument("--source", choices=("real", "sim"), default="real",
                        help="where the log comes from (default real)")
-        p.set_defaults(func=cmd_import, format=name)
+        p.set_defaults(func=cmd_import, format=importer.name)
 
     export = subparsers.add_parser("export", help="write a dataset in another tool's format")
     formats = export.add_subparsers(title="formats", metavar="FORMAT", required=True)
-    p = formats.add_parser("pupy", help="the PuPy HDF5 layout, one experiment group per run")
-    p.add_argument("dataset", type=Path, metavar="DATASET")
-    p.add_argument("--out", required=True, type=Path, metavar="FILE.h5")
-    p.add_argument("--run", action="append", metavar="RUN_ID", help="only these runs (repeatable; default all)")
-    p.set_defaults(func=cmd_export_pupy)
-    p = formats.add_parser("foxglove", help="one run as an MCAP file for Foxglove: a JSON message per sample, "
-                                            "the trunk pose (see docs/foxglove.md)")
-    p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
-    p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
-    p.add_argument("--out", required=True, type=Path, metavar="FILE.mcap")
-    p.set_defaults(func=cmd_export_foxglove)
+    for exporter in EXPORTERS.values():
+        p = formats.add_parser(exporter.name, help=exporter.help)
+        p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap", help="a dataset, or one run's file")
+        p.add_argument("--out", required=True, type=Path, metavar=exporter.out)
+        if exporter.one_run:
+            p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
+        else:
+            p.add_argument("--run", action="append", metavar="RUN_ID",
+                           help="only these runs (repeatable; default all)")
+        p.set_defaults(func=cmd_export, format=exporter.name)
 
     p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
     p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
@@ -99,9 +99,32 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_render)
 
 
+#: The command-line flags of agents' options: flag -> (option name, the option's value from the parsed flag).
+AGENT_FLAGS = {"--calibration-epochs": ("calibration_epochs", int), "--selection": ("selection", str),
+               "--random-values": ("random_values", lambda text: parse_range(text, "--random-values"))}
+
+
+def agent_options(args: argparse.Namespace) -> dict:
+    """The options of ``--agent`` given on the command line; CollectError for one the agent does not take."""
+    agent = AGENTS[args.agent]
+    options = {}
+    for flag, (name, value_of) in AGENT_FLAGS.items():
+        given = getattr(args, name)
+        if given is None:
+            continue
+        if name not in agent.options:
+            takers = [a for a, cls in AGENTS.items() if name in cls.options]
+            raise CollectError(None, f"{flag} applies to --agent {' or '.join(takers)} only")
+        options[name] = value_of(given)
+    try:
+        agent.check_options(options)
+    except ValueError as err:
+        raise CollectError(None, f"--agent {args.agent}: {err}") from None
+    return options
+
+
 def cmd_collect_sim(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
-    from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION
 
     from collect.collector import SimRunSpec, collect_sim
     from collect.gaits import load_gaits
@@ -119,18 +142,10 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
     if args.seed < 0:
         raise CollectError(None, f"--seed must be 0 or more, got {args.seed}")
-    for flag, given in (("--calibration-epochs", args.calibration_epochs), ("--selection", args.selection),
-                        ("--random-values", args.random_values)):
-        if given is not None and args.agent != "esmc":
-            raise CollectError(None, f"{flag} applies to --agent esmc only")
-    random_values = None if args.random_values is None else parse_range(args.random_values, "--random-values")
-    calibration = DEFAULT_CALIBRATION_EPOCHS if args.calibration_epochs is None else args.calibration_epochs
-    if calibration < 1:
-        raise CollectError(None, f"--calibration-epochs must be at least 1, got {calibration}")
+    options = agent_options(args)
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
-    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, noise=noise, calibration_epochs=calibration,
-                        selection=args.selection or DEFAULT_SELECTION, random_values=random_values,
+    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options, noise=noise,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]
@@ -150,18 +165,14 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
 def cmd_import(args: argparse.Namespace) -> int:
     from puppy_data.schema import Source
 
-    from collect.importers import LabelOptions, add_runs, read_csv_log, read_pupy, read_ros2_bag
+    from collect.importers import LabelOptions, add_runs
 
+    importer = IMPORTERS[args.format]
     options = LabelOptions(ground=args.ground, gait=args.gait, labels=args.labels, source=Source(args.source))
     runs = []
     # Every file is read and checked before anything is added: a bad file leaves the dataset as it was.
     for path in args.files:
-        if args.format == "pupy":
-            runs += [(path, run) for run in read_pupy(path, options)]
-        elif args.format == "csv":
-            runs.append((path, read_csv_log(path, args.map, options)))
-        else:
-            runs.append((path, read_ros2_bag(path, args.map, options)))
+        runs += [(path, run) for run in importer.read(path, options, getattr(args, "map", None))]
     ids = [run.meta.run_id for _, run in runs]
     twice = sorted({i for i in ids if ids.count(i) > 1})
     if twice:
@@ -171,46 +182,29 @@ def cmd_import(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_export_pupy(args: argparse.Namespace) -> int:
+def cmd_export(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
-
-    from collect.importers import export_pupy
-
-    dataset = Dataset(args.dataset)
-    run_ids = args.run or dataset.run_ids
-    unknown = [r for r in run_ids if r not in dataset.run_ids]
-    if unknown:
-        raise CollectError(args.dataset, f"no run {unknown[0]} in the dataset")
-    if not run_ids:
-        raise CollectError(args.dataset, "the dataset holds no runs")
-    try:
-        export_pupy([dataset.read_run(r) for r in run_ids], args.out)
-    except OSError as err:
-        raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
-    print(f"{args.out}: {len(run_ids)} run(s) in the PuPy layout (groups /0 .. /{len(run_ids) - 1})")
-    return 0
-
-
-def cmd_export_foxglove(args: argparse.Namespace) -> int:
-    from puppy_data.dataset import Dataset
-    from puppy_data.foxglove import write_foxglove
     from puppy_data.runfile import read_run
 
-    if args.source.is_dir():
+    exporter = EXPORTERS[args.format]
+    wanted = [args.run] if isinstance(args.run, str) else args.run
+    if not args.source.is_dir():
+        runs = [read_run(args.source)]
+        if wanted and wanted != [runs[0].meta.run_id]:
+            raise CollectError(args.source, f"holds run {runs[0].meta.run_id}, not {wanted[0]}")
+    else:
         dataset = Dataset(args.source)
         if not dataset.run_ids:
             raise CollectError(args.source, "the dataset holds no runs")
-        if args.run is not None and args.run not in dataset.run_ids:
-            raise CollectError(args.source, f"no run {args.run} in the dataset")
-        run = dataset.read_run(args.run or dataset.run_ids[0])
-    else:
-        run = read_run(args.source)
+        unknown = [r for r in wanted or () if r not in dataset.run_ids]
+        if unknown:
+            raise CollectError(args.source, f"no run {unknown[0]} in the dataset")
+        run_ids = wanted or (dataset.run_ids[:1] if exporter.one_run else dataset.run_ids)
+        runs = [dataset.read_run(r) for r in run_ids]
     try:
-        write_foxglove(run, args.out)
+        print(exporter.write(runs, args.out))
     except OSError as err:
         raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
-    print(f"{args.out}: run {run.meta.run_id} for Foxglove ({run.n_samples} samples); "
-          "open it with the layout docs/foxglove-layout.json")
     return 0
 
 

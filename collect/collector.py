@@ -19,36 +19,26 @@ from dataclasses import dataclass
 from multiprocessing import get_context, parent_process
 from multiprocessing.connection import wait as wait_for
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
-import orjson
 
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
-from puppy_data.esmc import SELECTIONS
-from puppy_data.esmc_agent import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION
 from puppy_data.executor import executor
 from puppy_data.errors import DatasetError, RunFileError
 from puppy_data.progress import progress_bar
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
 from puppy_data.schema import SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, RunMeta, Source
-from puppy_data.value import ValueFunction
+from puppy_models.value import ValueFunction
 
-from collect.agents import EsmcAgent, RandomAgent
+from collect.agents import AGENTS, Agent
 from collect.gaits import GAITS_FILE, load_gaits
 from collect.grounds import GROUNDS_FILE, load_grounds
 from collect.model import ROBOT_FILE
 from collect.runner import EpochResult, PuppySim, RunConfig, run_epochs
-
-#: Agents the collector can run, by command-line name: the paper's random
-#: gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2).
-AGENTS = ("random", "esmc")
-
-#: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
-ESMC_MODEL_ATTACHMENT = "esmc_model.json"
 
 #: Epochs between two progress reports from a worker process.
 PROGRESS_EVERY = 25
@@ -66,36 +56,26 @@ class SimRunSpec:
     ground: str
     n_epochs: int
     seed: int
-    agent: str = "random"
+    agent: str = "random"  #: a name of :data:`collect.agents.AGENTS`
+    #: the agent's options (see its ``options``), a mapping; stored as sorted (name, value) pairs
+    options: tuple[tuple[str, Any], ...] = ()
     gaits_file: str | None = None  #: a user's gait table merged over the built-in one
     grounds_file: str | None = None  #: a user's ground catalog merged over the built-in one
     #: Gaussian sensor noise, (channel, std in the channel's unit) pairs; empty for none.
     noise: tuple[tuple[str, float], ...] = ()
-    #: eSMC agent only: random-gait epochs before the quantization thresholds are fixed.
-    calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS
-    #: eSMC agent only: the reading of the action selection (puppy_data.esmc.SELECTIONS).
-    selection: str = DEFAULT_SELECTION
-    #: eSMC agent only: (low, high) of the random values of untried actions; None for the value function's range.
-    random_values: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
             raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}")
-        if self.selection not in SELECTIONS:
-            raise ValueError(f"unknown selection {self.selection!r}; choose from {', '.join(SELECTIONS)}")
+        options = dict(self.options)
+        AGENTS[self.agent].check_options(options)
+        object.__setattr__(self, "options", tuple(sorted(
+            (k, tuple(v) if isinstance(v, list) else v) for k, v in options.items())))
 
     @property
     def run_id(self) -> str:
         run_id = f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
-        if self.agent == "esmc":
-            if self.calibration_epochs != DEFAULT_CALIBRATION_EPOCHS:
-                run_id += f"-c{self.calibration_epochs}"
-            # always named: runs of both readings live side by side, and ids from before the choice existed
-            # (per-action without saying so) do not pass for the default's
-            run_id += f"-{self.selection}"
-            if self.random_values is not None and tuple(self.random_values) != ValueFunction().bounds:
-                # exact (repr), so close ranges are other runs; no "+" of an exponent, which ids refuse
-                run_id += "-rv{}_{}".format(*(repr(float(v)).replace("+", "") for v in self.random_values))
+        run_id += AGENTS[self.agent].run_id_suffix(dict(self.options))
         if self.noise:  # noisy samples are another run
             run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
         return run_id
@@ -118,70 +98,77 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
     fails before its first complete epoch leaves no file.
     """
     done = reported = 0  # epochs in the file (each with its checkpoint), and told to on_epochs
+
+    def report(final: bool = False) -> None:
+        nonlocal reported
+        if on_epochs is not None and (done - reported >= PROGRESS_EVERY or (final and done > reported)):
+            on_epochs(done - reported)
+            reported = done
+
     try:
-        sim_seed, agent_seed = spec.seeds()
-        config = RunConfig(noise_std=dict(spec.noise))
-        sim = PuppySim(spec.ground, seed=sim_seed, config=config, gaits=load_gaits(spec.gaits_file),
-                       grounds_file=spec.grounds_file)
-        value_function = ValueFunction()
-        agent_parameters: dict = {}
-        if spec.agent == "esmc":
-            agent = EsmcAgent(list(sim.gaits), seed=agent_seed, value_function=value_function,
-                              calibration_epochs=spec.calibration_epochs, selection=spec.selection,
-                              random_values=spec.random_values)
-            agent_parameters = {"learner": agent.learner.get_params()}
-        else:
-            agent = RandomAgent(list(sim.gaits), seed=agent_seed)
-        meta = RunMeta(
-            run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
-            gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
-            parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
-                        "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
-                        "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
-                        "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
-                        "value_function": value_function.to_dict(),
-                        "data_files_sha256": _data_file_checksums(spec), "sim_revision": SIM_REVISION,
-                        "versions": _versions(),
-                        **agent_parameters},
-            software_version=__version__,
-        )
+        sim, agent, meta = _prepare_run(spec)
         resume = None
         with RunWriter(path, meta, truth=True) as writer:
             if resume_from is not None:
-                if resume_from.run.meta.to_dict() != meta.to_dict():
-                    raise RunFileError(resume_from.path, f"is not an earlier attempt at run {spec.run_id} "
-                                                         "with these parameters: cannot resume from it")
-                logged = logged_epochs(resume_from.run)
-                resume = resume_from.checkpoint
-                for result in logged:
-                    _write_epoch(writer, result)
-                writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
-                writer.end_epoch()
-                sim.restore(resume["sim"])
-                if resume.get("agent") is not None:
-                    agent.restore(resume["agent"], logged)
-                done = len(logged)
-                if on_epochs is not None:
-                    on_epochs(done)
-                    reported = done
+                resume = _continue_from(resume_from, writer, sim, agent, meta)
+                done = len(resume_from.run.epoch_starts())
+                report(final=True)
             for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
                 _write_epoch(writer, result)
                 writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
                 writer.end_epoch()
                 done += 1
-                if on_epochs is not None and done - reported >= PROGRESS_EVERY:
-                    on_epochs(done - reported)
-                    reported = done
-            if isinstance(agent, EsmcAgent):
-                # The model the agent holds at the end; a replay of the log rebuilds it.
-                writer.add_attachment(ESMC_MODEL_ATTACHMENT, orjson.dumps(agent.learner.model_.to_dict()))
-        if on_epochs is not None and done > reported:
-            on_epochs(done - reported)
+                report()
+            for name, data in agent.attachments().items():
+                writer.add_attachment(name, data)
+        report(final=True)
     except BaseException:
         if done == 0:
             path.unlink(missing_ok=True)  # nothing in it that --resume could use
         raise
     return meta
+
+
+def _prepare_run(spec: SimRunSpec) -> tuple[PuppySim, Agent, RunMeta]:
+    """The simulator, the agent and the run's metadata (everything that made its samples) of a spec."""
+    sim_seed, agent_seed = spec.seeds()
+    sim = PuppySim(spec.ground, seed=sim_seed, config=RunConfig(noise_std=dict(spec.noise)),
+                   gaits=load_gaits(spec.gaits_file), grounds_file=spec.grounds_file)
+    value_function = ValueFunction()
+    agent = AGENTS[spec.agent](list(sim.gaits), seed=agent_seed, value_function=value_function,
+                               **dict(spec.options))
+    meta = RunMeta(
+        run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
+        gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
+        parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
+                    "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
+                    "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
+                    "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
+                    "value_function": value_function.to_dict(),
+                    "data_files_sha256": _data_file_checksums(spec), "sim_revision": SIM_REVISION,
+                    "versions": _versions(),
+                    **agent.parameters()},
+        software_version=__version__,
+    )
+    return sim, agent, meta
+
+
+def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Agent, meta: RunMeta) -> dict:
+    """Copy an interrupted attempt's complete epochs into ``writer`` and restore the simulator and the
+    agent from its last checkpoint; returns that checkpoint, for the runner to go on from."""
+    if earlier.run.meta.to_dict() != meta.to_dict():
+        raise RunFileError(earlier.path, f"is not an earlier attempt at run {meta.run_id} "
+                                         "with these parameters: cannot resume from it")
+    logged = logged_epochs(earlier.run)
+    resume = earlier.checkpoint
+    for result in logged:
+        _write_epoch(writer, result)
+    writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
+    writer.end_epoch()
+    sim.restore(resume["sim"])
+    if resume.get("agent") is not None:
+        agent.restore(resume["agent"], logged)
+    return resume
 
 
 def _write_epoch(writer: RunWriter, result: EpochResult) -> None:

@@ -34,7 +34,7 @@ from puppy_data.schema import (
     Event,
     EventKind,
 )
-from puppy_data.value import TUMBLE_ACC_Z_MAX_G, TUMBLE_WINDOW_S, tumbled_from_acc_z
+from puppy_models.value import TUMBLE_ACC_Z_MAX_G, TUMBLE_WINDOW_S, tumbled_from_acc_z
 
 from collect.agents import Agent
 from collect.checkpoint import decode_rng_state, encode_rng_state
@@ -55,7 +55,7 @@ class RunConfig:
         gravity). Upright, the mean is about +1 g (gait accelerations average
         out over a period); on the side about 0, upside down about -1 g.
         0.15 is the Webots supervisor's threshold on the up axis' z component.
-        The defaults are those of ``puppy_data.value``, so that the value's
+        The defaults are those of ``puppy_models.value``, so that the value's
         ``tumbled`` component and the TUMBLE events agree.
     tumble_window_s
         The last part of the epoch the tumble test looks at (the paper's
@@ -374,14 +374,13 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
     the robot is put upright at the same x, y and heading; the next epoch
     carries a RESET event and it and the one after are DISCARDED. The
     agent's ``next_gait`` is called at the end of every epoch, before the
-    result is yielded; an agent with a ``decision_info()`` method (returning
-    a JSON-serialisable dict, or None) gets it logged as a DECISION event at
-    the epoch's last sample. ``on_epoch`` (optional) is called with each result,
-    for progress.
+    result is yielded; what its ``decision_info()`` then returns (unless
+    None) is logged as a DECISION event at the epoch's last sample.
+    ``on_epoch`` (optional) is called with each result, for progress.
 
     Each result carries a ``checkpoint``: the loop's state (next epoch, its
-    gait, pending events, epochs left to discard), the simulator's and, if
-    the agent has ``checkpoint()``, the agent's. ``resume`` takes such a
+    gait, pending events, epochs left to discard), the simulator's and the
+    agent's (``checkpoint()``). ``resume`` takes such a
     checkpoint to continue a run: the simulator and the agent must have been
     restored from it (``PuppySim.restore``, the agent's ``restore``) first.
     """
@@ -395,7 +394,6 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
         loop = resume["loop"]
         first, gait, discard_left = int(loop["epoch"]), str(loop["gait"]), int(loop["discard_left"])
         pending = [(EventKind(kind), dict(info)) for kind, info in loop["pending"]]
-    agent_checkpoint = getattr(agent, "checkpoint", None)
     for epoch in range(first, n_epochs):
         reflex = sim.reflex_gait()
         if reflex is not None:
@@ -416,13 +414,12 @@ def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
             pending.append((EventKind.RESET, {"x_m": x, "y_m": y, "yaw_rad": yaw}))
             discard_left = config.discard_after_tumble
         gait = agent.next_gait(result)
-        decision = getattr(agent, "decision_info", None)
-        if decision is not None and (info := decision()) is not None:
+        if (info := agent.decision_info()) is not None:
             result.events.append(Event(t_last, EventKind.DECISION, epoch, "", info))
         result = result._replace(checkpoint={
             "loop": {"epoch": epoch + 1, "gait": gait, "discard_left": discard_left,
                      "pending": [[kind.value, info] for kind, info in pending]},
-            "sim": sim.checkpoint(), "agent": agent_checkpoint() if agent_checkpoint else None})
+            "sim": sim.checkpoint(), "agent": agent.checkpoint()})
         if on_epoch is not None:
             on_epoch(result)
         yield result

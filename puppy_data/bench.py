@@ -91,47 +91,10 @@ def bench_data_layer(quick: bool) -> dict[str, float]:
     }
 
 
-#: History the eSMC step is timed after: one paper-scale closed-loop run.
-ESMC_HISTORY_EPOCHS = 30_000
-ESMC_TIMED_STEPS = 2_000
-
-
-def bench_esmc(quick: bool) -> dict[str, float]:
-    """``esmc_step_us``: one eSMC model update plus one action selection, after 30,000 epochs, in us.
-
-    The learner is fed epochs of nine gaits whose features scatter about a
-    mean of their own, so that the model meets new and familiar contexts as
-    on a real run; the step is the agent's per-epoch work apart from
-    computing the features and the value.
-    """
-    from .esmc_agent import EsmcLearner
-    from .features import FEATURE_NAMES
-
-    rng = np.random.default_rng(0)
-    gaits = [f"gait{i}" for i in range(9)]
-    centres = rng.normal(size=(len(gaits), len(FEATURE_NAMES)))
-    n = ESMC_HISTORY_EPOCHS + ESMC_TIMED_STEPS
-    which = rng.integers(len(gaits), size=n)
-    features = centres[which] + rng.normal(scale=0.8, size=(n, len(FEATURE_NAMES)))
-    values = rng.uniform(-0.6, 0.0, size=n)
-    names = [gaits[i] for i in which]
-    steps = []
-    for _ in range(1 if quick else 3):
-        learner = EsmcLearner(gaits, seed=0)
-        for i in range(ESMC_HISTORY_EPOCHS):
-            learner.observe(names[i], features[i], values[i])
-        start = time.perf_counter()
-        for i in range(ESMC_HISTORY_EPOCHS, n):
-            learner.observe(names[i], features[i], values[i])
-            learner.decide()
-        steps.append((time.perf_counter() - start) / ESMC_TIMED_STEPS * 1e6)
-    return {"esmc_step_us": statistics.median(steps), "esmc_contexts": learner.model_.n_contexts()}
-
-
 def run_benchmarks(quick: bool = False) -> dict[str, float]:
     """Run every benchmark (this package's and the entry points'); merge their figures."""
     figures: dict[str, float] = {}
-    benchmarks = [bench_data_layer, bench_esmc] + [ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)]
+    benchmarks = [bench_data_layer] + [ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)]
     for bench in benchmarks:
         figures.update(bench(quick))
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in figures.items()}

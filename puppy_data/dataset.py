@@ -7,9 +7,14 @@
     ├── raw/<run_id>.mcap                the record of each run (canonical MCAP)
     ├── samples/ground=<g>/<run_id>.parquet   one row per 50 Hz sample
     ├── epochs/ground=<g>/<run_id>.parquet    one row per 2-s epoch
-    └── features/                        cache, made on first use (:meth:`Dataset.features`)
-        ├── ground=<g>/<run_id>.parquet  the ten features per epoch, keyed by the raw file's SHA-256
-        └── thresholds.json              the two-level quantization thresholds
+    └── derived/                         caches of derived quantities, made on first use
+        ├── <name>/ground=<g>/<run_id>.parquet   per epoch, keyed by the raw file's SHA-256
+        │                                        and the definition's version (:class:`Derivation`)
+        └── <name>.json                  one record over all runs (:meth:`Dataset.cached_record`)
+
+What is derived from the runs (the features, the value, the quantization
+thresholds) is defined in the models layer (:mod:`puppy_models`) and only
+stored here.
 
 Everything but ``raw/`` and the manifest can be rebuilt from ``raw/``. The
 tables are plain Parquet with Hive-style ``ground=`` partitions, so pandas,
@@ -27,10 +32,10 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import filelock
 import numpy as np
@@ -41,8 +46,8 @@ import pyarrow.dataset as pads
 import pyarrow.parquet as pq
 
 from . import __version__
+from .derived import Derivation
 from .errors import DatasetError, PuppyError, RunFileError
-from .features import FEATURE_CHANNELS, FEATURE_NAMES, FEATURES_VERSION, epoch_features, usable_epochs
 from .run import Run
 from .runfile import file_sha256, open_run_file, read_run, write_run
 from .schema import (
@@ -59,18 +64,18 @@ from .schema import (
 )
 from .tempfiles import atomic_path, commit, new_file
 
-if TYPE_CHECKING:
-    from .quantizer import FeatureQuantizer
-
 MANIFEST = "manifest.json"
 RAW_DIR = "raw"
 SAMPLES_DIR = "samples"
 EPOCHS_DIR = "epochs"
 TMP_DIR = ".tmp"
-FEATURES_DIR = "features"
-THRESHOLDS_FILE = "thresholds.json"
+DERIVED_DIR = "derived"
 LOCK_FILE = ".lock"
 FORMAT = "puppy-smc dataset"
+#: The folder's layout. 1: the epochs table held the value columns and the features were cached under
+#: features/ (such a dataset reads: those columns and that folder are ignored, the value is derived);
+#: 2: every derived quantity under derived/.
+LAYOUT_VERSION = 2
 
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
@@ -85,8 +90,7 @@ SAMPLES_SCHEMA = pa.schema(
 EPOCHS_SCHEMA = pa.schema(
     [("run_id", pa.string()), ("epoch", pa.int32()), ("t_start_ns", pa.int64()), ("n_samples", pa.int32()),
      ("gait", pa.string()), ("tumbled", pa.bool_()), ("reset", pa.bool_()), ("reflex", pa.bool_()),
-     ("discarded", pa.bool_()), ("value", pa.float64()), ("value_tumbled", pa.float64()),
-     ("irregularity", pa.float64()), ("speed", pa.float64())]
+     ("discarded", pa.bool_())]
 )
 
 
@@ -189,6 +193,10 @@ class Dataset:
         if manifest.get("schema_version") != SCHEMA_VERSION:
             raise DatasetError(path, f"unknown schema version {manifest.get('schema_version')!r}: "
                                      f"this software reads version {SCHEMA_VERSION}")
+        layout = manifest.get("layout_version", 1)
+        if not isinstance(layout, int) or not 1 <= layout <= LAYOUT_VERSION:
+            raise DatasetError(path, f"dataset layout {layout!r} is newer than this puppy-smc reads "
+                                     f"(up to {LAYOUT_VERSION}): upgrade puppy-smc to read it")
         if not isinstance(manifest.get("runs"), dict):
             raise DatasetError(path, "manifest has no 'runs' object")
         for run_id, entry in manifest["runs"].items():
@@ -207,6 +215,7 @@ class Dataset:
         return full
 
     def _write_manifest(self, manifest: dict[str, Any]) -> None:
+        manifest["layout_version"] = LAYOUT_VERSION  # what is written now follows this layout
         self._atomic_write_bytes(self.path / MANIFEST,
                                  orjson.dumps(manifest, option=orjson.OPT_INDENT_2 | orjson.OPT_SORT_KEYS))
 
@@ -472,10 +481,21 @@ class Dataset:
         return self._read_table(SAMPLES_DIR, SAMPLES_SCHEMA, ground, source, run, gait,
                                 None if columns is None else list(columns), agent)
 
-    def epochs(self, *, ground=None, gait=None, source=None, run=None, agent=None) -> pd.DataFrame:
+    def epochs(self, *, ground=None, gait=None, source=None, run=None, agent=None,
+               derived: Sequence[Derivation] = ()) -> pd.DataFrame:
         """One row per epoch: run_id, epoch, t_start_ns, n_samples, gait, the flags, ground
-        (filters as :meth:`samples`)."""
-        return self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None, agent)
+        (filters as :meth:`samples`); then the columns of each quantity in ``derived`` (e.g.
+        ``puppy_models.value.VALUE``), computed once per run and cached (:class:`Derivation`).
+        A dataset that cannot be written to gets them computed in memory, with a warning."""
+        epochs = self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None, agent)
+        run_ids = self._select(ground, source, run, agent) if derived else []
+        for quantity in derived:
+            tables = [self._derived(quantity, r) for r in run_ids]
+            table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
+                {"run_id": pd.Series(dtype=object), "epoch": pd.Series(dtype=np.int32),
+                 **{n: pd.Series(dtype=np.float64) for n in quantity.columns}})
+            epochs = epochs.merge(table, on=["run_id", "epoch"], how="left", validate="one_to_one")
+        return epochs
 
     def read_run(self, run_id: str) -> Run:
         """Replay one run from its raw MCAP file."""
@@ -485,34 +505,12 @@ class Dataset:
         """The files attached to a run's raw MCAP file (e.g. ``esmc_model.json``): name -> bytes."""
         return dict(open_run_file(self.raw_path(run_id)).attachments)
 
-    # -- features (a cache derived from the samples) ------------------------------------------
-    def features(self, *, ground=None, gait=None, source=None, run=None, agent=None) -> pd.DataFrame:
-        """The paper's ten features of every epoch, beside the epoch's row.
-
-        Columns: those of :meth:`epochs`, then
-        :data:`puppy_data.features.FEATURE_NAMES` (NaN for an epoch whose last
-        second is incomplete). Computed from the samples once per run and
-        cached under ``features/``, keyed by the run's raw-file SHA-256 and
-        :data:`~puppy_data.features.FEATURES_VERSION`: a cache made from other
-        samples or by another feature definition is rebuilt. A dataset that
-        cannot be written to gets its features computed in memory, with a warning.
-        """
-        run_ids = self._select(ground, source, run, agent)
-        epochs = self.epochs(ground=ground, gait=gait, source=source, run=run, agent=agent)
-        tables = [self._run_features(r) for r in run_ids]
-        feats = pd.concat(tables, ignore_index=True) if tables else \
-            pd.DataFrame({"run_id": pd.Series(dtype=object), "epoch": pd.Series(dtype=np.int32),
-                          **{n: pd.Series(dtype=np.float64) for n in FEATURE_NAMES}})
-        return epochs.merge(feats, on=["run_id", "epoch"], how="left", validate="one_to_one")
-
-    def _features_path(self, run_id: str) -> Path:
+    # -- derived quantities (caches made from the runs) -----------------------------------
+    def _derived(self, quantity: Derivation, run_id: str) -> pd.DataFrame:
         ground = self._entry(run_id)["meta"]["ground"]
-        return self._inside(f"{FEATURES_DIR}/ground={ground}/{run_id}.parquet", f"run {run_id}: features")
-
-    def _run_features(self, run_id: str) -> pd.DataFrame:
-        path = self._features_path(run_id)
-        key = {b"puppy.raw_sha256": self._entry(run_id)["sha256"].encode(),
-               b"puppy.features_version": str(FEATURES_VERSION).encode()}
+        path = self._inside(f"{DERIVED_DIR}/{quantity.name}/ground={ground}/{run_id}.parquet",
+                            f"run {run_id}: {quantity.name}")
+        key = quantity.key(self._entry(run_id)["sha256"])
         try:
             table = pq.read_table(path)
             metadata = table.schema.metadata or {}
@@ -520,59 +518,47 @@ class Dataset:
                 return table.to_pandas()
         except (OSError, pa.ArrowInvalid):
             pass  # no cache yet, or an unreadable one: rebuild it
-        feats = epoch_features(self.samples(run=run_id, columns=["run_id", "epoch", "t_ns", *FEATURE_CHANNELS]))
-        table = pa.Table.from_pandas(feats, preserve_index=False)
+        frame = quantity.compute(self, run_id)
+        missing = [c for c in ("run_id", "epoch", *quantity.columns) if c not in frame]
+        if missing:
+            raise DatasetError(self.path, f"{quantity.name} of run {run_id}: computed without the columns "
+                                          f"{', '.join(missing)}")
+        table = pa.Table.from_pandas(frame[["run_id", "epoch", *quantity.columns]], preserve_index=False)
         table = table.replace_schema_metadata({**(table.schema.metadata or {}), **key})
         try:
             with self._lock(), self._staged(path) as tmp:
                 pq.write_table(table, tmp, compression="zstd")
         except (OSError, filelock.Timeout) as err:
-            warnings.warn(f"{path}: cannot cache the features ({err}); computed them in memory", stacklevel=3)
-        return feats
+            warnings.warn(f"{path}: cannot cache the {quantity.name} ({err}); computed it in memory",
+                          stacklevel=3)
+        return table.to_pandas()
 
-    def feature_quantizer(self) -> FeatureQuantizer:
-        """The features' two-level quantizer, fitted on this dataset and stored with it.
+    def cached_record(self, name: str, key: Mapping[str, Any],
+                      make: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+        """A record computed over all the dataset's runs, stored in ``derived/<name>.json``.
 
-        The threshold of each feature is its median over all epochs of all
-        runs that are not discarded and have complete features. Thresholds
-        are stored in ``features/thresholds.json`` with the SHA-256 of each
-        run they were fitted on, and refitted when the runs differ.
-
-        Raises
-        ------
-        DatasetError
-            If no epoch is left to fit on.
+        The stored record is returned when it was made from the same runs
+        (their SHA-256) under the same ``key`` (the definition's version and
+        parameters); else ``make()`` is called, and its record stored (with a
+        warning when the dataset cannot be written to) and returned.
         """
-        from .quantizer import FeatureQuantizer  # scikit-learn, which collectors need not import
-
-        runs = {r: e["sha256"] for r, e in sorted(self._manifest["runs"].items())}
-        path = self.path / FEATURES_DIR / THRESHOLDS_FILE
-        quantizer = FeatureQuantizer()
+        path = self.path / DERIVED_DIR / f"{name}.json"
+        made_from = {**key, "runs": {r: e["sha256"] for r, e in sorted(self._manifest["runs"].items())}}
+        made_from = orjson.loads(orjson.dumps(made_from))  # as JSON gives it back, to compare
         try:
             stored = orjson.loads(path.read_bytes())
-            if (stored.get("runs") == runs and stored.get("features_version") == FEATURES_VERSION
-                    and stored.get("quantile") == quantizer.quantile):
-                quantizer.thresholds_ = np.array([stored["thresholds"][n] for n in FEATURE_NAMES], dtype=np.float64)
-                quantizer.n_features_in_ = len(FEATURE_NAMES)
-                quantizer.feature_names_in_ = np.array(FEATURE_NAMES, dtype=object)
-                return quantizer
-        except (OSError, orjson.JSONDecodeError, KeyError, TypeError, AttributeError):
-            pass  # none stored yet, or unreadable: fit again
-        feats = self.features()
-        kept = feats.loc[usable_epochs(feats), list(FEATURE_NAMES)]
-        if kept.empty:
-            raise DatasetError(self.path, "no epoch that is not discarded and has complete features: "
-                                          "cannot fit the quantization thresholds")
-        quantizer.fit(kept)
-        record = {"features_version": FEATURES_VERSION, "quantile": quantizer.quantile, "runs": runs,
-                  "n_epochs": len(kept),
-                  "thresholds": {n: float(t) for n, t in zip(FEATURE_NAMES, quantizer.thresholds_)}}
+            if isinstance(stored, dict) and stored.get("made_from") == made_from:
+                return stored["record"]
+        except (OSError, orjson.JSONDecodeError, KeyError):
+            pass  # none stored yet, or unreadable: make it again
+        record = make()
         try:
             with self._lock():
-                self._atomic_write_bytes(path, orjson.dumps(record, option=orjson.OPT_INDENT_2))
+                self._atomic_write_bytes(path, orjson.dumps({"made_from": made_from, "record": record},
+                                                            option=orjson.OPT_INDENT_2))
         except (OSError, filelock.Timeout) as err:
-            warnings.warn(f"{path}: cannot store the thresholds ({err})", stacklevel=2)
-        return quantizer
+            warnings.warn(f"{path}: cannot store the {name} ({err})", stacklevel=3)
+        return record
 
     # -- checks ----------------------------------------------------------------------------
     def problems(self) -> list[str]:
@@ -677,4 +663,4 @@ def _empty_manifest() -> dict[str, Any]:
     }
 
 
-__all__ = ["Dataset", "samples_table"]
+__all__ = ["Dataset", "Derivation", "LAYOUT_VERSION", "samples_table"]

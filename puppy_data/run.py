@@ -22,7 +22,6 @@ from .schema import (
     EventKind,
     RunMeta,
 )
-from .value import VALUE_CHANNELS, ValueFunction
 
 #: Epoch flags, one boolean column each in the epochs table, set by the event
 #: of the same name.
@@ -174,17 +173,10 @@ class Run:
             out[name] = rows
         return out
 
-    def value_function(self) -> ValueFunction:
-        """The value function the run was recorded with (its parameters), else the paper's."""
-        recorded = self.meta.parameters.get("value_function")
-        return ValueFunction.from_dict(recorded) if recorded else ValueFunction()
-
     def epochs(self) -> pd.DataFrame:
-        """The epochs table: one row per epoch start, with its gait, flags and value.
+        """The epochs table: one row per epoch start, with its gait and flags.
 
-        The value columns (``value``, ``value_tumbled``, ``irregularity``,
-        ``speed``; see :mod:`puppy_data.value`) are NaN where the run has no
-        global coordinates (no truth channels) or the epoch is incomplete.
+        (The value of each epoch is the models' business: :func:`puppy_models.value.epoch_values`.)
         """
         starts = self.epoch_starts()
         epoch_of_sample = self.sample_epochs()
@@ -200,10 +192,6 @@ class Run:
         flagged = {kind: {e.epoch for e in self.events if e.kind is kind} for kind in EPOCH_FLAGS}
         for kind in EPOCH_FLAGS:
             rows[_FLAG_COLUMNS[kind]] = np.array([e.epoch in flagged[kind] for e in starts], dtype=bool)
-        names = VALUE_CHANNELS if self.has_truth else VALUE_CHANNELS[:5]
-        value = self.value_function().components(self.epoch_arrays(names))
-        rows.update({"value": value["value"], "value_tumbled": value["tumbled"],
-                     "irregularity": value["irregularity"], "speed": value["speed"]})
         return pd.DataFrame(rows)
 
     # -- checks ----------------------------------------------------------------

@@ -88,9 +88,9 @@ def test_the_block_scales_with_the_cube_root_of_the_window():
     assert scaled_block(1, 10) == 1
 
 
-def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None):
+def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None):
     """A run whose epoch k walks at speeds[k] m/s with perfectly periodic knees, upright:
-    its value is 0.1 * speed / 0.25 - 0.1 exactly."""
+    its value is 0.1 * speed / 0.25 - 0.1 exactly. ``learner``: the learner parameters it records."""
     n = len(speeds)
     base = make_run(n, run_id=run_id)
     t_s = base.t_ns / 1e9
@@ -108,7 +108,7 @@ def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None):
         events.append(Event(int(base.t_ns[reflex_at * EPOCH_SAMPLES]), EventKind.REFLEX, reflex_at, "",
                             {"agent_gait": "pace"}))
     meta = RunMeta(run_id=run_id, source="sim", ground="foil", seed=0, gaits={"pace": {}, "walk": {}},
-                   parameters={"agent": agent})
+                   parameters={"agent": agent, **({} if learner is None else {"learner": learner})})
     return Run(meta, base.t_ns, channels, sorted(events, key=lambda e: (e.t_ns, e.epoch)))
 
 
@@ -119,7 +119,7 @@ def adapted(tmp_path):
     ramp = np.linspace(0.0, 0.25, n)
     gaits = ["pace" if (k * 7919) % n < k else "walk" for k in range(n)]
     dataset = Dataset(tmp_path / "ds", create=True)
-    dataset.add_run(adaptation_run("sim-foil-esmc", "esmc", ramp, gaits, reflex_at=10))
+    dataset.add_run(adaptation_run("sim-foil-esmc", "esmc", ramp, gaits, reflex_at=10, learner={}))
     dataset.add_run(adaptation_run("sim-foil-random", "random", np.full(200, 0.1),
                                    ["pace", "walk"] * 100))
     return dataset
@@ -179,7 +179,7 @@ def test_a_dataset_without_an_esmc_run_gets_one_clear_line(tmp_path):
 
 def test_runs_of_each_reading_are_arms_of_their_own():
     assert run_arm({"agent": "random"}) == "random"
-    assert run_arm({"agent": "esmc"}) == "esmc:per-action"  # from before there were two readings
+    assert run_arm({"agent": "esmc", "learner": {}}) == "esmc:per-action"  # from before there were two readings
     assert run_arm({"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.5, 0.0]}}) == \
         "esmc:per-context"
     assert run_arm({"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.0, 0.0]}}) == \

@@ -23,7 +23,7 @@ from analyses.classification import (
 )
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
-from puppy_data.features import FEATURE_NAMES
+from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES
 from signals import make_run
 
 BY_NAME = {c.name: c for c in CONDITIONS}
@@ -397,7 +397,7 @@ def test_the_spread_over_collections_runs_the_study_once_per_seed(tmp_path):
     ds.add_run(make_run(60, run_id="esmc-foil", ground="foil", seed=9, agent="esmc"))  # not a collection
     per_collection, spread = collection_spread(ds, n_splits=3)
     assert sorted(per_collection["collection_seed"].unique()) == [4, 7]
-    alone = classification_study(ds.features(run=["random-foil-7", "random-rubber-7"]), "stratified", n_splits=3,
+    alone = classification_study(ds.epochs(run=["random-foil-7", "random-rubber-7"], derived=[EPOCH_FEATURES]), "stratified", n_splits=3,
                                  esmc_lengths=())
     seven = per_collection[per_collection["collection_seed"] == 7].reset_index(drop=True)
     assert np.allclose(seven["accuracy_mean"], alone["accuracy_mean"], equal_nan=True)

@@ -12,6 +12,7 @@ from puppy_data.dataset import MANIFEST, Dataset
 from puppy_data.errors import DatasetError, RunFileError
 from puppy_data.runfile import write_run
 from puppy_data.schema import Source
+from puppy_models.features import EPOCH_FEATURES
 from signals import make_run
 
 from conftest import puppy, stored_files
@@ -72,7 +73,7 @@ def test_filters_by_ground_gait_source_and_run(mixed):
 @pytest.mark.parametrize("call, problem", [
     (lambda ds: ds.epochs(ground="gravel"), "no ground 'gravel' in the dataset; it has foil, rubber"),
     (lambda ds: ds.samples(run="nope"), "no run 'nope' in the dataset; it has foil-a, foil-b, real-a, rubber-a"),
-    (lambda ds: ds.features(gait=["crawl", "gallop"]), "no gait 'gallop' in the dataset; it has "),
+    (lambda ds: ds.epochs(gait=["crawl", "gallop"], derived=[EPOCH_FEATURES]), "no gait 'gallop' in the dataset; it has "),
     (lambda ds: ds.runs(agent="esmc"), "no agent 'esmc' in the dataset; it has random, unknown"),
     (lambda ds: ds.epochs(source="video"), "no source 'video' in the dataset; it has real, sim"),
 ])
@@ -94,7 +95,7 @@ def test_runs_say_which_agent_chose_their_gaits(tmp_path):
     ds.add_run(make_run(2, run_id="t", seed=2))  # says nothing
     assert ds.runs().set_index("run_id")["agent"].to_dict() == {"e": "esmc", "r": "random", "t": "unknown"}
     assert set(ds.epochs(agent="random")["run_id"]) == {"r"}
-    assert set(ds.features(agent=["esmc", "random"])["run_id"]) == {"e", "r"}
+    assert set(ds.epochs(agent=["esmc", "random"], derived=[EPOCH_FEATURES])["run_id"]) == {"e", "r"}
 
 
 def test_reading_one_ground_does_not_read_the_others(mixed):

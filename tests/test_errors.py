@@ -11,8 +11,8 @@ import analyses
 import collect
 import puppy_data
 from puppy_data.errors import PuppyError
-from puppy_data.esmc import EsmcModel
-from puppy_data.esmc_agent import EsmcLearner
+from puppy_models.esmc import EsmcModel
+from puppy_models.esmc.learner import EsmcLearner
 
 
 def _all_error_classes() -> list[type[PuppyError]]:

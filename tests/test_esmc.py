@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from puppy_data.errors import PuppyError
-from puppy_data.esmc import AO, EsmcError, EsmcModel, Expected, ao_pairs, pack_bits, unpack_bits
+from puppy_models.esmc import AO, EsmcError, EsmcModel, Expected, ao_pairs, pack_bits, unpack_bits
 
 A, B, C = AO("crawl", 0b01), AO("crawl", 0b10), AO("trot", 0b01)
 

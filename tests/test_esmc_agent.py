@@ -4,12 +4,15 @@ import numpy as np
 import orjson
 import pytest
 
-from collect.collector import ESMC_MODEL_ATTACHMENT, SimRunSpec, collect_run
+from collect.agents import ESMC_MODEL_ATTACHMENT
+from collect.collector import SimRunSpec, collect_run
 from conftest import puppy
 from puppy_data.dataset import Dataset
-from puppy_data.esmc import EsmcModel
-from puppy_data.esmc_agent import EsmcLearner, replay_epochs
+from puppy_models.esmc import EsmcModel
+from puppy_models.esmc.learner import EsmcLearner, replay_epochs
 from puppy_data.schema import EventKind
+from puppy_models.features import EPOCH_FEATURES
+from puppy_models.value import EPOCH_VALUES
 
 LOW = np.zeros(10)
 HIGH = np.ones(10)
@@ -157,7 +160,7 @@ def test_the_two_readings_differ_in_what_a_longer_context_leaves_untried(selecti
 @pytest.fixture(scope="module")
 def closed_loop(tmp_path_factory):
     dataset = Dataset(tmp_path_factory.mktemp("esmc") / "ds", create=True)
-    spec = SimRunSpec("foil", 70, seed=2, agent="esmc", calibration_epochs=25)
+    spec = SimRunSpec("foil", 70, seed=2, agent="esmc", options={"calibration_epochs": 25})
     run_id, added = collect_run(spec, dataset.path)
     assert added
     dataset.reload()
@@ -171,17 +174,17 @@ def test_replaying_the_logged_run_rebuilds_exactly_the_model_the_agent_held(clos
     learner = EsmcLearner(params["gaits"], seed=params["seed"], max_history=params["max_history"],
                           calibration_epochs=params["calibration_epochs"], value_range=tuple(params["value_range"]),
                           selection=params["selection"])
-    replayed = replay_epochs(learner, dataset.features(run=run_id)).model_
+    replayed = replay_epochs(learner, dataset.epochs(run=run_id, derived=[EPOCH_VALUES, EPOCH_FEATURES])).model_
     # enough learning for the replay to mean something: 70 epochs less the
     # tumbles and the epochs discarded after them, which teach nothing
     assert held.n_updates_ >= 40
     assert replayed.state_equal(held) and replayed.to_dict() == held.to_dict()
 
 
-def test_the_run_logs_every_decision_with_the_value_the_epochs_table_holds(closed_loop):
+def test_the_run_logs_every_decision_with_the_value_the_dataset_derives(closed_loop):
     dataset, run_id = closed_loop
     run = dataset.read_run(run_id)
-    epochs = dataset.epochs(run=run_id).set_index("epoch")
+    epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).set_index("epoch")
     decisions_ = {e.epoch: e.info for e in run.events if e.kind is EventKind.DECISION}
     assert sorted(decisions_) == list(range(70))
     assert np.array_equal([decisions_[k]["value"] for k in range(70)], epochs["value"].to_numpy())

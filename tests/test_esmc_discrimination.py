@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from analyses.esmc_discrimination import SmoothedEsmc, esmc_ground_discrimination
-from puppy_data.esmc import AO, EsmcModel
-from puppy_data.features import FEATURE_NAMES
+from puppy_models.esmc import AO, EsmcModel
+from puppy_models.features import FEATURE_NAMES
 
 
 def test_the_smoothed_probabilities_of_all_next_pairs_sum_to_one():

@@ -9,6 +9,7 @@ from collect.collector import SimRunSpec, collect_sim
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.executor import ExecutorError, executor, joblib_backend
+from puppy_models.features import EPOCH_FEATURES
 from signals import make_run
 
 SPECS = [SimRunSpec(g, 8, seed=5) for g in ("foil", "rubber", "styrofoam")]
@@ -41,7 +42,7 @@ def test_the_classification_study_gives_the_same_results_on_dask_as_locally(tmp_
     dataset = Dataset(tmp_path / "ds", create=True)
     for i, ground in enumerate(("foil", "rubber")):
         dataset.add_run(make_run(40, run_id=f"r-{ground}", ground=ground, seed=i))
-    feats = dataset.features()
+    feats = dataset.epochs(derived=[EPOCH_FEATURES])
     plain = classification_study(feats, "stratified", n_splits=3, esmc_lengths=())
     with joblib_backend("dask", workers=2) as n_jobs:
         spread = classification_study(feats, "stratified", n_splits=3, esmc_lengths=(), n_jobs=n_jobs)

@@ -1,5 +1,6 @@
 """The paper's ten features: computed from the last second of each epoch, cached, quantized."""
 
+import dataclasses
 import shutil
 
 import numpy as np
@@ -9,10 +10,10 @@ import pyarrow.parquet as pq
 import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-import puppy_data.dataset as dataset_module
+import puppy_models.features as features_module
 from puppy_data.dataset import Dataset
-from puppy_data.features import FEATURE_NAMES, epoch_features
-from puppy_data.quantizer import FeatureQuantizer
+from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES, epoch_features
+from puppy_models.quantizer import FeatureQuantizer, dataset_quantizer
 from puppy_data.schema import LEGS
 from signals import make_run
 
@@ -44,7 +45,7 @@ def dataset(tmp_path):
 
 
 def test_features_equal_a_per_epoch_reference_over_the_last_second(dataset):
-    feats = dataset.features()
+    feats = dataset.epochs(derived=[EPOCH_FEATURES])
     ref = reference_features(dataset.samples()).set_index(["run_id", "epoch"])
     got = feats.set_index(["run_id", "epoch"])[list(FEATURE_NAMES)]
     assert len(got) == 21 and list(got.index) == list(ref.index)
@@ -74,18 +75,18 @@ def test_row_order_does_not_matter_and_an_incomplete_epoch_gets_nan(dataset):
 
 
 def test_features_are_cached_and_reused(dataset, monkeypatch):
-    first = dataset.features()
-    cache = dataset.path / "features" / "ground=foil" / "run-foil.parquet"
+    first = dataset.epochs(derived=[EPOCH_FEATURES])
+    cache = dataset.path / "derived" / "features" / "ground=foil" / "run-foil.parquet"
     meta = pq.read_schema(cache).metadata
     assert meta[b"puppy.raw_sha256"].decode() == dataset.runs(run="run-foil")["sha256"].iloc[0]
-    assert pd.read_parquet(dataset.path / "features").shape[0] == 21  # plain Parquet, ground partitions
+    assert pd.read_parquet(dataset.path / "derived" / "features").shape[0] == 21  # plain Parquet, ground partitions
 
     def no_recompute(*args, **kwargs):
         raise AssertionError("features recomputed although the cache is current")
 
-    monkeypatch.setattr(dataset_module, "epoch_features", no_recompute)
-    pd.testing.assert_frame_equal(Dataset(dataset.path).features(), first)
-    assert list(dataset.features(ground="rubber", gait="walk")["gait"].unique()) == ["walk"]
+    monkeypatch.setattr(features_module, "epoch_features", no_recompute)
+    pd.testing.assert_frame_equal(Dataset(dataset.path).epochs(derived=[EPOCH_FEATURES]), first)
+    assert list(dataset.epochs(ground="rubber", gait="walk", derived=[EPOCH_FEATURES])["gait"].unique()) == ["walk"]
 
 
 def test_the_cache_is_rebuilt_when_the_raw_file_changes(tmp_path):
@@ -94,11 +95,11 @@ def test_the_cache_is_rebuilt_when_the_raw_file_changes(tmp_path):
     old, new = Dataset(tmp_path / "old", create=True), Dataset(tmp_path / "new", create=True)
     old.add_run(make_run(6, run_id="r", seed=1))
     new.add_run(make_run(6, run_id="r", seed=2))
-    stale = old.features()
-    target = new.path / "features" / "ground=foil" / "r.parquet"
+    stale = old.epochs(derived=[EPOCH_FEATURES])
+    target = new.path / "derived" / "features" / "ground=foil" / "r.parquet"
     target.parent.mkdir(parents=True)
-    shutil.copy(old.path / "features" / "ground=foil" / "r.parquet", target)
-    fresh = new.features()
+    shutil.copy(old.path / "derived" / "features" / "ground=foil" / "r.parquet", target)
+    fresh = new.epochs(derived=[EPOCH_FEATURES])
     assert not np.allclose(fresh[list(FEATURE_NAMES)], stale[list(FEATURE_NAMES)])
     np.testing.assert_allclose(fresh[list(FEATURE_NAMES)].to_numpy(),
                                reference_features(new.samples())[list(FEATURE_NAMES)].to_numpy(), rtol=1e-12)
@@ -106,34 +107,35 @@ def test_the_cache_is_rebuilt_when_the_raw_file_changes(tmp_path):
 
 
 def test_a_new_feature_definition_rebuilds_the_cache(dataset, monkeypatch):
-    dataset.features()
+    dataset.epochs(derived=[EPOCH_FEATURES])
     calls = []
-    real = dataset_module.epoch_features
-    monkeypatch.setattr(dataset_module, "FEATURES_VERSION", dataset_module.FEATURES_VERSION + 1)
-    monkeypatch.setattr(dataset_module, "epoch_features", lambda s: calls.append(1) or real(s))
-    dataset.features()
+    real = features_module.epoch_features
+    newer = dataclasses.replace(EPOCH_FEATURES, version=EPOCH_FEATURES.version + 1)
+    monkeypatch.setattr(features_module, "epoch_features", lambda s: calls.append(1) or real(s))
+    dataset.epochs(derived=[newer])
     assert len(calls) == 2  # both runs
-    dataset.features()
+    dataset.epochs(derived=[newer])
     assert len(calls) == 2
 
 
 def test_quantizer_thresholds_are_medians_of_kept_epochs_and_stored(dataset, monkeypatch):
-    feats = dataset.features()
-    quantizer = dataset.feature_quantizer()
+    feats = dataset.epochs(derived=[EPOCH_FEATURES])
+    quantizer = dataset_quantizer(dataset)
     kept = feats.loc[~feats["discarded"], list(FEATURE_NAMES)]
     np.testing.assert_allclose(quantizer.thresholds_, kept.median().to_numpy())
     levels = quantizer.transform(kept)
     assert levels.dtype == np.int8 and set(np.unique(levels)) <= {0, 1}
     np.testing.assert_array_equal(levels, (kept.to_numpy() > kept.median().to_numpy()).astype(int))
-    stored = orjson.loads((dataset.path / "features" / "thresholds.json").read_bytes())
-    assert list(stored["thresholds"]) == list(FEATURE_NAMES) and stored["n_epochs"] == len(kept)
+    stored = orjson.loads((dataset.path / "derived" / "thresholds.json").read_bytes())
+    assert list(stored["record"]["thresholds"]) == list(FEATURE_NAMES) and stored["record"]["n_epochs"] == len(kept)
+    assert stored["made_from"]["features_version"] == EPOCH_FEATURES.version
 
-    monkeypatch.setattr(Dataset, "features", lambda self, **kw: pytest.fail("refitted though stored"))
-    np.testing.assert_array_equal(Dataset(dataset.path).feature_quantizer().thresholds_, quantizer.thresholds_)
+    monkeypatch.setattr(Dataset, "epochs", lambda self, **kw: pytest.fail("refitted though stored"))
+    np.testing.assert_array_equal(dataset_quantizer(Dataset(dataset.path)).thresholds_, quantizer.thresholds_)
     monkeypatch.undo()
     dataset.add_run(make_run(8, run_id="run-cardboard", ground="cardboard", seed=3))
-    refit = dataset.feature_quantizer()
-    assert "run-cardboard" in orjson.loads((dataset.path / "features" / "thresholds.json").read_bytes())["runs"]
+    refit = dataset_quantizer(dataset)
+    assert "run-cardboard" in orjson.loads((dataset.path / "derived" / "thresholds.json").read_bytes())["made_from"]["runs"]
     assert refit.n_features_in_ == 10
 
 

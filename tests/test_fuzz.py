@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from collect.importers import LabelOptions, read_csv_log, read_pupy, read_ros2_bag
-from collect.importers.pupy import export_pupy
+from collect.exporters import export_pupy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
 from puppy_data.runfile import open_run_file, write_run

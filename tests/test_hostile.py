@@ -16,6 +16,7 @@ from puppy_data import dataset as dataset_module
 from puppy_data.dataset import LOCK_FILE, Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.runfile import open_run_file, write_run
+from puppy_models.features import EPOCH_FEATURES
 from signals import make_run
 
 from conftest import assert_one_line_error, puppy, stored_files
@@ -119,7 +120,7 @@ def test_a_read_only_dataset_is_read_and_refuses_writes_with_one_clear_line(smal
         read = Dataset(ds.path)
         assert len(read.samples(run="kept")) == 300
         with pytest.warns(UserWarning, match="cannot cache the features"):
-            assert len(read.features()) == 3  # computed in memory when they cannot be cached
+            assert len(read.epochs(derived=[EPOCH_FEATURES])) == 3  # computed in memory when they cannot be cached
         assert_one_line_error(puppy("ingest", other, "--into", ds.path), ds.path, "Read-only")
     finally:
         subprocess.run(["mount", "-o", "remount,rw", str(small_fs)], check=True)

@@ -8,9 +8,11 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from analyses.classification import classification_study
-from collect.importers import ImportLogError, LabelOptions, read_csv_log, read_pupy, read_ros2_bag
+from collect.exporters import EXPORTERS
+from collect.importers import IMPORTERS, ImportLogError, LabelOptions, read_csv_log, read_pupy, read_ros2_bag
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
+from puppy_data.errors import PuppyError
 from puppy_data.schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES
 from signals import make_run
 
@@ -108,16 +110,19 @@ def test_a_label_file_gives_each_run_its_epochs(tmp_path):
     assert runs[0].meta.ground == "cardboard" and runs[0].epochs()["tumbled"].tolist() == [False, False, True, False]
 
 
-def test_export_then_import_gives_back_the_same_samples(tmp_path):
+@pytest.mark.parametrize("name", sorted(set(IMPORTERS) & set(EXPORTERS)))
+def test_export_then_import_gives_back_the_same_samples(tmp_path, name):
+    # every format that is both read and written, round-tripped through the command line
     dataset = Dataset(tmp_path / "ds", create=True)
     for run in (make_run(5, run_id="sim-a", tumble_every=3), make_run(3, run_id="sim-b", ground="rubber", seed=2)):
         dataset.add_run(run)
-    out = tmp_path / "export.h5"
-    assert puppy("export", "pupy", dataset.path, "--out", out).returncode == 0
-    result = puppy("import", "pupy", out, "--into", tmp_path / "back", "--source", "sim")
+    out = tmp_path / f"export.{EXPORTERS[name].out.rsplit('.', 1)[-1].lower()}"
+    assert puppy("export", name, dataset.path, "--out", out).returncode == 0
+    result = puppy("import", name, out, "--into", tmp_path / "back", "--source", "sim")
     assert result.returncode == 0, result.stderr
     back = Dataset(tmp_path / "back")
-    for original, key in (("sim-a", "export-0"), ("sim-b", "export-1")):
+    assert len(back.run_ids) == 2
+    for original, key in zip(dataset.run_ids, back.run_ids):
         a = dataset.samples(run=original).drop(columns="run_id")
         b = back.samples(run=key).drop(columns="run_id")
         pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), check_categorical=False)
@@ -306,3 +311,57 @@ def test_an_unknown_joint_name_and_a_gap_are_refused_with_their_names_and_positi
     mapping = ros_bag(bag, gap_at_s=3.0)
     result = puppy("import", "ros2", bag, "--map", mapping, "--into", tmp_path / "ds", "--ground", "foil")
     assert_one_line_error(result, bag, "gap(s) longer than 0.1 s on /joint_states", "2.9")
+
+
+# -- every importer, one contract (MNE's reader test) ---------------------------------------------------------------
+def _pupy_sample(tmp_path):
+    pupy_file(tmp_path / "log.h5")
+    return tmp_path / "log.h5", None
+
+
+def _csv_sample(tmp_path):
+    path, mapping, _ = csv_log(tmp_path)
+    return path, mapping
+
+
+def _ros2_sample(tmp_path):
+    bag = tmp_path / "walk_bag"
+    return bag, ros_bag(bag)
+
+
+#: A small log of each registered format, and its mapping file (None where the format needs none).
+SAMPLE_LOGS = {"pupy": _pupy_sample, "csv": _csv_sample, "ros2": _ros2_sample}
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTERS))
+def test_every_importer_gives_runs_that_keep_the_data_contract(tmp_path, name):
+    assert name in SAMPLE_LOGS, f"importer {name} has no sample log in SAMPLE_LOGS"
+    importer = IMPORTERS[name]
+    log, mapping = SAMPLE_LOGS[name](tmp_path)
+    assert (mapping is not None) == importer.needs_map
+    options = LabelOptions(ground="rubber", gait="walk")
+    runs = importer.read(log, options, mapping)
+    assert runs and len({r.meta.run_id for r in runs}) == len(runs)
+    for run in runs:
+        assert run.problems() == []
+        assert set(SENSOR_NAMES) <= set(run.channels) and run.t_ns[0] == 0
+        assert np.all(np.diff(run.t_ns) == SAMPLE_PERIOD_NS)
+        assert len(run.epoch_starts()) == -(-run.n_samples // EPOCH_SAMPLES)
+        p = run.meta.parameters
+        assert p["importer"] == name and p["source_name"] == log.name and len(p["source_sha256"]) == 64
+        assert run.meta.source.value == "real" and run.meta.seed is None
+    # what the dataset stores is what the importer read, and reading the log again gives the same runs
+    dataset = Dataset(tmp_path / "ds", create=True)
+    assert all(dataset.add_run(run)[1] for run in runs)
+    for run, again in zip(runs, importer.read(log, options, mapping)):
+        stored = dataset.samples(run=run.meta.run_id)
+        for channel in SENSOR_NAMES:
+            assert np.array_equal(stored[channel].to_numpy(), run.channels[channel])
+            assert np.array_equal(again.channels[channel], run.channels[channel])
+        assert again.events == run.events
+    # a file that is no such log: one error naming it
+    junk = tmp_path / f"junk-{log.name}"
+    junk.write_bytes(b"not a log\n")
+    with pytest.raises(PuppyError) as err:
+        importer.read(junk, options, mapping)
+    assert str(junk) in str(err.value)

@@ -1,5 +1,6 @@
-"""The layers import only what they may: collect and analyses above puppy_data, never each other;
-analyses never import MuJoCo; the collector (what its worker processes import) no scikit-learn."""
+"""The layers import only what they may: puppy_data at the bottom, the models (puppy_models) above it,
+collect and analyses above both and never each other; analyses never import MuJoCo; the data layer and the
+collector (what its worker processes import) no scikit-learn."""
 
 import subprocess
 import sys
@@ -25,7 +26,8 @@ def imported_by(names: list[str]) -> set[str]:
 
 
 @pytest.mark.parametrize("package, forbidden", [
-    ("puppy_data", {"collect", "analyses", "mujoco"}),
+    ("puppy_data", {"puppy_models", "collect", "analyses", "mujoco", "sklearn"}),
+    ("puppy_models", {"collect", "analyses", "mujoco"}),
     ("collect", {"analyses"}),
     ("analyses", {"collect", "mujoco"}),
 ])

@@ -8,10 +8,10 @@ import pytest
 
 from analyses.figures import _save
 from analyses.report import write_csv, write_json, write_report
-from collect.importers.pupy import export_pupy
+from collect.exporters import export_pupy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_data.esmc import AO, EsmcModel
+from puppy_models.esmc import AO, EsmcModel
 from puppy_data.foxglove import write_foxglove
 from puppy_data.tempfiles import atomic_path, atomic_write
 from signals import make_run

@@ -8,7 +8,8 @@ from hypothesis.extra.numpy import arrays
 
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS
-from puppy_data.value import KNEES, ValueFunction
+from puppy_data.dataset import Dataset
+from puppy_models.value import EPOCH_VALUES, KNEES, ValueFunction, epoch_values
 from signals import make_run
 
 SECONDS = (EPOCH_SAMPLES - 1) * SAMPLE_PERIOD_NS * 1e-9  # first to last sample
@@ -87,18 +88,18 @@ def test_the_bounds_are_reached():
 
 def test_one_epoch_and_a_table_of_epochs_give_bit_identical_values():
     run = make_run(12, tumble_every=5)
-    table = run.epochs()
+    table = epoch_values(run)
     arrays_ = run.epoch_arrays(["knee_fl", "knee_fr", "knee_hl", "knee_hr", "acc_z", "pos_x", "pos_y"])
     f = ValueFunction()
     one_by_one = [f({k: v[i] for k, v in arrays_.items()}) for i in range(len(table))]
     assert np.array_equal(one_by_one, table["value"].to_numpy())
 
 
-def test_the_epochs_table_has_the_value_and_a_run_without_coordinates_has_none():
-    sim = make_run(3).epochs()
-    assert {"value", "value_tumbled", "irregularity", "speed"} <= set(sim.columns)
+def test_every_epoch_has_a_value_but_in_a_run_without_coordinates():
+    sim = epoch_values(make_run(3))
+    assert list(sim.columns) == ["run_id", "epoch", "value", "value_tumbled", "irregularity", "speed"]
     assert np.isfinite(sim["value"]).all()
-    real = make_run(3, truth=False).epochs()
+    real = epoch_values(make_run(3, truth=False))
     assert real["speed"].isna().all() and real["value"].isna().all()
     assert np.isfinite(real["irregularity"]).all()
 
@@ -107,7 +108,7 @@ def test_an_incomplete_epoch_has_no_value():
     full = make_run(3)
     cut = Run(full.meta, full.t_ns[:250], {k: v[:250] for k, v in full.channels.items()},
               [e for e in full.events if e.t_ns < full.t_ns[250]])
-    values = cut.epochs()["value"].to_numpy()
+    values = epoch_values(cut)["value"].to_numpy()
     assert np.isfinite(values[:2]).all() and np.isnan(values[2])
 
 
@@ -115,5 +116,32 @@ def test_a_run_recorded_with_another_value_function_is_valued_with_it():
     run = make_run(3)
     meta = type(run.meta).from_dict({**run.meta.to_dict(), "parameters": {
         "value_function": ValueFunction(offset=-0.5).to_dict()}})
-    shifted = Run(meta, run.t_ns, run.channels, run.events).epochs()["value"]
-    assert np.allclose(shifted - run.epochs()["value"], -0.4)
+    shifted = epoch_values(Run(meta, run.t_ns, run.channels, run.events))["value"]
+    assert np.allclose(shifted - epoch_values(run)["value"], -0.4)
+
+
+def test_a_dataset_derives_the_values_once_and_again_under_a_new_definition(tmp_path, monkeypatch):
+    import dataclasses
+
+    import puppy_models.value as value_module
+
+    ds = Dataset(tmp_path / "ds", create=True)
+    runs = [make_run(6, run_id="a", tumble_every=3), make_run(4, run_id="b", ground="rubber", seed=1)]
+    for run in runs:
+        ds.add_run(run)
+    derived = ds.epochs(derived=[EPOCH_VALUES])
+    for run in runs:
+        expected = epoch_values(run)
+        got = derived.loc[derived["run_id"] == run.meta.run_id]
+        np.testing.assert_array_equal(got["value"].to_numpy(), expected["value"].to_numpy())
+    calls = []
+    real = value_module.epoch_values
+    monkeypatch.setattr(value_module, "epoch_values", lambda run: calls.append(run.meta.run_id) or real(run))
+    ds.epochs(derived=[EPOCH_VALUES])
+    assert calls == []  # cached, keyed by the raw file's SHA-256 and the version
+    newer = dataclasses.replace(EPOCH_VALUES, version=EPOCH_VALUES.version + 1)
+    again = ds.epochs(derived=[newer])
+    assert calls == ["a", "b"]  # a stale cache is recomputed, never reused
+    np.testing.assert_array_equal(again["value"].to_numpy(), derived["value"].to_numpy())
+    ds.epochs(derived=[newer])
+    assert calls == ["a", "b"]

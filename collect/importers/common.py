@@ -14,7 +14,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -38,6 +38,34 @@ from puppy_data.schema import (
 
 class ImportLogError(PuppyError):
     """A log cannot be imported: names the file and the problem."""
+
+
+@dataclass(frozen=True)
+class Importer:
+    """A log format ``puppy import`` reads (an entry of :data:`collect.importers.IMPORTERS`).
+
+    Attributes
+    ----------
+    name : str
+        The command's name for it: ``puppy import <name>``.
+    read : callable (path, options, mapping) -> list of Run
+        Reads one log: a file or bag folder, the :class:`LabelOptions`, the
+        mapping file (None for a format that needs none). Every run it
+        returns has passed :func:`build_run`'s checks; a log it cannot read
+        is an :class:`ImportLogError` naming the file.
+    help : str
+        One line for ``puppy import --help``.
+    files : str
+        What the command line calls its logs (``FILE.h5``, ``BAG``, ...).
+    needs_map : bool
+        Whether ``--map`` is required.
+    """
+
+    name: str
+    read: Callable[[Path, LabelOptions, Path | None], list[Run]]
+    help: str
+    files: str
+    needs_map: bool = False
 
 
 @dataclass
@@ -269,5 +297,5 @@ def add_runs(dataset_path: Path, runs: Sequence[tuple[Path, Run]]) -> list[tuple
     return [(path, *dataset.add_run(run)) for path, run in runs]
 
 
-__all__ = ["EpochLabels", "ImportLogError", "LabelOptions", "add_runs", "build_run",
+__all__ = ["EpochLabels", "ImportLogError", "Importer", "LabelOptions", "add_runs", "build_run",
            "check_timestamps", "per_epoch", "resolve_labels", "run_id_for"]

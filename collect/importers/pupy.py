@@ -34,7 +34,7 @@ unit.
 
 If any of the position, target or hip channels is present, the run gets the
 truth channels; those the log lacks (the orientation, and the velocity unless
-exported by :func:`export_pupy`) are NaN. Runs exported by this toolkit carry
+exported by :func:`collect.exporters.export_pupy`) are NaN. Runs exported by this toolkit carry
 the remaining truth channels in a ``puppy_smc`` subgroup of each experiment,
 which PuPy tools ignore and this importer reads back, so that importing an
 export gives back the same samples.
@@ -43,16 +43,14 @@ export gives back the same samples.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
-from puppy_data.schema import EPOCH_SAMPLES, LEGS, SENSOR_NAMES, TRUTH_NAMES
-from puppy_data.tempfiles import atomic_path
+from puppy_data.schema import LEGS, SENSOR_NAMES, TRUTH_NAMES
 
-from .common import ImportLogError, LabelOptions, build_run, resolve_labels, run_id_for
+from .common import Importer, ImportLogError, LabelOptions, build_run, resolve_labels, run_id_for
 
 #: PuPy dataset name -> canonical channel, for the channels taken over as they are.
 DIRECT = {
@@ -71,14 +69,15 @@ EXTRAS_GROUP = "puppy_smc"
 AXIS_CONVENTION = "x = pupy_x, y = -pupy_y, z = pupy_z (PuPy's _z is up; Webots' Y-up frame rotated to Z-up)"
 
 
-def _h5py():
+def load_h5py():
+    """h5py, imported on first use: ``puppy`` starts without it."""
     import h5py
 
     return h5py
 
 
 def _experiments(f, path: Path) -> list[str]:
-    h5py = _h5py()
+    h5py = load_h5py()
     keys = [k for k in f.keys() if isinstance(f[k], h5py.Group)]
     if not keys:
         raise ImportLogError(path, "no experiment groups (/0, /1, ...): not a PuPy log")
@@ -87,7 +86,7 @@ def _experiments(f, path: Path) -> list[str]:
 
 def read_pupy(path: str | Path, options: LabelOptions) -> list[Run]:
     """Every experiment of a PuPy HDF5 log as a canonical run (``source`` from ``options``)."""
-    h5py = _h5py()
+    h5py = load_h5py()
     path = Path(path)
     try:
         f = h5py.File(path, "r")
@@ -109,7 +108,7 @@ def read_pupy(path: str | Path, options: LabelOptions) -> list[Run]:
 
 def _dataset(group, name: str, path: Path, key: str) -> np.ndarray:
     item = group[name]
-    h5py = _h5py()
+    h5py = load_h5py()
     if not isinstance(item, h5py.Dataset):
         raise ImportLogError(path, f"/{key}/{name} is not a dataset")
     data = item[()]
@@ -119,7 +118,7 @@ def _dataset(group, name: str, path: Path, key: str) -> np.ndarray:
 
 
 def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOptions) -> Run:
-    h5py = _h5py()
+    h5py = load_h5py()
     names = [n for n in group.keys() if isinstance(group[n], h5py.Dataset)]
     channels: dict[str, np.ndarray] = {}
     numeric = {}
@@ -165,47 +164,11 @@ def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOption
                      options=options, parameters=parameters)
 
 
-def export_pupy(runs: Sequence[Run], path: str | Path) -> Path:
-    """Write runs in the PuPy layout, one experiment group per run (``/0``, ``/1``, ... in order).
-
-    Each group holds the PuPy channels (axis convention inverted), ``gait``,
-    ``tumble`` and ``reset`` per epoch, ``ground`` per epoch, the run id as an
-    attribute, and under ``puppy_smc/`` the truth channels PuPy has no name
-    for. Written to a temporary name and renamed.
-    """
-    h5py = _h5py()
-    path = Path(path)
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        for i, run in enumerate(runs):
-            _write_experiment(f.create_group(str(i)), run)
-    return path
+def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
+    return read_pupy(path, options)
 
 
-def _write_experiment(group, run: Run) -> None:
-    ch = run.channels
-    for pupy_name, canonical in DIRECT.items():
-        if canonical in ch:
-            group.create_dataset(pupy_name, data=ch[canonical])
-    for prefix, canonical in TRIPLES.items():
-        if f"{canonical}_x" not in ch:
-            continue
-        for axis, (source, sign) in AXES.items():
-            group.create_dataset(f"{prefix}_{source}", data=sign * ch[f"{canonical}_{axis}"])
-    if run.has_truth:
-        extras = group.create_group(EXTRAS_GROUP)
-        written = set(DIRECT.values()) | {f"pos_{a}" for a in "xyz"}
-        for name in TRUTH_NAMES:
-            if name not in written:
-                extras.create_dataset(name, data=ch[name])
-    epochs = run.epochs()
-    group.create_dataset("gait", data=np.array(epochs["gait"].tolist(), dtype=object),
-                         dtype=_h5py().string_dtype())
-    group.create_dataset("ground", data=np.array([run.meta.ground] * len(epochs), dtype=object),
-                         dtype=_h5py().string_dtype())
-    group.create_dataset("tumble", data=epochs["tumbled"].to_numpy(np.int8))
-    group.create_dataset("reset", data=epochs["reset"].to_numpy(np.int8))
-    group.attrs["run_id"] = run.meta.run_id
-    group.attrs["epoch_samples"] = EPOCH_SAMPLES
+IMPORTER = Importer("pupy", _read, "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5")
 
 
-__all__ = ["AXIS_CONVENTION", "export_pupy", "read_pupy"]
+__all__ = ["AXIS_CONVENTION", "IMPORTER", "read_pupy"]

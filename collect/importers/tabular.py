@@ -35,7 +35,7 @@ from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
 from puppy_data.schema import SAMPLE_RATE_HZ
 
-from .common import ImportLogError, LabelOptions, build_run, check_timestamps, resolve_labels, run_id_for
+from .common import Importer, ImportLogError, LabelOptions, build_run, check_timestamps, resolve_labels, run_id_for
 from .mapping import channel_entry, load_mapping, section
 
 TIME_UNITS_NS = {"s": 1e9, "ms": 1e6, "us": 1e3, "ns": 1.0}
@@ -96,4 +96,11 @@ def read_csv_log(path: str | Path, mapping_path: str | Path, options: LabelOptio
                      options=options, parameters=parameters, t_ns=t_ns)
 
 
-__all__ = ["read_csv_log"]
+def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
+    return [read_csv_log(path, mapping, options)]
+
+
+IMPORTER = Importer("csv", _read, "CSV files, one run each, through a mapping file", "FILE.csv", needs_map=True)
+
+
+__all__ = ["IMPORTER", "read_csv_log"]

@@ -41,11 +41,21 @@ hence no value (NaN).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
+import pandas as pd
 
-from .schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS
+from puppy_data.derived import Derivation
+from puppy_data.run import Run
+from puppy_data.schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS
+
+if TYPE_CHECKING:
+    from puppy_data.dataset import Dataset
+
+#: Bump when the value's definition changes (this module's code, or a default of
+#: :class:`ValueFunction`): values a dataset cached under an older version are recomputed.
+VALUE_VERSION = 1
 
 #: Standard gravity, m/s^2 (MuJoCo's default gravity, too).
 STANDARD_GRAVITY_M_S2 = 9.81
@@ -173,5 +183,42 @@ class ValueFunction:
         return cls(**{k: float(v) for k, v in d.items()})
 
 
-__all__ = ["STANDARD_GRAVITY_M_S2", "TUMBLE_ACC_Z_MAX_G", "TUMBLE_WINDOW_S", "VALUE_CHANNELS", "ValueFunction",
+def run_value_function(run: Run) -> ValueFunction:
+    """The value function a run was recorded with (``parameters.value_function``), else the paper's."""
+    recorded = run.meta.parameters.get("value_function")
+    return ValueFunction.from_dict(recorded) if recorded else ValueFunction()
+
+
+#: The columns :func:`epoch_values` gives each epoch (``value_tumbled`` is the value's ``tumbled`` term).
+VALUE_COLUMNS = ("value", "value_tumbled", "irregularity", "speed")
+
+
+def epoch_values(run: Run) -> pd.DataFrame:
+    """The value of each epoch of a run, with its terms, by the run's own value function.
+
+    Returns
+    -------
+    DataFrame
+        One row per epoch start: ``run_id``, ``epoch`` and :data:`VALUE_COLUMNS`
+        (float64; NaN where the run has no global coordinates, i.e. no truth
+        channels, or the epoch is incomplete).
+    """
+    names = VALUE_CHANNELS if run.has_truth else VALUE_CHANNELS[:5]
+    value = run_value_function(run).components(run.epoch_arrays(names))
+    epochs = [e.epoch for e in run.epoch_starts()]
+    return pd.DataFrame({"run_id": [run.meta.run_id] * len(epochs), "epoch": np.array(epochs, dtype=np.int32),
+                         "value": value["value"], "value_tumbled": value["tumbled"],
+                         "irregularity": value["irregularity"], "speed": value["speed"]})
+
+
+def _dataset_values(dataset: Dataset, run_id: str) -> pd.DataFrame:
+    return epoch_values(dataset.read_run(run_id))
+
+
+#: The value as a quantity a dataset derives and caches: ``dataset.epochs(derived=[EPOCH_VALUES])``.
+EPOCH_VALUES = Derivation("value", VALUE_VERSION, VALUE_COLUMNS, _dataset_values)
+
+
+__all__ = ["STANDARD_GRAVITY_M_S2", "TUMBLE_ACC_Z_MAX_G", "TUMBLE_WINDOW_S", "EPOCH_VALUES", "VALUE_CHANNELS",
+           "VALUE_COLUMNS", "VALUE_VERSION", "ValueFunction", "epoch_values", "run_value_function",
            "tumbled_from_acc_z"]

@@ -1,14 +1,25 @@
 """Two-level quantization of the features for the eSMC model (the paper's Section 3.2).
 
-A scikit-learn transformer, kept apart from :mod:`puppy_data.features` so
-that computing features does not import scikit-learn.
+A scikit-learn transformer, kept apart from :mod:`puppy_models.features` so
+that computing features does not import scikit-learn (a second of every
+collector worker's start-up).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted, validate_data
+
+from puppy_data.errors import DatasetError
+
+from .features import EPOCH_FEATURES, FEATURE_NAMES, FEATURES_VERSION, usable_epochs
+
+if TYPE_CHECKING:
+    from puppy_data.dataset import Dataset
 
 
 class FeatureQuantizer(TransformerMixin, BaseEstimator):
@@ -68,4 +79,41 @@ class FeatureQuantizer(TransformerMixin, BaseEstimator):
         return np.asarray([f"{n}_level" for n in names], dtype=object)
 
 
-__all__ = ["FeatureQuantizer"]
+    @classmethod
+    def from_thresholds(cls, thresholds: Mapping[str, float], names: Sequence[str] = FEATURE_NAMES, *,
+                        quantile: float = 0.5) -> FeatureQuantizer:
+        """A quantizer fitted before: the ``thresholds`` of the features ``names``, by name."""
+        quantizer = cls(quantile=quantile)
+        quantizer.thresholds_ = np.array([thresholds[n] for n in names], dtype=np.float64)
+        quantizer.n_features_in_ = len(names)
+        quantizer.feature_names_in_ = np.array(names, dtype=object)
+        return quantizer
+
+
+def dataset_quantizer(dataset: Dataset, *, quantile: float = 0.5) -> FeatureQuantizer:
+    """The features' quantizer fitted on a dataset, and stored with it (``derived/thresholds.json``).
+
+    The threshold of each feature is its ``quantile`` (the median) over all
+    epochs of all runs that are usable (:func:`~puppy_models.features.usable_epochs`).
+    The thresholds are refitted when the dataset's runs, the features' version
+    or the quantile differ from those they were fitted with.
+
+    Raises
+    ------
+    DatasetError
+        If no epoch is left to fit on.
+    """
+    def fit() -> dict:
+        feats = dataset.epochs(derived=[EPOCH_FEATURES])
+        kept = feats.loc[usable_epochs(feats), list(FEATURE_NAMES)]
+        if kept.empty:
+            raise DatasetError(dataset.path, "no epoch that is not discarded and has complete features: "
+                                             "cannot fit the quantization thresholds")
+        fitted = FeatureQuantizer(quantile=quantile).fit(kept)
+        return {"n_epochs": len(kept), "thresholds": dict(zip(FEATURE_NAMES, map(float, fitted.thresholds_)))}
+
+    record = dataset.cached_record("thresholds", {"features_version": FEATURES_VERSION, "quantile": quantile}, fit)
+    return FeatureQuantizer.from_thresholds(record["thresholds"], quantile=quantile)
+
+
+__all__ = ["FeatureQuantizer", "dataset_quantizer"]

@@ -1,4 +1,4 @@
-"""The paper's ten sensory features per epoch (their two-level quantization is :mod:`puppy_data.quantizer`).
+"""The paper's ten sensory features per epoch (their two-level quantization is :mod:`puppy_models.quantizer`).
 
 Hoffmann et al. (2012), Section 3.2: the features are computed from the last
 second of each 2-s epoch (samples 50..99, the second gait period), because
@@ -23,22 +23,22 @@ not complete (fewer than 100 samples) gets NaN features.
 Everything is vectorised over epochs: the samples are arranged into an array
 of shape (n_epochs, 50) per channel and reduced along the last axis.
 
-For the eSMC model each feature is quantized to two levels (paper, Section
-3.2): :class:`puppy_data.quantizer.FeatureQuantizer` learns one threshold
-per feature (by default the median over the epochs it is fitted on) and maps
-a value to 1 when it is above the threshold, else 0. It lives apart, so that
-computing features does not import scikit-learn (a second of every
-collector worker's start-up).
+A dataset caches them per run (:data:`EPOCH_FEATURES`):
+``dataset.epochs(derived=[EPOCH_FEATURES])``.
 """
 
 from __future__ import annotations
 
-from typing import Mapping, NamedTuple
+from typing import TYPE_CHECKING, Mapping, NamedTuple
 
 import numpy as np
 import pandas as pd
 
-from .schema import EPOCH_SAMPLES, LEGS
+from puppy_data.derived import Derivation
+from puppy_data.schema import EPOCH_SAMPLES, LEGS
+
+if TYPE_CHECKING:
+    from puppy_data.dataset import Dataset
 
 #: Bump when the definition of a feature changes: cached features of an
 #: older version are recomputed.
@@ -202,5 +202,14 @@ def usable_epochs(feats: pd.DataFrame) -> np.ndarray:
     return ~feats["discarded"].to_numpy(bool) & np.isfinite(values).all(axis=1)
 
 
-__all__ = ["FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature",
+def _dataset_features(dataset: Dataset, run_id: str) -> pd.DataFrame:
+    return epoch_features(dataset.samples(run=run_id, columns=["run_id", "epoch", "t_ns", *FEATURE_CHANNELS]))
+
+
+#: The features as a quantity a dataset derives and caches: ``dataset.epochs(derived=[EPOCH_FEATURES])``
+#: gives each epoch's row and its :data:`FEATURE_NAMES` (NaN for an epoch whose last second is incomplete).
+EPOCH_FEATURES = Derivation("features", FEATURES_VERSION, FEATURE_NAMES, _dataset_features)
+
+
+__all__ = ["EPOCH_FEATURES", "FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature",
            "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows", "usable_epochs"]

@@ -1,8 +1,8 @@
 """The eSMC agent's mind: learning from epochs and choosing the next gait (paper, Sections 3.3 and 3.4).
 
 :class:`EsmcLearner` consumes the robot's epochs one at a time -- gait, the
-ten features (:mod:`puppy_data.features`), the value (:mod:`puppy_data.value`)
-and the epoch's flags -- and keeps an :class:`~puppy_data.esmc.EsmcModel` of
+ten features (:mod:`puppy_models.features`), the value (:mod:`puppy_models.value`)
+and the epoch's flags -- and keeps an :class:`~puppy_models.esmc.EsmcModel` of
 them; :meth:`EsmcLearner.decide` picks the next gait by the paper's action
 selection. It knows nothing of the simulator: the online agent in
 ``collect.agents`` feeds it from the running simulation, and
@@ -16,7 +16,7 @@ Reading of the paper (see also ``docs/esmc.md``):
   3.2) at a threshold the paper does not give. Here the robot first
   *calibrates*: it walks ``calibration_epochs`` usable epochs with random
   gaits, takes each feature's median over them as its threshold
-  (:class:`~puppy_data.quantizer.FeatureQuantizer`), and only then learns:
+  (:class:`~puppy_models.quantizer.FeatureQuantizer`), and only then learns:
   the calibration epochs are fed to the model first, in order, so nothing is
   lost. The thresholds stay fixed afterwards, so a pair means the same thing
   for the whole run.
@@ -27,7 +27,7 @@ Reading of the paper (see also ``docs/esmc.md``):
   its low value. Epochs of the wall reflex are learned with the gait the
   reflex ran: that is what the robot did.
 - **Expected values** (Section 3.4): each action's mean recorded value in the
-  current context (:meth:`~puppy_data.esmc.EsmcModel.expected_values`), by
+  current context (:meth:`~puppy_models.esmc.EsmcModel.expected_values`), by
   one of two readings of the text (``selection``): ``"per-context"``, the
   default, the longest matching context that holds values decides alone;
   ``"per-action"``, each action takes its value from the longest matching
@@ -48,16 +48,16 @@ Reading of the paper (see also ``docs/esmc.md``):
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
 
-from .esmc import AO, DEFAULT_SELECTION, SELECTIONS, EsmcError, EsmcModel, bit_weights
-from .features import FEATURE_NAMES
+from .model import AO, DEFAULT_SELECTION, SELECTIONS, EsmcError, EsmcModel, bit_weights
+from ..features import FEATURE_NAMES
 
 if TYPE_CHECKING:
-    from .quantizer import FeatureQuantizer
+    from ..quantizer import FeatureQuantizer
 
 #: Usable epochs walked with random gaits before the quantization thresholds
 #: are fixed and learning starts (about 17 minutes of walking).
@@ -114,10 +114,10 @@ class EsmcLearner:
         Usable epochs with random gaits before the thresholds are fixed.
     value_range : (float, float), default (-1.5, 0.0)
         Range of the random values given to untried actions: the range of
-        the value function (:attr:`puppy_data.value.ValueFunction.bounds`).
+        the value function (:attr:`puppy_models.value.ValueFunction.bounds`).
     selection : {"per-context", "per-action"}, default "per-context"
         Which reading of the paper's action selection gives the expected
-        values (:data:`puppy_data.esmc.SELECTIONS`).
+        values (:data:`puppy_models.esmc.SELECTIONS`).
 
     Attributes
     ----------
@@ -209,7 +209,7 @@ class EsmcLearner:
             return
         self._buffer.append(entry)
         if len(self._buffer) >= self.calibration_epochs:
-            from .quantizer import FeatureQuantizer  # scikit-learn: only once calibration ends
+            from ..quantizer import FeatureQuantizer  # scikit-learn: only once calibration ends
 
             self.quantizer_ = FeatureQuantizer().fit(pd.DataFrame([e[1] for e in self._buffer],
                                                                   columns=list(FEATURE_NAMES)))
@@ -262,12 +262,24 @@ class EsmcLearner:
         return Decision(others[int(self._rng.integers(len(others)))], best, p_best, True, expected, source)
 
 
+def learner_variant(params: Mapping[str, Any], value_bounds: tuple[float, float]) -> str:
+    """What tells runs of learners apart in a study, from their recorded :meth:`EsmcLearner.get_params`:
+    the reading of the action selection (``per-action`` when not recorded, the only reading before
+    there were two), then ``:rv<low>_<high>`` when the random values' range is not the run's value
+    function's ``value_bounds``."""
+    variant = str(params.get("selection", "per-action"))
+    value_range = params.get("value_range")
+    if value_range is not None and tuple(value_range) != tuple(value_bounds):
+        variant += ":rv{:g}_{:g}".format(*value_range)
+    return variant
+
+
 def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
     """Feed a logged run's epochs to ``learner``, in epoch order, as the online agent saw them.
 
     ``epochs`` has one row per epoch with ``gait``, ``value``, ``reset``,
     ``discarded`` and the :data:`FEATURE_NAMES` columns: what
-    :meth:`puppy_data.dataset.Dataset.features` returns for one run. The
+    ``dataset.epochs(run=..., derived=[EPOCH_VALUES, EPOCH_FEATURES])`` returns. The
     learner's random choices are not replayed (they do not shape the model).
     Returns the learner.
     """
@@ -283,4 +295,5 @@ def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
     return learner
 
 
-__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "DEFAULT_SELECTION", "Decision", "EsmcLearner", "replay_epochs"]
+__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "DEFAULT_SELECTION", "Decision", "EsmcLearner", "learner_variant",
+           "replay_epochs"]

@@ -19,7 +19,7 @@ Conventions used throughout the module:
 - A *history* argument is a sequence of pairs in logged order (oldest first,
   the last one is ao(t)); only its last h + 1 pairs matter for length h.
 - Feature i of the quantized vector is bit i of :attr:`AO.bits` (value
-  ``2**i``), in the order of :data:`puppy_data.features.FEATURE_NAMES`.
+  ``2**i``), in the order of :data:`puppy_models.features.FEATURE_NAMES`.
 - A *break* (after a tumble and reset, or where discarded epochs were
   dropped) clears the history: no context spans it, and the first epoch after
   it only starts the new history. The tumbled epoch itself is a normal epoch
@@ -30,13 +30,12 @@ the context tuples met in the stream, so at most ``max_history + 1`` new
 contexts per epoch, however large the space of possible ones (9 gaits x 2^10
 observations per pair).
 
-The file format (JSON, optionally gzip-compressed) is described in
-:meth:`EsmcModel.save` and in ``docs/esmc.md``.
+The file format (JSON, optionally gzip-compressed) is :mod:`puppy_models.esmc.modelfile`,
+described in ``docs/esmc.md``.
 """
 
 from __future__ import annotations
 
-import gzip
 import math
 import numbers
 import os
@@ -45,17 +44,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-import orjson
 
-from .errors import PuppyError
-from .tempfiles import atomic_write
-
-#: Written in every model file; a file of another version is refused.
-FORMAT_NAME = "puppy-esmc"
-FORMAT_VERSION = 1
-
-#: The first bytes of a gzip stream, to read compressed and plain files alike.
-_GZIP_MAGIC = b"\x1f\x8b"
+from puppy_data.errors import PuppyError
 
 
 class EsmcError(PuppyError, ValueError):
@@ -145,7 +135,7 @@ def unpack_bits(bits: int, n_features: int = 10) -> np.ndarray:
 def ao_pairs(gaits: Sequence[str], levels: np.ndarray | Sequence[Sequence[int]]) -> list[AO]:
     """The pairs of a run: gaits of shape (n_epochs,), levels of shape (n_epochs, n_features).
 
-    ``levels`` is what :meth:`puppy_data.quantizer.FeatureQuantizer.transform`
+    ``levels`` is what :meth:`puppy_models.quantizer.FeatureQuantizer.transform`
     returns: 0/1, one column per feature in the order of ``FEATURE_NAMES``.
     """
     lv = np.asarray(levels)
@@ -561,228 +551,32 @@ class EsmcModel:
                 and self.values_ == other.values_ and self.history_ == other.history_
                 and self.last_value_ == other.last_value_ and self.n_updates_ == other.n_updates_)
 
-    # -- file format ----------------------------------------------------------
+    # -- file format (puppy_models.esmc.modelfile) ------------------------------
 
     def to_dict(self) -> dict[str, Any]:
         """The model as the JSON document :meth:`save` writes (plain lists, ints, floats, str)."""
-        self._ensure_state()
-        index: dict[AO, int] = {}
-
-        def ref(ao: AO) -> int:
-            return index.setdefault(ao, len(index))
-
-        levels = []
-        for h in range(self.max_history + 1):
-            rows = []
-            for context, nexts in self.transitions_[h].items():
-                row: dict[str, Any] = {
-                    "context": [ref(a) for a in context],
-                    "next": [[ref(a), c] for a, c in nexts.items()],
-                }
-                recs = self.values_[h].get(context)
-                if recs:
-                    row["values"] = [[g, n, s] for g, (n, s) in recs.items()]
-                rows.append(row)
-            levels.append(rows)
-        history = [ref(a) for a in self.history_]
-        return {
-            "format": FORMAT_NAME,
-            "format_version": FORMAT_VERSION,
-            "params": self.get_params(),
-            "pairs": [[a.gait, a.bits] for a in index],
-            "history": history,
-            "last_value": self.last_value_,
-            "n_updates": self.n_updates_,
-            "levels": levels,
-        }
+        from .modelfile import to_document
+        return to_document(self)
 
     @classmethod
     def from_dict(cls, doc: Any, path: str | os.PathLike[str] | None = None) -> EsmcModel:
         """The model from a document written by :meth:`to_dict`; :class:`EsmcError` if it is not one."""
-        try:
-            return cls._from_dict(doc, path)
-        except EsmcError:
-            raise
-        except (KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError) as err:
-            # The checks below name the usual problems; this catches the shapes they did not foresee.
-            raise EsmcError(path, f"not a valid eSMC model file: {type(err).__name__}: {err}") from err
-
-    @classmethod
-    def _from_dict(cls, doc: Any, path: str | os.PathLike[str] | None) -> EsmcModel:
-        def fail(problem: str) -> EsmcError:
-            return EsmcError(path, problem)
-
-        def is_int(x: Any) -> bool:
-            return isinstance(x, int) and not isinstance(x, bool)
-
-        def field(obj: dict, key: str, kind: type, where: str) -> Any:
-            if key not in obj:
-                raise fail(f"{where} has no field {key!r}")
-            if not isinstance(obj[key], kind):
-                raise fail(f"{key!r} in {where} must be a {kind.__name__}, got {type(obj[key]).__name__}")
-            return obj[key]
-
-        def entry_of(item: Any, size: int, what: str) -> list:
-            if not isinstance(item, list) or len(item) != size:
-                raise fail(f"each {what} must be a list of {size}, got {item!r}")
-            return item
-
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT_NAME:
-            raise fail(f"not an eSMC model file (expected a JSON object with \"format\": \"{FORMAT_NAME}\")")
-        version = doc.get("format_version")
-        if version != FORMAT_VERSION:
-            raise fail(f"eSMC model file format version {version!r} is not supported "
-                       f"(this puppy-smc reads version {FORMAT_VERSION}); "
-                       "rebuild the model from the run with EsmcModel.fit")
-        params = field(doc, "params", dict, "the file")
-        if set(params) != {"max_history", "n_features"}:
-            raise fail(f"\"params\" must hold exactly max_history and n_features, got {params!r}")
-        model = cls(**params)
-        try:
-            model._init_state()
-        except EsmcError as err:
-            raise fail(f"bad params: {err.problem}") from None
-
-        pairs = []
-        for item in field(doc, "pairs", list, "the file"):
-            entry_of(item, 2, "entry of \"pairs\" ([gait, bits])")
-            try:
-                pairs.append(model._check_ao(tuple(item)))
-            except EsmcError as err:
-                raise fail(f"bad pair {item!r}: {err.problem}") from None
-        if len(set(pairs)) != len(pairs):
-            raise fail("\"pairs\" lists a pair twice")
-
-        def deref(i: Any) -> AO:
-            if not is_int(i) or not 0 <= i < len(pairs):
-                raise fail(f"pair index {i!r} out of range [0, {len(pairs)})")
-            return pairs[i]
-
-        levels = field(doc, "levels", list, "the file")
-        if len(levels) != model.max_history + 1:
-            raise fail(f"\"levels\" must be a list of max_history + 1 = {model.max_history + 1} lists")
-        for h, rows in enumerate(levels):
-            if not isinstance(rows, list):
-                raise fail(f"levels[{h}] must be a list of contexts")
-            for j, row in enumerate(rows):
-                where = f"levels[{h}][{j}]"
-                if not isinstance(row, dict):
-                    raise fail(f"{where} must be an object {{context, next, values}}, got {row!r}")
-                context = tuple(deref(i) for i in field(row, "context", list, where))
-                if len(context) != h + 1:
-                    raise fail(f"a context of levels[{h}] must hold {h + 1} pairs, got {len(context)}")
-                if context in model.transitions_[h]:
-                    raise fail(f"levels[{h}] lists a context twice")
-                nexts: dict[AO, int] = {}
-                for entry in field(row, "next", list, where):
-                    ref, count = entry_of(entry, 2, f"next-pair count of levels[{h}] ([pair, count])")
-                    ao = deref(ref)
-                    if not is_int(count) or count < 1 or ao in nexts:
-                        raise fail(f"bad next-pair count {entry!r} in levels[{h}]")
-                    nexts[ao] = count
-                if not nexts:
-                    raise fail(f"a context of levels[{h}] has no next pairs")
-                model.transitions_[h][context] = nexts
-                recs: dict[str, tuple[int, float]] = {}
-                for entry in field(row, "values", list, where) if "values" in row else []:
-                    gait, n, total = entry_of(entry, 3, f"value record of levels[{h}] ([gait, n, sum])")
-                    if (not isinstance(gait, str) or gait in recs or not is_int(n) or n < 1
-                            or isinstance(total, bool) or not isinstance(total, (int, float))
-                            or not math.isfinite(total)):
-                        raise fail(f"bad value record {entry!r} in levels[{h}]; expected [gait, n >= 1, sum]")
-                    tried = sum(c for a, c in nexts.items() if a.gait == gait)
-                    if n > tried:
-                        raise fail(f"value record {entry!r} in levels[{h}] counts more epochs than the "
-                                   f"{tried} in which {gait!r} followed the context")
-                    recs[gait] = (n, float(total))
-                if recs:
-                    model.values_[h][context] = recs
-
-        history = tuple(deref(i) for i in field(doc, "history", list, "the file"))
-        if len(history) > model.max_history + 1:
-            raise fail(f"\"history\" holds {len(history)} pairs, more than max_history + 1")
-        if "last_value" not in doc:
-            raise fail("the file has no field 'last_value'")
-        last_value = doc["last_value"]
-        if last_value is not None and (isinstance(last_value, bool) or not isinstance(last_value, (int, float))
-                                       or not math.isfinite(last_value)):
-            raise fail(f"\"last_value\" must be a finite number or null, got {last_value!r}")
-        n_updates = field(doc, "n_updates", int, "the file")
-        if not is_int(n_updates) or n_updates < len(history):
-            raise fail(f"\"n_updates\" must be an int >= the history's length, got {n_updates!r}")
-        model.history_ = history
-        model.last_value_ = None if last_value is None else float(last_value)
-        model.n_updates_ = n_updates
-        return model
+        from .modelfile import from_document
+        return from_document(doc, path, cls)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the model to ``path`` as JSON (gzip-compressed when the name ends in ``.gz``).
-
-        The document (format version 1)::
-
-            {"format": "puppy-esmc", "format_version": 1,
-             "params": {"max_history": H, "n_features": F},
-             "pairs": [[gait, bits], ...],        # every pair the model refers to
-             "history": [i, ...],                 # history_, oldest first, indexes into pairs
-             "last_value": v or null,
-             "n_updates": int,
-             "levels": [                          # one list per h = 0 .. H
-               [{"context": [i, ...],             # h + 1 pair indexes, oldest first
-                 "next": [[i, count], ...],       # counts of the next pair
-                 "values": [[gait, n, sum], ...]  # optional: value records
-                }, ...], ...]}
-
-        Floats are written in their shortest exact decimal form, so loading
-        gives back the very same sums. The file is written to a temporary
-        name and renamed, so a crash never leaves half a model.
-
-        Returns
-        -------
-        Path
-            The path written.
-
-        Raises
-        ------
-        EsmcError
-            When the file cannot be written (e.g. its folder does not exist).
-        """
-        path = Path(path)
-        data = orjson.dumps(self.to_dict())
-        if path.name.endswith(".gz"):
-            # mtime=0: the same model always gives the same bytes.
-            data = gzip.compress(data, mtime=0)
-        try:
-            with atomic_write(path) as f:
-                f.write(data)
-        except OSError as err:
-            raise EsmcError(path, f"cannot write the eSMC model file: {err.strerror or err}") from err
-        return path
+        """Write the model to ``path`` as JSON, gzip-compressed when the name ends in ``.gz``
+        (the document: :func:`puppy_models.esmc.modelfile.save`); :class:`EsmcError` when it cannot."""
+        from .modelfile import save
+        return save(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> EsmcModel:
-        """Read a model written by :meth:`save` (plain or gzip-compressed JSON).
-
-        Raises
-        ------
-        EsmcError
-            When the file is missing, unreadable, of another format version, or
-            malformed in any way.
-        """
-        try:
-            data = Path(path).read_bytes()
-        except OSError as err:
-            raise EsmcError(path, f"cannot read the eSMC model file: {err.strerror or err}") from err
-        if data[:2] == _GZIP_MAGIC:
-            try:
-                data = gzip.decompress(data)
-            except (OSError, EOFError, ValueError) as err:
-                raise EsmcError(path, f"corrupt gzip data: {err}") from err
-        try:
-            doc = orjson.loads(data)
-        except orjson.JSONDecodeError as err:
-            raise EsmcError(path, f"not an eSMC model file (not JSON: {err})") from err
-        return cls.from_dict(doc, path)
+        """Read a model written by :meth:`save`; :class:`EsmcError` when the file is missing,
+        unreadable, of another format version, or malformed in any way."""
+        from .modelfile import load
+        return load(path, cls)
 
 
-__all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected", "FORMAT_NAME", "FORMAT_VERSION",
+__all__ = ["AO", "ActionRecord", "EsmcError", "EsmcModel", "Expected",
            "DEFAULT_SELECTION", "MAX_HISTORY", "SELECTIONS", "ao_pairs", "bit_weights", "context_of", "pack_bits", "unpack_bits"]

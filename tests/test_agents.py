@@ -1,0 +1,92 @@
+"""The agents' registry: a new agent is one class and one registry line, and the collector calls only the
+protocol (choices, decisions, checkpoints, parameters, attachments)."""
+
+import orjson
+import pytest
+
+from collect.agents import AGENTS, AgentBase
+from collect.collector import SimRunSpec, collect_run, logged_epochs
+from puppy_data.dataset import Dataset
+from puppy_data.schema import EventKind
+from signals import make_run
+
+
+class Alternating(AgentBase):
+    """Two gaits in turn, starting with the option ``first``."""
+
+    options = {"first": "walk"}
+
+    @classmethod
+    def run_id_suffix(cls, options):
+        return f"-from-{options.get('first', 'walk')}"
+
+    def __init__(self, gaits, *, seed=0, value_function=None, first="walk"):
+        self.order = [first, "pace" if first != "pace" else "walk"]
+        self.n = 0
+
+    def first_gait(self):
+        return self.order[0]
+
+    def next_gait(self, result):
+        self.n += 1
+        return self.order[self.n % 2]
+
+    def decision_info(self):
+        return {"n": self.n}
+
+    def checkpoint(self):
+        return {"n": self.n}
+
+    def parameters(self):
+        return {"alternating": {"order": self.order}}
+
+    def attachments(self):
+        return {"note.json": orjson.dumps({"epochs": self.n})}
+
+
+def test_a_registered_agent_runs_through_the_collector_by_its_protocol_alone(tmp_path, monkeypatch):
+    monkeypatch.setitem(AGENTS, "alternating", Alternating)
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 3, seed=0, agent="alternating", options={"first": "pace"})
+    run_id, added = collect_run(spec, dataset.path)
+    assert added and run_id == "sim-foil-alternating-s0-e3-from-pace"
+    dataset.reload()
+    meta = dataset.run_meta(run_id)
+    assert meta.agent == "alternating" and meta.parameters["alternating"] == {"order": ["pace", "walk"]}
+    assert dataset.epochs(run=run_id)["gait"].tolist() == ["pace", "walk", "pace"]
+    decisions = [e.info for e in dataset.read_run(run_id).events if e.kind is EventKind.DECISION]
+    assert decisions == [{"n": 1}, {"n": 2}, {"n": 3}]
+    assert orjson.loads(dataset.attachments(run_id)["note.json"]) == {"epochs": 3}
+
+
+def test_options_an_agent_does_not_take_are_refused_before_anything_is_simulated():
+    with pytest.raises(ValueError, match="RandomAgent takes no option 'selection'"):
+        SimRunSpec("foil", 3, seed=0, agent="random", options={"selection": "per-action"})
+    with pytest.raises(ValueError, match="unknown selection"):
+        SimRunSpec("foil", 3, seed=0, agent="esmc", options={"selection": "longest"})
+    with pytest.raises(ValueError, match="calibration_epochs must be >= 1"):
+        SimRunSpec("foil", 3, seed=0, agent="esmc", options={"calibration_epochs": 0})
+    with pytest.raises(ValueError, match="unknown agent 'greedy'; choose from random, esmc"):
+        SimRunSpec("foil", 3, seed=0, agent="greedy")
+
+
+@pytest.mark.parametrize("name", sorted(AGENTS))
+def test_every_registered_agent_resumes_from_its_checkpoint_as_if_never_stopped(name):
+    # the collector's --resume: a new agent restored from the checkpoint and the epochs so far
+    # must go on choosing exactly as the one that ran on; what it records must be JSON
+    epochs = logged_epochs(make_run(12, tumble_every=5))
+    gaits = ["bound_forwards", "crawl", "pace", "walk"]
+    options = {"calibration_epochs": 4} if "calibration_epochs" in AGENTS[name].options else {}
+    whole = AGENTS[name](gaits, seed=3, **options)
+    choices, checkpoint = [whole.first_gait()], None
+    for k, result in enumerate(epochs):
+        choices.append(whole.next_gait(result))
+        orjson.dumps(whole.decision_info())
+        if k == 6:
+            checkpoint = orjson.loads(orjson.dumps(whole.checkpoint()))
+    orjson.dumps(whole.parameters())
+    assert all(isinstance(v, bytes) for v in whole.attachments().values())
+    resumed = AGENTS[name](gaits, seed=3, **options)
+    resumed.restore(checkpoint, epochs[:7])
+    assert [resumed.next_gait(r) for r in epochs[7:]] == choices[8:]
+    assert set(choices) > {choices[0]}  # the choices vary, so the comparison means something
