@@ -48,7 +48,7 @@ import pandas as pd
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, run_agent
-from puppy_models.esmc.learner import DEFAULT_SELECTION, learner_variant
+from puppy_models.esmc.learner import DEFAULT_SELECTION, SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
 from puppy_models.value import EPOCH_VALUES, ValueFunction
 
 #: The paper's smoothing window and comparison window, epochs.
@@ -173,10 +173,10 @@ def random_valued(epochs: pd.DataFrame, events) -> tuple[np.ndarray, np.ndarray]
     for i, k in enumerate(epochs["epoch"].to_numpy()):
         info = decisions.get(int(k) - 1)
         sources = info.get("source", {}) if info else {}
-        if not sources or "calibrating" in sources.values():
+        if not sources or SOURCE_CALIBRATING in sources.values():
             continue
-        chosen[i] = float(sources.get(info["gait"]) == "random")
-        count[i] = float(sum(v == "random" for v in sources.values()))
+        chosen[i] = float(sources.get(info["gait"]) == SOURCE_RANDOM)
+        count[i] = float(sum(v == SOURCE_RANDOM for v in sources.values()))
     return chosen, count
 
 

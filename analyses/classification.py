@@ -63,8 +63,8 @@ from sklearn.utils.validation import check_array, check_is_fitted, column_or_1d
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES, usable_epochs
 from puppy_data.progress import progress_bar
+from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES, usable_epochs
 
 from .esmc_discrimination import esmc_ground_discrimination
 

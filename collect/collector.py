@@ -26,8 +26,8 @@ import numpy as np
 
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
-from puppy_data.executor import executor
 from puppy_data.errors import DatasetError, RunFileError
+from puppy_data.executor import executor
 from puppy_data.progress import progress_bar
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file

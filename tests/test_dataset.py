@@ -202,3 +202,24 @@ def test_dataset_files_get_the_users_usual_permissions(mixed):
     expected = 0o666 & ~mask
     for path in [mixed.path / MANIFEST, mixed.raw_path("foil-a"), *mixed.path.glob("samples/*/*.parquet")]:
         assert path.stat().st_mode & 0o777 == expected, path
+
+
+def test_a_dataset_of_the_first_layout_reads_and_a_newer_one_is_refused(mixed):
+    import pyarrow.parquet as pq
+
+    from puppy_models.value import EPOCH_VALUES, epoch_values
+
+    # layout 1: no layout_version in the manifest, stale value columns in the epochs tables
+    manifest = json.loads((mixed.path / MANIFEST).read_text())
+    del manifest["layout_version"]
+    (mixed.path / MANIFEST).write_text(json.dumps(manifest))
+    table = mixed.path / manifest["runs"]["foil-a"]["epochs"]
+    old = pq.read_table(table).to_pandas().assign(value=-9.0, value_tumbled=1.0, irregularity=1.0, speed=0.0)
+    old.to_parquet(table, index=False)
+    got = Dataset(mixed.path).epochs(run="foil-a", derived=[EPOCH_VALUES])  # the stale columns are not read
+    np.testing.assert_array_equal(got["value"].to_numpy(), epoch_values(mixed.read_run("foil-a"))["value"].to_numpy())
+
+    manifest["layout_version"] = 3
+    (mixed.path / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match="dataset layout 3 is newer than this puppy-smc reads .up to 2.: upgrade"):
+        Dataset(mixed.path)

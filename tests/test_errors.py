@@ -10,13 +10,14 @@ import pytest
 import analyses
 import collect
 import puppy_data
+import puppy_models
 from puppy_data.errors import PuppyError
 from puppy_models.esmc import EsmcModel
 from puppy_models.esmc.learner import EsmcLearner
 
 
 def _all_error_classes() -> list[type[PuppyError]]:
-    for package in (puppy_data, collect, analyses):
+    for package in (puppy_data, puppy_models, collect, analyses):
         for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
             importlib.import_module(module.name)
     found, todo = [], [PuppyError]

@@ -8,9 +8,9 @@ from collect.agents import ESMC_MODEL_ATTACHMENT
 from collect.collector import SimRunSpec, collect_run
 from conftest import puppy
 from puppy_data.dataset import Dataset
+from puppy_data.schema import EventKind
 from puppy_models.esmc import EsmcModel
 from puppy_models.esmc.learner import EsmcLearner, replay_epochs
-from puppy_data.schema import EventKind
 from puppy_models.features import EPOCH_FEATURES
 from puppy_models.value import EPOCH_VALUES
 

@@ -10,11 +10,11 @@ import pyarrow.parquet as pq
 import pytest
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
-import puppy_models.features as features_module
 from puppy_data.dataset import Dataset
+from puppy_data.schema import LEGS
 from puppy_models.features import EPOCH_FEATURES, FEATURE_NAMES, epoch_features
 from puppy_models.quantizer import FeatureQuantizer, dataset_quantizer
-from puppy_data.schema import LEGS
+import puppy_models.features as features_module
 from signals import make_run
 
 

@@ -11,9 +11,9 @@ from analyses.report import write_csv, write_json, write_report
 from collect.exporters import export_pupy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_models.esmc import AO, EsmcModel
 from puppy_data.foxglove import write_foxglove
 from puppy_data.tempfiles import atomic_path, atomic_write
+from puppy_models.esmc import AO, EsmcModel
 from signals import make_run
 
 

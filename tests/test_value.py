@@ -6,9 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from puppy_data.dataset import Dataset
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS
-from puppy_data.dataset import Dataset
 from puppy_models.value import EPOCH_VALUES, KNEES, ValueFunction, epoch_values
 from signals import make_run
 

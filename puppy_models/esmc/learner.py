@@ -63,6 +63,10 @@ if TYPE_CHECKING:
 #: are fixed and learning starts (about 17 minutes of walking).
 DEFAULT_CALIBRATION_EPOCHS = 500
 
+#: The sources of an expected value that mean no experience (:attr:`Decision.source`): drawn at random,
+#: and every action's while the learner calibrates.
+SOURCE_RANDOM, SOURCE_CALIBRATING = "random", "calibrating"
+
 
 class Decision(NamedTuple):
     """One choice of the next gait.
@@ -234,7 +238,7 @@ class EsmcLearner:
         if not self.calibrated:
             gait = self.gaits[int(self._rng.integers(len(self.gaits)))]
             return Decision(gait, gait, 0.0, True, dict(zip(self.gaits, random_values.tolist())),
-                            dict.fromkeys(self.gaits, "calibrating"))
+                            dict.fromkeys(self.gaits, SOURCE_CALIBRATING))
         model = self.model_
         # After a break not yet followed by a usable epoch (at the end of a
         # discarded epoch), the model's history still ends before the break:
@@ -253,7 +257,7 @@ class EsmcLearner:
             elif gait == last and last_value is not None:
                 expected[gait], source[gait] = last_value, "last"
             else:
-                expected[gait], source[gait] = drawn, "random"
+                expected[gait], source[gait] = drawn, SOURCE_RANDOM
         best = max(self.gaits, key=expected.__getitem__)  # the first of equal maxima
         p_best = min(max(expected[best] + 1.0, 0.0), 1.0)
         if self._rng.random() < p_best or len(self.gaits) == 1:
@@ -295,5 +299,5 @@ def replay_epochs(learner: EsmcLearner, epochs: pd.DataFrame) -> EsmcLearner:
     return learner
 
 
-__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "DEFAULT_SELECTION", "Decision", "EsmcLearner", "learner_variant",
-           "replay_epochs"]
+__all__ = ["DEFAULT_CALIBRATION_EPOCHS", "DEFAULT_SELECTION", "Decision", "EsmcLearner", "SOURCE_CALIBRATING",
+           "SOURCE_RANDOM", "learner_variant", "replay_epochs"]
