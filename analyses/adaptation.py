@@ -254,13 +254,14 @@ def arm_order(arm: str) -> tuple:
 
 
 def _runs_by_arm(dataset: Dataset) -> dict[str, dict[str, str]]:
-    """Per ground, per arm (:func:`run_arm`), the longest run with a value (one with global
-    coordinates; ties: the first run id)."""
+    """Per ground, per arm (:func:`run_arm`), the longest run whose gaits an agent chose and recorded
+    (``parameters["agent"]``: not an imported log; ties: the first run id)."""
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
     chosen: dict[str, dict[str, str]] = {}
     for r in runs.itertuples():
-        if r.has_truth:
-            arm = run_arm(dataset.run_meta(r.run_id).parameters)
+        parameters = dataset.run_meta(r.run_id).parameters
+        if isinstance(parameters.get("agent"), str):
+            arm = run_arm(parameters)
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
@@ -292,15 +293,15 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     Raises
     ------
     DatasetError
-        If the dataset holds no eSMC run.
+        If the dataset holds no run of a learning agent (such as the eSMC agent).
     """
     runs = _runs_by_arm(dataset)
     learning = {g: [arm for arm, rid in by.items() if "learner" in dataset.run_meta(rid).parameters]
                 for g, by in runs.items()}
     grounds = [g for g in runs if learning[g]]
     if not grounds:
-        raise DatasetError(dataset.path, "no eSMC run in the dataset: collect one with "
-                                         "'puppy collect sim --agent esmc ...'")
+        raise DatasetError(dataset.path, "no run of a learning agent (one that records a learner) in the "
+                                         "dataset: collect one with 'puppy collect sim --agent esmc ...'")
     gaits = sorted({g for ground in grounds for rid in runs[ground].values()
                     for g in dataset.run_meta(rid).gaits})
     summary: dict[str, Any] = {"parameters": {"span_epochs": span, "window_epochs": window, "block_epochs": block,

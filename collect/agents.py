@@ -60,13 +60,17 @@ class Agent(Protocol):
 class AgentBase:
     """The defaults of :class:`Agent` and of the collector's way of making one.
 
-    A subclass sets :attr:`options` (each option it takes, with its
-    default) and takes them as keyword arguments, beside the repertoire
-    ``gaits``, ``seed`` and ``value_function``.
+    A registered agent (:data:`AGENTS`) sets :attr:`options` (each option it
+    takes, with its default) and takes them as keyword arguments, beside the
+    repertoire ``gaits``, ``seed`` and ``value_function``: the collector
+    makes it so.
     """
 
-    #: The agent's options, name -> default (``SimRunSpec.options`` and the command line pass them).
+    #: The agent's options, name -> default (``SimRunSpec.options`` passes them; ``collect.cli.AGENT_FLAGS``
+    #: gives those with a command-line flag).
     options: ClassVar[Mapping[str, Any]] = {}
+    #: What the agent does, in a few words (``puppy collect sim --help``).
+    description: ClassVar[str] = ""
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
@@ -110,6 +114,8 @@ class RandomAgent(AgentBase):
     value_function : ValueFunction, optional
         Not used: random choices ignore the value.
     """
+
+    description = "random gaits (the paper's data collection)"
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None):
         if not gaits:
@@ -170,6 +176,7 @@ class EsmcAgent(AgentBase):
         The learner's ``value_range``; default the value function's bounds.
     """
 
+    description = "the adaptive eSMC agent (the paper's Section 4.2)"
     options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS,
                                             "selection": DEFAULT_SELECTION, "random_values": None}
 

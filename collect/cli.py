@@ -34,8 +34,8 @@ def register(subparsers) -> None:
     p.add_argument("--address", metavar="tcp://HOST:PORT",
                    help="a running Dask scheduler (with --backend dask; default: a local cluster of --jobs workers)")
     p.add_argument("--agent", default="random", choices=tuple(AGENTS),
-                   help="gait-choosing agent: random gaits (the paper's data collection) or the adaptive "
-                        "eSMC agent (the paper's Section 4.2); default random")
+                   help="; ".join(f"{name}: {cls.description}" for name, cls in AGENTS.items())
+                        + " (default random)")
     p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
                    help="eSMC agent: random-gait epochs before the feature thresholds are fixed and "
                         "learning starts (default 500)")
@@ -145,7 +145,7 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     options = agent_options(args)
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
-    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options, noise=noise,
+    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options=options, noise=noise,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds]
@@ -188,10 +188,13 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     exporter = EXPORTERS[args.format]
     wanted = [args.run] if isinstance(args.run, str) else args.run
+    if not args.source.exists():
+        raise CollectError(args.source, "no such dataset or run file")
     if not args.source.is_dir():
         runs = [read_run(args.source)]
-        if wanted and wanted != [runs[0].meta.run_id]:
-            raise CollectError(args.source, f"holds run {runs[0].meta.run_id}, not {wanted[0]}")
+        other = sorted(set(wanted or ()) - {runs[0].meta.run_id})
+        if other:
+            raise CollectError(args.source, f"holds run {runs[0].meta.run_id} only, not {', '.join(other)}")
     else:
         dataset = Dataset(args.source)
         if not dataset.run_ids:

@@ -57,12 +57,12 @@ class SimRunSpec:
     n_epochs: int
     seed: int
     agent: str = "random"  #: a name of :data:`collect.agents.AGENTS`
-    #: the agent's options (see its ``options``), a mapping; stored as sorted (name, value) pairs
-    options: tuple[tuple[str, Any], ...] = ()
     gaits_file: str | None = None  #: a user's gait table merged over the built-in one
     grounds_file: str | None = None  #: a user's ground catalog merged over the built-in one
     #: Gaussian sensor noise, (channel, std in the channel's unit) pairs; empty for none.
     noise: tuple[tuple[str, float], ...] = ()
+    #: the agent's options (see its ``options``), a mapping; stored as sorted (name, value) pairs
+    options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:

@@ -53,7 +53,6 @@ from .runfile import file_sha256, open_run_file, read_run, write_run
 from .schema import (
     EPOCH_SAMPLES,
     SAMPLE_RATE_HZ,
-    SCHEMA_VERSION,
     SENSOR_CHANNELS,
     SENSOR_NAMES,
     TRUTH_CHANNELS,
@@ -72,10 +71,12 @@ TMP_DIR = ".tmp"
 DERIVED_DIR = "derived"
 LOCK_FILE = ".lock"
 FORMAT = "puppy-smc dataset"
-#: The folder's layout. 1: the epochs table held the value columns and the features were cached under
-#: features/ (such a dataset reads: those columns and that folder are ignored, the value is derived);
-#: 2: every derived quantity under derived/.
-LAYOUT_VERSION = 2
+#: Version of the dataset's tables and manifest (``schema_version`` in the manifest; the run files have
+#: :data:`~puppy_data.schema.SCHEMA_VERSION`). 1, until 2026-12-16: the epochs tables held the value and
+#: the features were cached under features/ (such a dataset reads: those columns and that folder are
+#: ignored, the value is derived afresh); 2: every derived quantity under derived/. Releases that read
+#: only 1 refuse a dataset of 2 rather than read its epochs without values.
+DATASET_VERSION = 2
 
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
@@ -190,13 +191,13 @@ class Dataset:
             raise DatasetError(path, f"is not valid JSON: {err}") from err
         if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
             raise DatasetError(path, "is not a puppy-smc dataset manifest")
-        if manifest.get("schema_version") != SCHEMA_VERSION:
-            raise DatasetError(path, f"unknown schema version {manifest.get('schema_version')!r}: "
-                                     f"this software reads version {SCHEMA_VERSION}")
-        layout = manifest.get("layout_version", 1)
-        if not isinstance(layout, int) or not 1 <= layout <= LAYOUT_VERSION:
-            raise DatasetError(path, f"dataset layout {layout!r} is newer than this puppy-smc reads "
-                                     f"(up to {LAYOUT_VERSION}): upgrade puppy-smc to read it")
+        version = manifest.get("schema_version")
+        if type(version) is not int or version < 1:
+            raise DatasetError(path, f"unknown schema version {version!r}: this software reads versions 1 to "
+                                     f"{DATASET_VERSION}")
+        if version > DATASET_VERSION:
+            raise DatasetError(path, f"schema version {version} is newer than this puppy-smc reads "
+                                     f"(up to {DATASET_VERSION}): upgrade puppy-smc to read it")
         if not isinstance(manifest.get("runs"), dict):
             raise DatasetError(path, "manifest has no 'runs' object")
         for run_id, entry in manifest["runs"].items():
@@ -215,7 +216,7 @@ class Dataset:
         return full
 
     def _write_manifest(self, manifest: dict[str, Any]) -> None:
-        manifest["layout_version"] = LAYOUT_VERSION  # what is written now follows this layout
+        manifest["schema_version"] = DATASET_VERSION  # what is written now follows this version
         self._atomic_write_bytes(self.path / MANIFEST,
                                  orjson.dumps(manifest, option=orjson.OPT_INDENT_2 | orjson.OPT_SORT_KEYS))
 
@@ -485,9 +486,13 @@ class Dataset:
                derived: Sequence[Derivation] = ()) -> pd.DataFrame:
         """One row per epoch: run_id, epoch, t_start_ns, n_samples, gait, the flags, ground
         (filters as :meth:`samples`); then the columns of each quantity in ``derived`` (e.g.
-        ``puppy_models.value.VALUE``), computed once per run and cached (:class:`Derivation`).
+        ``puppy_models.value.EPOCH_VALUES``), computed once per run and cached (:class:`Derivation`).
         A dataset that cannot be written to gets them computed in memory, with a warning."""
         epochs = self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None, agent)
+        names = [*epochs.columns, *(c for quantity in derived for c in quantity.columns)]
+        twice = sorted({c for c in names if names.count(c) > 1})
+        if twice:
+            raise ValueError(f"derived quantities {[q.name for q in derived]} give the column(s) {twice} twice")
         run_ids = self._select(ground, source, run, agent) if derived else []
         for quantity in derived:
             tables = [self._derived(quantity, r) for r in run_ids]
@@ -533,23 +538,24 @@ class Dataset:
                           stacklevel=3)
         return table.to_pandas()
 
-    def cached_record(self, name: str, key: Mapping[str, Any],
-                      make: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    def cached_record(self, name: str, key: Mapping[str, Any], make: Callable[[], dict[str, Any]],
+                      valid: Callable[[dict[str, Any]], bool] = lambda record: True) -> dict[str, Any]:
         """A record computed over all the dataset's runs, stored in ``derived/<name>.json``.
 
         The stored record is returned when it was made from the same runs
         (their SHA-256) under the same ``key`` (the definition's version and
-        parameters); else ``make()`` is called, and its record stored (with a
-        warning when the dataset cannot be written to) and returned.
+        parameters) and passes ``valid``; else ``make()`` is called, and its
+        record stored (with a warning when the dataset cannot be written to)
+        and returned.
         """
         path = self.path / DERIVED_DIR / f"{name}.json"
         made_from = {**key, "runs": {r: e["sha256"] for r, e in sorted(self._manifest["runs"].items())}}
         made_from = orjson.loads(orjson.dumps(made_from))  # as JSON gives it back, to compare
         try:
             stored = orjson.loads(path.read_bytes())
-            if isinstance(stored, dict) and stored.get("made_from") == made_from:
+            if isinstance(stored, dict) and stored.get("made_from") == made_from and valid(stored["record"]):
                 return stored["record"]
-        except (OSError, orjson.JSONDecodeError, KeyError):
+        except (OSError, orjson.JSONDecodeError, KeyError, TypeError, AttributeError):
             pass  # none stored yet, or unreadable: make it again
         record = make()
         try:
@@ -603,7 +609,7 @@ class Dataset:
         flags = epochs.groupby("ground")[["tumbled", "reflex", "discarded"]].sum()
         return {
             "path": str(self.path),
-            "schema_version": SCHEMA_VERSION,
+            "schema_version": self._manifest["schema_version"],
             "n_runs": len(runs),
             "n_epochs": int(runs["n_epochs"].sum()) if len(runs) else 0,
             "n_samples": int(runs["n_samples"].sum()) if len(runs) else 0,
@@ -651,7 +657,7 @@ def samples_table(run: Run) -> pa.Table:
 def _empty_manifest() -> dict[str, Any]:
     return {
         "format": FORMAT,
-        "schema_version": SCHEMA_VERSION,
+        "schema_version": DATASET_VERSION,
         "sample_rate_hz": SAMPLE_RATE_HZ,
         "epoch_samples": EPOCH_SAMPLES,
         "channels": {
@@ -663,4 +669,4 @@ def _empty_manifest() -> dict[str, Any]:
     }
 
 
-__all__ = ["Dataset", "Derivation", "LAYOUT_VERSION", "samples_table"]
+__all__ = ["DATASET_VERSION", "Dataset", "Derivation", "samples_table"]

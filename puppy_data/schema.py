@@ -16,7 +16,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
-#: Version of the on-disk layout (MCAP schemas, table columns, manifest).
+#: Version of the run files (MCAP schemas and metadata); the dataset's tables
+#: and manifest have their own, ``puppy_data.dataset.DATASET_VERSION``.
 #: Readers refuse files of another version instead of guessing.
 SCHEMA_VERSION = 1
 

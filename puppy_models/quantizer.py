@@ -78,7 +78,6 @@ class FeatureQuantizer(TransformerMixin, BaseEstimator):
             names = np.array([f"x{i}" for i in range(self.n_features_in_)], dtype=object)
         return np.asarray([f"{n}_level" for n in names], dtype=object)
 
-
     @classmethod
     def from_thresholds(cls, thresholds: Mapping[str, float], names: Sequence[str] = FEATURE_NAMES, *,
                         quantile: float = 0.5) -> FeatureQuantizer:
@@ -112,7 +111,12 @@ def dataset_quantizer(dataset: Dataset, *, quantile: float = 0.5) -> FeatureQuan
         fitted = FeatureQuantizer(quantile=quantile).fit(kept)
         return {"n_epochs": len(kept), "thresholds": dict(zip(FEATURE_NAMES, map(float, fitted.thresholds_)))}
 
-    record = dataset.cached_record("thresholds", {"features_version": FEATURES_VERSION, "quantile": quantile}, fit)
+    def complete(record: dict) -> bool:
+        thresholds = record.get("thresholds")
+        return isinstance(thresholds, dict) and all(isinstance(thresholds.get(n), float) for n in FEATURE_NAMES)
+
+    record = dataset.cached_record("thresholds", {"features_version": FEATURES_VERSION, "quantile": quantile}, fit,
+                                   valid=complete)
     return FeatureQuantizer.from_thresholds(record["thresholds"], quantile=quantile)
 
 

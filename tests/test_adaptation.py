@@ -170,11 +170,11 @@ def test_puppy_analyze_adaptation_writes_the_summary_and_fig3(adapted, tmp_path)
     assert "foil" in result.stdout and "yes" in result.stdout
 
 
-def test_a_dataset_without_an_esmc_run_gets_one_clear_line(tmp_path):
+def test_a_dataset_without_a_learning_agent_run_gets_one_clear_line(tmp_path):
     dataset = Dataset(tmp_path / "ds", create=True)
     dataset.add_run(make_run(3))
     result = puppy("analyze", "adaptation", dataset.path, "--out", tmp_path / "out")
-    assert_one_line_error(result, dataset.path, "no eSMC run")
+    assert_one_line_error(result, dataset.path, "no run of a learning agent")
 
 
 def test_runs_of_each_reading_are_arms_of_their_own():

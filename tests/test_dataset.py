@@ -204,14 +204,15 @@ def test_dataset_files_get_the_users_usual_permissions(mixed):
         assert path.stat().st_mode & 0o777 == expected, path
 
 
-def test_a_dataset_of_the_first_layout_reads_and_a_newer_one_is_refused(mixed):
+def test_a_dataset_of_the_first_version_reads_and_a_newer_one_is_refused(mixed):
     import pyarrow.parquet as pq
 
     from puppy_models.value import EPOCH_VALUES, epoch_values
 
-    # layout 1: no layout_version in the manifest, stale value columns in the epochs tables
+    # version 1: stale value columns in the epochs tables
     manifest = json.loads((mixed.path / MANIFEST).read_text())
-    del manifest["layout_version"]
+    assert manifest["schema_version"] == 2
+    manifest["schema_version"] = 1
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
     table = mixed.path / manifest["runs"]["foil-a"]["epochs"]
     old = pq.read_table(table).to_pandas().assign(value=-9.0, value_tumbled=1.0, irregularity=1.0, speed=0.0)
@@ -219,7 +220,17 @@ def test_a_dataset_of_the_first_layout_reads_and_a_newer_one_is_refused(mixed):
     got = Dataset(mixed.path).epochs(run="foil-a", derived=[EPOCH_VALUES])  # the stale columns are not read
     np.testing.assert_array_equal(got["value"].to_numpy(), epoch_values(mixed.read_run("foil-a"))["value"].to_numpy())
 
-    manifest["layout_version"] = 3
+    manifest["schema_version"] = 3
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
-    with pytest.raises(DatasetError, match="dataset layout 3 is newer than this puppy-smc reads .up to 2.: upgrade"):
+    with pytest.raises(DatasetError, match="schema version 3 is newer than this puppy-smc reads .up to 2.: upgrade"):
         Dataset(mixed.path)
+
+
+def test_derived_quantities_whose_columns_clash_are_refused(mixed):
+    from puppy_data.derived import Derivation
+
+    clash = Derivation("clash", 1, ("gait",), lambda dataset, run_id: pytest.fail("computed though refused"))
+    with pytest.raises(ValueError, match=r"give the column\(s\) \['gait'\] twice"):
+        mixed.epochs(derived=[clash])
+    with pytest.raises(ValueError, match="twice"):
+        mixed.epochs(derived=[EPOCH_FEATURES, EPOCH_FEATURES])

@@ -365,3 +365,18 @@ def test_every_importer_gives_runs_that_keep_the_data_contract(tmp_path, name):
     with pytest.raises(PuppyError) as err:
         importer.read(junk, options, mapping)
     assert str(junk) in str(err.value)
+
+
+def test_export_takes_a_dataset_or_one_run_file_and_names_what_is_wrong(tmp_path):
+    from puppy_data.runfile import write_run
+
+    path = write_run(make_run(3, run_id="sim-a"), tmp_path / "a.mcap")
+    done = puppy("export", "pupy", path, "--out", tmp_path / "a.h5")
+    assert done.returncode == 0, done.stderr
+    assert [r.meta.ground for r in read_pupy(tmp_path / "a.h5", LabelOptions())] == ["foil"]
+    wrong = puppy("export", "pupy", path, "--run", "sim-a", "--run", "sim-b", "--out", tmp_path / "b.h5")
+    assert_one_line_error(wrong, path, "holds run sim-a only, not sim-b")
+    nowhere = tmp_path / "nowhere"
+    assert_one_line_error(puppy("export", "foxglove", nowhere, "--out", tmp_path / "c.mcap"), nowhere,
+                          "no such dataset or run file")
+    assert not (tmp_path / "b.h5").exists() and not (tmp_path / "c.mcap").exists()
