@@ -102,9 +102,9 @@ def test_the_longest_matching_history_is_preferred():
 
 
 def decisions(learner, n):
-    state = learner._rng.bit_generator.state
+    state = learner.rng_state
     out = [learner.decide() for _ in range(n)]
-    learner._rng.bit_generator.state = state
+    learner.rng_state = state
     return out
 
 
