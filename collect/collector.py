@@ -81,9 +81,15 @@ class SimRunSpec:
         return run_id
 
     def seeds(self) -> tuple[int, int]:
-        """(simulator seed, agent seed), derived from ``seed`` and the ground name."""
-        sim, agent = np.random.SeedSequence([self.seed, zlib.crc32(self.ground.encode())]).generate_state(2)
-        return int(sim), int(agent)
+        """(simulator seed, agent seed), derived from ``seed`` and the ground name (:func:`run_seeds`)."""
+        return run_seeds(self.seed, self.ground)
+
+
+def run_seeds(seed: int, ground: str) -> tuple[int, int]:
+    """The (simulator seed, agent seed) of a run of collection seed ``seed`` on ``ground``: independent
+    gait sequences and terrains for the grounds of one collection."""
+    sim, agent = np.random.SeedSequence([seed, zlib.crc32(ground.encode())]).generate_state(2)
+    return int(sim), int(agent)
 
 
 def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], None] | None = None,
@@ -114,7 +120,7 @@ def simulate_run(spec: SimRunSpec, path: Path, *, on_epochs: Callable[[int], Non
                 done = len(resume_from.run.epoch_starts())
                 report(final=True)
             for result in run_epochs(sim, agent, spec.n_epochs, resume=resume):
-                _write_epoch(writer, result)
+                write_epoch(writer, result)
                 writer.write_checkpoint(int(result.t_ns[-1]), result.checkpoint)
                 writer.end_epoch()
                 done += 1
@@ -137,20 +143,30 @@ def _prepare_run(spec: SimRunSpec) -> tuple[PuppySim, Agent, RunMeta]:
     value_function = ValueFunction()
     agent = AGENTS[spec.agent](list(sim.gaits), seed=agent_seed, value_function=value_function,
                                **dict(spec.options))
-    meta = RunMeta(
-        run_id=spec.run_id, source=Source.SIM, ground=spec.ground, seed=spec.seed,
+    meta = sim_run_meta(spec.run_id, sim, seed=spec.seed, agent=spec.agent, value_function=value_function,
+                        n_epochs=spec.n_epochs, agent_seed=agent_seed, gaits_file=spec.gaits_file,
+                        grounds_file=spec.grounds_file, agent_parameters=agent.parameters())
+    return sim, agent, meta
+
+
+def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_function: ValueFunction,
+                 n_epochs: int | None, agent_seed: int | None, gaits_file: str | None, grounds_file: str | None,
+                 agent_parameters: dict[str, Any]) -> RunMeta:
+    """The metadata of a simulated run: what made its samples (the world files' checksums, the
+    simulation's revision and the releases of :data:`SIM_PACKAGES` among them) and who chose its gaits."""
+    return RunMeta(
+        run_id=run_id, source=Source.SIM, ground=sim.ground.name, seed=seed,
         gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
-        parameters={"agent": spec.agent, "n_epochs": spec.n_epochs, "sim_seed": sim_seed,
+        parameters={"agent": agent, "n_epochs": n_epochs, "sim_seed": sim.seed,
                     "agent_seed": agent_seed, "ground": sim.ground.to_dict(), "runner": sim.config.to_dict(),
-                    "timestep_s": sim.model.opt.timestep, "gaits_file": spec.gaits_file,
-                    "grounds_file": spec.grounds_file, "arena_half_m": sim.arena.half_m,
+                    "timestep_s": sim.model.opt.timestep, "gaits_file": gaits_file,
+                    "grounds_file": grounds_file, "arena_half_m": sim.arena.half_m,
                     "value_function": value_function.to_dict(),
-                    "data_files_sha256": _data_file_checksums(spec), "sim_revision": SIM_REVISION,
+                    "data_files_sha256": _data_file_checksums(gaits_file, grounds_file), "sim_revision": SIM_REVISION,
                     "versions": _versions(),
-                    **agent.parameters()},
+                    **agent_parameters},
         software_version=__version__,
     )
-    return sim, agent, meta
 
 
 def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Agent, meta: RunMeta) -> dict:
@@ -162,7 +178,7 @@ def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Ag
     logged = logged_epochs(earlier.run)
     resume = earlier.checkpoint
     for result in logged:
-        _write_epoch(writer, result)
+        write_epoch(writer, result)
     writer.write_checkpoint(int(logged[-1].t_ns[-1]), resume)
     writer.end_epoch()
     sim.restore(resume["sim"])
@@ -171,7 +187,8 @@ def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Ag
     return resume
 
 
-def _write_epoch(writer: RunWriter, result: EpochResult) -> None:
+def write_epoch(writer: RunWriter, result: EpochResult) -> None:
+    """Write one epoch's events and samples (the caller ends the epoch)."""
     for event in result.events:
         writer.write_event(event)
     writer.write_block(result.t_ns, {**result.sensors, **result.truth})
@@ -194,13 +211,13 @@ def logged_epochs(run: Run) -> list[EpochResult]:
     return out
 
 
-def _data_file_checksums(spec: SimRunSpec) -> dict[str, str]:
+def _data_file_checksums(gaits_file: str | None, grounds_file: str | None) -> dict[str, str]:
     """SHA-256 of every world description the run was built from: robot, gaits, grounds, user files."""
     files = {"robot": ROBOT_FILE, "gaits": GAITS_FILE, "grounds": GROUNDS_FILE}
-    if spec.gaits_file:
-        files["user_gaits"] = Path(spec.gaits_file)
-    if spec.grounds_file:
-        files["user_grounds"] = Path(spec.grounds_file)
+    if gaits_file:
+        files["user_gaits"] = Path(gaits_file)
+    if grounds_file:
+        files["user_grounds"] = Path(grounds_file)
     return {name: file_sha256(path) for name, path in files.items()}
 
 
@@ -299,7 +316,7 @@ def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
     _check_same_simulator(parameters, spec.run_id, dataset.path, "already in the dataset",
                           "collect into another dataset")
     stored = parameters.get("data_files_sha256")
-    now = _data_file_checksums(spec)
+    now = _data_file_checksums(spec.gaits_file, spec.grounds_file)
     if stored is not None and stored != now:
         differ = sorted(k for k in stored.keys() | now.keys() if stored.get(k) != now.get(k))
         raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, built from other world "

@@ -309,19 +309,38 @@ class PuppySim:
     def record_epoch(self, epoch: int, gait: str) -> EpochResult:
         """Run one epoch and package it (without tumble/reflex handling: see ``run_epochs``)."""
         rows, targets = self.step_epoch(gait)
+        sensors, truth = self._readings(rows, targets)
+        t0 = epoch * EPOCH_DURATION_NS
+        t_ns = t0 + SAMPLE_PERIOD_NS * np.arange(EPOCH_SAMPLES, dtype=np.int64)
+        return EpochResult(epoch, gait, t_ns, sensors, truth, [Event(int(t0), EventKind.EPOCH_START, epoch, gait)])
+
+    def step_sample(self, targets: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Hold the four hip targets (rad; FL, FR, HL, HR) for one 20-ms sample period, from the state
+        now; return the sensor and truth readings at its end, each channel an array of shape (1,)."""
+        m, d = self.model, self._data
+        targets = np.asarray(targets, dtype=np.float64)
+        mujoco.mj_setState(m, d, self._state, _STATE)
+        d.ctrl[:] = 0.0
+        d.ctrl[self.puppy.hip_actuators] = targets
+        for _ in range(self._steps_per_sample):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # the sensors of the state reached, as a sample of step_epoch reads its state
+        mujoco.mj_getState(m, d, self._state, _STATE)
+        return self._readings(d.sensordata[None].copy(), targets[None])
+
+    def _readings(self, rows: np.ndarray, targets: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """The sensor channels (noise added as configured) and the truth channels of sensordata rows
+        (n, nsensordata) recorded under hip ``targets`` (n, 4)."""
         sensors = {n: rows[:, c].copy() for n, c in self._sensor_cols.items()}
         sensors.update(self.puppy.foot_pressures(rows))
         sensors = {n: sensors[n] for n in SENSOR_NAMES}
         for n, std in self.config.noise_std.items():
             if std > 0:
-                sensors[n] += self._noise_rng.normal(0.0, std, EPOCH_SAMPLES)
+                sensors[n] += self._noise_rng.normal(0.0, std, len(rows))
         truth = {n: rows[:, c].copy() for n, c in self._truth_cols.items()}
         for k, leg in enumerate(LEGS):
             truth[f"hip_target_{leg}"] = targets[:, k].copy()
-        t0 = epoch * EPOCH_DURATION_NS
-        t_ns = t0 + SAMPLE_PERIOD_NS * np.arange(EPOCH_SAMPLES, dtype=np.int64)
-        return EpochResult(epoch, gait, t_ns, sensors, {n: truth[n] for n in TRUTH_NAMES},
-                           [Event(int(t0), EventKind.EPOCH_START, epoch, gait)])
+        return sensors, {n: truth[n] for n in TRUTH_NAMES}
 
     # -- watching ----------------------------------------------------------
 
@@ -363,63 +382,91 @@ class PuppySim:
         return gait, {"wall_distance_m": float(distance), "facing_wall": bool(facing), "stuck": bool(stuck)}
 
 
-def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
-               on_epoch: Callable[[EpochResult], None] | None = None,
-               resume: Mapping[str, Any] | None = None) -> Iterator[EpochResult]:
-    """Run ``n_epochs`` epochs, yielding each EpochResult as it completes.
+class EpochLoop:
+    """The runner's handling between epochs, for whoever chooses the gaits: an agent (:func:`run_epochs`)
+    or the caller of a Gymnasium environment (``collect.envs``).
 
-    The agent chooses every gait; the runner overrides it with the wall
-    reflex near a wall (the epoch gets a REFLEX event; the agent's choice is
-    in its info). After a tumble (TUMBLE event at the epoch's last sample)
-    the robot is put upright at the same x, y and heading; the next epoch
-    carries a RESET event and it and the one after are DISCARDED. The
-    agent's ``next_gait`` is called at the end of every epoch, before the
-    result is yielded; what its ``decision_info()`` then returns (unless
-    None) is logged as a DECISION event at the epoch's last sample.
-    ``on_epoch`` (optional) is called with each result, for progress.
-
-    Each result carries a ``checkpoint``: the loop's state (next epoch, its
-    gait, pending events, epochs left to discard), the simulator's and the
-    agent's (``checkpoint()``). ``resume`` takes such a
-    checkpoint to continue a run: the simulator and the agent must have been
-    restored from it (``PuppySim.restore``, the agent's ``restore``) first.
+    :meth:`run` runs the next epoch with the gait chosen for it: the wall
+    reflex overrides the choice near a wall (the epoch gets a REFLEX event;
+    the choice is in its info); after a tumble (TUMBLE event at the epoch's
+    last sample) the robot is put upright at the same x, y and heading, and
+    the next epoch carries a RESET event and it and the one after are
+    DISCARDED. :attr:`state` is what a checkpoint needs to continue.
     """
-    if n_epochs < 0:
-        raise ValueError(f"n_epochs must be >= 0, got {n_epochs}")
-    config = sim.config
-    if resume is None:
-        first, gait, discard_left = 0, agent.first_gait(), 0
-        pending: list[tuple[EventKind, dict[str, Any]]] = []
-    else:
-        loop = resume["loop"]
-        first, gait, discard_left = int(loop["epoch"]), str(loop["gait"]), int(loop["discard_left"])
-        pending = [(EventKind(kind), dict(info)) for kind, info in loop["pending"]]
-    for epoch in range(first, n_epochs):
+
+    def __init__(self, sim: PuppySim, *, epoch: int = 0, discard_left: int = 0,
+                 pending: list[tuple[EventKind, dict[str, Any]]] | None = None):
+        self.sim = sim
+        self.epoch = epoch
+        self.discard_left = discard_left
+        self.pending: list[tuple[EventKind, dict[str, Any]]] = list(pending or [])
+
+    @classmethod
+    def resume(cls, sim: PuppySim, loop: Mapping[str, Any]) -> EpochLoop:
+        """The loop of a checkpoint's ``loop`` entry (its ``gait`` is the caller's)."""
+        return cls(sim, epoch=int(loop["epoch"]), discard_left=int(loop["discard_left"]),
+                   pending=[(EventKind(kind), dict(info)) for kind, info in loop["pending"]])
+
+    def state(self, next_gait: str) -> dict[str, Any]:
+        """The loop's state before its next epoch, JSON-serialisable, with the gait chosen for it."""
+        return {"epoch": self.epoch, "gait": next_gait, "discard_left": self.discard_left,
+                "pending": [[kind.value, info] for kind, info in self.pending]}
+
+    def run(self, gait: str) -> EpochResult:
+        """Run the next epoch with ``gait`` as chosen (before the reflex); return its result."""
+        sim, epoch = self.sim, self.epoch
         reflex = sim.reflex_gait()
         if reflex is not None:
-            pending.append((EventKind.REFLEX, {**reflex[1], "agent_gait": gait}))
+            self.pending.append((EventKind.REFLEX, {**reflex[1], "agent_gait": gait}))
             gait = reflex[0]
-        if discard_left:
-            pending.append((EventKind.DISCARDED, {}))
-            discard_left -= 1
+        if self.discard_left:
+            self.pending.append((EventKind.DISCARDED, {}))
+            self.discard_left -= 1
         result = sim.record_epoch(epoch, gait)
         t0, t_last = int(result.t_ns[0]), int(result.t_ns[-1])
-        result.events.extend(Event(t0, kind, epoch, "", info) for kind, info in pending)
-        pending = []
+        result.events.extend(Event(t0, kind, epoch, "", info) for kind, info in self.pending)
+        self.pending = []
         tumbled, info = sim.tumbled(result)
         if tumbled:
             result.events.append(Event(t_last, EventKind.TUMBLE, epoch, "", info))
             x, y, yaw, _ = sim.pose()
             sim.put_down(x, y, yaw)
-            pending.append((EventKind.RESET, {"x_m": x, "y_m": y, "yaw_rad": yaw}))
-            discard_left = config.discard_after_tumble
+            self.pending.append((EventKind.RESET, {"x_m": x, "y_m": y, "yaw_rad": yaw}))
+            self.discard_left = sim.config.discard_after_tumble
+        self.epoch += 1
+        return result
+
+
+def run_epochs(sim: PuppySim, agent: Agent, n_epochs: int, *,
+               on_epoch: Callable[[EpochResult], None] | None = None,
+               resume: Mapping[str, Any] | None = None) -> Iterator[EpochResult]:
+    """Run ``n_epochs`` epochs, yielding each EpochResult as it completes.
+
+    The agent chooses every gait, the :class:`EpochLoop` handles the reflex
+    and the tumbles. The agent's ``next_gait`` is called at the end of every
+    epoch, before the result is yielded; what its ``decision_info()`` then
+    returns (unless None) is logged as a DECISION event at the epoch's last
+    sample. ``on_epoch`` (optional) is called with each result, for progress.
+
+    Each result carries a ``checkpoint``: the loop's state (next epoch, its
+    gait, pending events, epochs left to discard), the simulator's and the
+    agent's (``checkpoint()``). ``resume`` takes such a checkpoint to continue
+    a run: the simulator and the agent must have been restored from it
+    (``PuppySim.restore``, the agent's ``restore``) first.
+    """
+    if n_epochs < 0:
+        raise ValueError(f"n_epochs must be >= 0, got {n_epochs}")
+    if resume is None:
+        loop, gait = EpochLoop(sim), agent.first_gait()
+    else:
+        loop, gait = EpochLoop.resume(sim, resume["loop"]), str(resume["loop"]["gait"])
+    while loop.epoch < n_epochs:
+        result = loop.run(gait)
         gait = agent.next_gait(result)
         if (info := agent.decision_info()) is not None:
-            result.events.append(Event(t_last, EventKind.DECISION, epoch, "", info))
-        result = result._replace(checkpoint={
-            "loop": {"epoch": epoch + 1, "gait": gait, "discard_left": discard_left,
-                     "pending": [[kind.value, info] for kind, info in pending]},
-            "sim": sim.checkpoint(), "agent": agent.checkpoint()})
+            result.events.append(Event(int(result.t_ns[-1]), EventKind.DECISION, result.epoch, "", info))
+        result = result._replace(checkpoint={"loop": loop.state(gait), "sim": sim.checkpoint(),
+                                             "agent": agent.checkpoint()})
         if on_epoch is not None:
             on_epoch(result)
         yield result
