@@ -3,10 +3,11 @@ repertoire, ground catalog, epoch runner, agents).
 
 The simulator (``collect.runner``: ``run_epochs(PuppySim(ground, seed=...),
 agent, n)`` yields ``EpochResult``), its agents (``collect.agents``), the
-collector that writes runs into a dataset (``collect.collector``) and the
-importers of real logs (``collect.importers``). This package imports none of
-them itself, so that `puppy` commands that never simulate do not pay for
-importing MuJoCo.
+collector that writes runs into a dataset (``collect.collector``), the
+importers of real logs (``collect.importers``) and the Gymnasium
+environments (``collect.envs``). This package imports none of them itself,
+so that `puppy` commands that never simulate do not pay for importing
+MuJoCo; it registers the environments with Gymnasium, which costs none.
 """
 
 import os
@@ -17,3 +18,7 @@ import os
 if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "osmesa"
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+from .envs import register_envs  # noqa: E402
+
+register_envs()

@@ -11,6 +11,8 @@ robot). ``collect_realtime_factor``: simulated seconds
 per wall-clock second of collection. ``collect_speedup_2_workers``: the
 wall time of two equal runs collected one after the other in this process
 over that by two local worker processes (whose start-up is counted).
+``gym_vs_collect_ratio``: the Gymnasium environment's epoch rate over the
+collector's epoch loop on the same trajectory (:func:`bench_gym`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import orjson
 from mcap.reader import make_reader
 
 from puppy_data.runfile import CHECKPOINT_TOPIC
-from puppy_data.schema import EPOCH_DURATION_NS
+from puppy_data.schema import EPOCH_DURATION_NS, EventKind
 
 from collect.collector import SimRunSpec, collect_run
 from collect.runner import PuppySim
@@ -118,3 +120,33 @@ def bench_collect(quick: bool) -> dict[str, float]:
         "collect_realtime_factor": statistics.median(realtime),
         "collect_bench_epochs": spec.n_epochs,
     }
+
+
+def bench_gym(quick: bool) -> dict[str, float]:
+    """``gym_vs_collect_ratio``: epochs per second of ``GaitSelection.step`` over those of the
+    collector's own epoch loop (:func:`~collect.runner.run_epochs` with the random agent, no file),
+    through the same trajectory: the random agent's gaits of the same seed, one run after the other
+    in one process, medians over 1 or 3 repetitions (target >= 0.9)."""
+    from collect.agents import RandomAgent
+    from collect.envs.puppy import GaitSelection
+    from collect.runner import run_epochs
+
+    spec = SimRunSpec(BENCH_GROUND, BENCH_EPOCHS, seed=0)
+    sim_seed, agent_seed = spec.seeds()
+    ratios = []
+    for _ in range(1 if quick else 3):
+        sim = PuppySim(BENCH_GROUND, seed=sim_seed)
+        agent = RandomAgent(list(sim.gaits), seed=agent_seed)
+        start = time.perf_counter()
+        results = list(run_epochs(sim, agent, spec.n_epochs))
+        loop_s = time.perf_counter() - start
+        chosen = [next((e.info["agent_gait"] for e in r.events if e.kind is EventKind.REFLEX), r.gait)
+                  for r in results]
+        env = GaitSelection(BENCH_GROUND)
+        env.reset(seed=spec.seed)
+        actions = [env.gaits.index(g) for g in chosen]
+        start = time.perf_counter()
+        for action in actions:
+            env.step(action)
+        ratios.append(loop_s / (time.perf_counter() - start))
+    return {"gym_vs_collect_ratio": statistics.median(ratios)}
