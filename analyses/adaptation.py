@@ -240,7 +240,8 @@ def run_arm(parameters: dict[str, Any]) -> str:
         return agent
     recorded = parameters.get("value_function")
     bounds = (ValueFunction.from_dict(recorded) if recorded else ValueFunction()).bounds  # the run's own
-    return f"{agent}:{learner_variant(learner, bounds)}"
+    variant = learner_variant(learner, bounds)
+    return f"{agent}:{variant}" if variant else agent
 
 
 def arm_variant(arm: str) -> str:
@@ -249,7 +250,7 @@ def arm_variant(arm: str) -> str:
 
 
 def arm_order(arm: str) -> tuple:
-    """Learning arms first, the default reading before the other, then the agents without a learner."""
+    """The eSMC arms first (named by their reading), the default reading before the other, then the rest."""
     return (":" not in arm, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 

@@ -22,6 +22,7 @@ import numpy as np
 import orjson
 
 from puppy_data.schema import EventKind
+from puppy_models.baselines import QLearner, UcbLearner
 from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
 from puppy_models.features import epoch_feature_vector
 from puppy_models.value import ValueFunction
@@ -151,16 +152,65 @@ class FixedAgent(AgentBase):
         return self.gait
 
 
-class EsmcAgent(AgentBase):
-    """The paper's adaptive agent (Sections 3.3, 3.4): learns eSMCs online and
-    picks the gait with the best expected value.
+class LearnerAgent(AgentBase):
+    """An agent whose mind is a learner of the models layer (``observe``, ``decide``, ``rng_state``,
+    ``get_params``): a thin adapter from the runner's epochs to it.
 
-    A thin adapter from the runner's epochs to
-    :class:`puppy_models.esmc.learner.EsmcLearner`, which holds the model and the
-    action selection (so that replaying a logged run rebuilds the very same
-    model). After every epoch it computes the epoch's features and value
-    from the logged channels, lets the learner observe them and decide, and
-    keeps the decision for the run's DECISION event (:meth:`decision_info`).
+    After every epoch it computes the epoch's features and value from the
+    logged channels, lets the learner observe them and decide, and keeps the
+    decision for the run's DECISION event (:meth:`decision_info`). The
+    learner knows nothing of the simulator, so that replaying a logged run
+    through the same ``observe`` rebuilds what it learned.
+    """
+
+    def __init__(self, learner: Any, value_function: ValueFunction | None = None):
+        self.value_function = value_function or ValueFunction()
+        self.learner = learner
+        self._decision: dict | None = None
+
+    @classmethod
+    def _calibration_suffix(cls, options: Mapping[str, Any]) -> str:
+        n = options.get("calibration_epochs", DEFAULT_CALIBRATION_EPOCHS)
+        return f"-c{n}" if n != DEFAULT_CALIBRATION_EPOCHS else ""
+
+    def first_gait(self) -> str:
+        return self.learner.decide().gait
+
+    def _observe(self, result: EpochResult) -> float:
+        value = self.value_function({**result.sensors, **result.truth})
+        self.learner.observe(result.gait, epoch_feature_vector(result.sensors), value,
+                             reset=result.has(EventKind.RESET), discarded=result.has(EventKind.DISCARDED))
+        return value
+
+    def next_gait(self, result: EpochResult) -> str:
+        value = self._observe(result)
+        decision = self.learner.decide()
+        self._decision = {"value": value, **decision.to_dict()}
+        return decision.gait
+
+    def decision_info(self) -> dict | None:
+        """How the last gait was chosen: the epoch's value and the decision (JSON-serialisable)."""
+        return self._decision
+
+    def parameters(self) -> dict[str, Any]:
+        return {"learner": self.learner.get_params()}
+
+    def checkpoint(self) -> dict:
+        """The learner's generator (JSON-serialisable); what it learned is rebuilt from the epochs on restore."""
+        return {"rng": encode_rng_state(self.learner.rng_state)}
+
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
+        """Continue after ``epochs``, the run's epochs so far: the learner observes them again (exactly
+        as it did online), then takes the generator's state from the checkpoint."""
+        for result in epochs:
+            self._observe(result)
+        self.learner.rng_state = decode_rng_state(checkpoint["rng"])
+
+
+class EsmcAgent(LearnerAgent):
+    """The paper's adaptive agent (Sections 3.3, 3.4): learns eSMCs online and
+    picks the gait with the best expected value
+    (:class:`puppy_models.esmc.learner.EsmcLearner`).
 
     Parameters
     ----------
@@ -191,7 +241,7 @@ class EsmcAgent(AgentBase):
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
         o = {**cls.options, **options}
-        suffix = f"-c{o['calibration_epochs']}" if o["calibration_epochs"] != DEFAULT_CALIBRATION_EPOCHS else ""
+        suffix = cls._calibration_suffix(o)
         # always named: runs of both readings live side by side, and ids from before the choice existed
         # (per-action without saying so) do not pass for the default's
         suffix += f"-{o['selection']}"
@@ -203,53 +253,63 @@ class EsmcAgent(AgentBase):
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
                  calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4,
                  selection: str = DEFAULT_SELECTION, random_values: tuple[float, float] | None = None):
-        self.value_function = value_function or ValueFunction()
-        self.learner = EsmcLearner(
+        value_function = value_function or ValueFunction()
+        super().__init__(EsmcLearner(
             gaits, seed=seed, max_history=max_history, calibration_epochs=calibration_epochs, selection=selection,
-            value_range=self.value_function.bounds if random_values is None else random_values)
-        self._decision: dict | None = None
-
-    def first_gait(self) -> str:
-        return self.learner.decide().gait
-
-    def _observe(self, result: EpochResult) -> float:
-        value = self.value_function({**result.sensors, **result.truth})
-        self.learner.observe(result.gait, epoch_feature_vector(result.sensors), value,
-                             reset=result.has(EventKind.RESET), discarded=result.has(EventKind.DISCARDED))
-        return value
-
-    def next_gait(self, result: EpochResult) -> str:
-        value = self._observe(result)
-        decision = self.learner.decide()
-        self._decision = {"value": value, **decision.to_dict()}
-        return decision.gait
-
-    def decision_info(self) -> dict | None:
-        """How the last gait was chosen: the epoch's value and the decision (JSON-serialisable)."""
-        return self._decision
-
-    def parameters(self) -> dict[str, Any]:
-        return {"learner": self.learner.get_params()}
+            value_range=value_function.bounds if random_values is None else random_values), value_function)
 
     def attachments(self) -> dict[str, bytes]:
         """The model the agent holds at the end (:data:`ESMC_MODEL_ATTACHMENT`); a replay of the log rebuilds it."""
         return {ESMC_MODEL_ATTACHMENT: orjson.dumps(self.learner.model_.to_dict())}
 
-    def checkpoint(self) -> dict:
-        """The learner's generator (JSON-serialisable); the model is rebuilt from the epochs on restore."""
-        return {"rng": encode_rng_state(self.learner.rng_state)}
 
-    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
-        """Continue after ``epochs``, the run's epochs so far: the learner observes them again (exactly
-        as it did online), then takes the generator's state from the checkpoint."""
-        for result in epochs:
-            self._observe(result)
-        self.learner.rng_state = decode_rng_state(checkpoint["rng"])
+class QLearningAgent(LearnerAgent):
+    """A baseline (beyond the paper): tabular Q-learning over the eSMC agent's own contexts, observations
+    and value (:class:`puppy_models.baselines.QLearner`, its default parameters)."""
+
+    description = "tabular Q-learning over the eSMC agent's contexts (a baseline)"
+    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options(options)
+        QLearner(["any"], **options)
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        return cls._calibration_suffix(options)
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
+        super().__init__(QLearner(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
+
+
+class UcbAgent(LearnerAgent):
+    """A baseline (beyond the paper): a UCB1 contextual bandit over the eSMC agent's own contexts,
+    observations and value (:class:`puppy_models.baselines.UcbLearner`, its default parameters)."""
+
+    description = "a UCB contextual bandit over the eSMC agent's contexts (a baseline)"
+    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options(options)
+        UcbLearner(["any"], **options)
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        return cls._calibration_suffix(options)
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
+        super().__init__(UcbLearner(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
 
 
 #: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
 ESMC_MODEL_ATTACHMENT = "esmc_model.json"
 
 #: The agents the collector can run, by the name runs record and the command line takes: the paper's
-#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2).
-AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent}
+#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2), and two learning
+#: baselines beyond the paper.
+AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent, "qlearning": QLearningAgent,
+                                      "ucb": UcbAgent}

@@ -12,19 +12,12 @@ agent held.
 
 Reading of the paper (see also ``docs/esmc.md``):
 
-- **Quantization.** Each feature is quantized to one bit (paper, Section
-  3.2) at a threshold the paper does not give. Here the robot first
-  *calibrates*: it walks ``calibration_epochs`` usable epochs with random
-  gaits, takes each feature's median over them as its threshold
-  (:class:`~puppy_models.quantizer.FeatureQuantizer`), and only then learns:
-  the calibration epochs are fed to the model first, in order, so nothing is
-  lost. The thresholds stay fixed afterwards, so a pair means the same thing
-  for the whole run.
-- **Which epochs are learned.** Epochs marked DISCARDED (the two after a
-  tumble's reset) and epochs without complete features are not learned, and
-  they break the history (no context spans them); an epoch with a RESET
-  flag starts a new history too. The tumbled epoch itself is learned, with
-  its low value. Epochs of the wall reflex are learned with the gait the
+- **Quantization** and **which epochs are learned**: as every one-bit
+  learner (:mod:`.onebit`): calibration over the first usable epochs, the
+  thresholds fixed afterwards, so a pair means the same thing for the whole
+  run; discarded and incomplete epochs break the history (no context spans
+  them), a RESET starts a new one. The tumbled epoch itself is learned, with
+  its low value; epochs of the wall reflex are learned with the gait the
   reflex ran: that is what the robot did.
 - **Expected values** (Section 3.4): each action's mean recorded value in the
   current context (:meth:`~puppy_models.esmc.EsmcModel.expected_values`), by
@@ -47,63 +40,17 @@ Reading of the paper (see also ``docs/esmc.md``):
 
 from __future__ import annotations
 
-import math
-from typing import TYPE_CHECKING, Any, Mapping, NamedTuple, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
-from .model import AO, DEFAULT_SELECTION, SELECTIONS, EsmcError, EsmcModel, bit_weights
 from ..features import FEATURE_NAMES
-
-if TYPE_CHECKING:
-    from ..quantizer import FeatureQuantizer
-
-#: Usable epochs walked with random gaits before the quantization thresholds
-#: are fixed and learning starts (about 17 minutes of walking).
-DEFAULT_CALIBRATION_EPOCHS = 500
-
-#: The sources of an expected value that mean no experience (:attr:`Decision.source`): drawn at random,
-#: and every action's while the learner calibrates.
-SOURCE_RANDOM, SOURCE_CALIBRATING = "random", "calibrating"
+from .model import AO, DEFAULT_SELECTION, SELECTIONS, EsmcError, EsmcModel
+from .onebit import DEFAULT_CALIBRATION_EPOCHS, SOURCE_CALIBRATING, SOURCE_RANDOM, Decision, OneBitLearner
 
 
-class Decision(NamedTuple):
-    """One choice of the next gait.
-
-    Attributes
-    ----------
-    gait : str
-        The gait chosen for the next epoch.
-    best : str
-        The action with the highest expected value, a-hat.
-    p_best : float
-        The probability a-hat was given, v(a-hat) + 1 clipped to [0, 1].
-    explored : bool
-        True when another action than a-hat was drawn (or while calibrating).
-    expected : dict of str to float
-        Every action's expected value (unitless).
-    source : dict of str to str
-        Where each expected value came from: ``"h0"`` .. ``"h4"`` (the
-        recorded mean in the context of that history length), ``"last"`` (the
-        last epoch's value) or ``"random"``; all ``"calibrating"`` before
-        learning starts.
-    """
-
-    gait: str
-    best: str
-    p_best: float
-    explored: bool
-    expected: dict[str, float]
-    source: dict[str, str]
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable form (for the run's DECISION events)."""
-        return {"gait": self.gait, "best": self.best, "p_best": self.p_best, "explored": self.explored,
-                "expected": dict(self.expected), "source": dict(self.source)}
-
-
-class EsmcLearner:
+class EsmcLearner(OneBitLearner):
     """Learns eSMCs from a stream of epochs and chooses gaits to maximise the value.
 
     Parameters
@@ -135,99 +82,27 @@ class EsmcLearner:
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, max_history: int = 4,
                  calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
                  value_range: tuple[float, float] = (-1.5, 0.0), selection: str = DEFAULT_SELECTION):
-        if not gaits:
-            raise EsmcError(None, "the learner needs at least one gait, got an empty repertoire")
-        if len(set(gaits)) != len(gaits):
-            raise EsmcError(None, f"the repertoire names a gait twice: {list(gaits)}")
-        if calibration_epochs < 1:
-            raise EsmcError(None, f"calibration_epochs must be >= 1, got {calibration_epochs!r}")
+        super().__init__(gaits, seed=seed, calibration_epochs=calibration_epochs)
         if selection not in SELECTIONS:
             raise EsmcError(None, f"unknown selection {selection!r}: choose {' or '.join(SELECTIONS)}")
         low, high = value_range
         if not low < high:
             raise EsmcError(None, f"value_range must be (low, high) with low < high, got {value_range!r}")
-        self.gaits = tuple(gaits)
-        self.seed = seed
         self.max_history = max_history
-        self.calibration_epochs = calibration_epochs
         self.value_range = (float(low), float(high))
         self.selection = selection
-        self._rng = np.random.default_rng(seed)
         self.model_ = EsmcModel(max_history=max_history, n_features=len(FEATURE_NAMES))
         self.model_._check_params()  # now, not when calibration ends
-        self.quantizer_: FeatureQuantizer | None = None
-        self._weights = bit_weights(len(FEATURE_NAMES))
-        self._buffer: list[tuple[str, np.ndarray, float | None, bool]] = []
-        self._break = False
-        self.n_observed_ = 0
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
         return {"gaits": list(self.gaits), "seed": self.seed, "max_history": self.max_history,
                 "calibration_epochs": self.calibration_epochs, "value_range": list(self.value_range),
                 "selection": self.selection}
 
-    @property
-    def calibrated(self) -> bool:
-        return self.quantizer_ is not None
-
-    @property
-    def rng_state(self) -> dict[str, Any]:
-        """The state of the generator behind the choices (JSON-serialisable), to resume a run."""
-        return self._rng.bit_generator.state
-
-    @rng_state.setter
-    def rng_state(self, state: dict[str, Any]) -> None:
-        self._rng.bit_generator.state = state
-
-    # -- learning -----------------------------------------------------------------
-
-    def observe(self, gait: str, features: Sequence[float] | np.ndarray, value: float | None, *,
-                reset: bool = False, discarded: bool = False) -> None:
-        """Learn from one finished epoch.
-
-        Parameters
-        ----------
-        gait : str
-            The gait the epoch ran.
-        features : array of shape (10,)
-            Its features, in the order and units of :data:`FEATURE_NAMES`.
-        value : float or None
-            Its value v (unitless); None or NaN for none.
-        reset, discarded : bool
-            The epoch's RESET and DISCARDED flags.
-        """
-        self.n_observed_ += 1
-        x = np.asarray(features, dtype=np.float64)
-        if x.shape != (len(FEATURE_NAMES),):
-            raise EsmcError(None, f"expected {len(FEATURE_NAMES)} features, got shape {x.shape}")
-        if reset:
-            self._break = True
-        if discarded or not np.isfinite(x).all():
-            self._break = True
-            return
-        v = None if value is None or not math.isfinite(value) else float(value)
-        entry = (str(gait), x, v, self._break)
-        self._break = False
-        if self.quantizer_ is not None:
-            self._learn(*entry)
-            return
-        self._buffer.append(entry)
-        if len(self._buffer) >= self.calibration_epochs:
-            from ..quantizer import FeatureQuantizer  # scikit-learn: only once calibration ends
-
-            self.quantizer_ = FeatureQuantizer().fit(pd.DataFrame([e[1] for e in self._buffer],
-                                                                  columns=list(FEATURE_NAMES)))
-            for buffered in self._buffer:
-                self._learn(*buffered)
-            self._buffer = []
-
-    def _learn(self, gait: str, x: np.ndarray, value: float | None, break_before: bool) -> None:
+    def _learn_pair(self, ao: AO, value: float | None, break_before: bool) -> None:
         if break_before:
             self.model_.reset_history()
-        # FeatureQuantizer.transform's rule (1 strictly above the threshold),
-        # without its input validation: this runs once per epoch, online.
-        bits = int((x > self.quantizer_.thresholds_).astype(np.int64) @ self._weights)
-        self.model_.update(AO(gait, bits), value)
+        self.model_.update(ao, value)
 
     # -- choosing ------------------------------------------------------------------
 
@@ -267,10 +142,12 @@ class EsmcLearner:
 
 
 def learner_variant(params: Mapping[str, Any], value_bounds: tuple[float, float]) -> str:
-    """What tells runs of learners apart in a study, from their recorded :meth:`EsmcLearner.get_params`:
-    the reading of the action selection (``per-action`` when not recorded, the only reading before
+    """What tells runs of eSMC learners apart in a study, from their recorded :meth:`EsmcLearner.get_params`
+    ("" for learners of another ``kind``): the reading of the action selection (``per-action`` when not recorded, the only reading before
     there were two), then ``:rv<low>_<high>`` when the random values' range is not the run's value
     function's ``value_bounds``."""
+    if params.get("kind", "esmc") != "esmc":
+        return ""  # a learner of another kind (puppy_models.baselines): its agent's name says all
     variant = str(params.get("selection", "per-action"))
     value_range = params.get("value_range")
     if value_range is not None and tuple(value_range) != tuple(value_bounds):
