@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import os
 import zlib
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -254,14 +255,16 @@ def arm_order(arm: str) -> tuple:
     return (":" not in arm, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 
-def _runs_by_arm(dataset: Dataset) -> dict[str, dict[str, str]]:
+def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
     """Per ground, per arm (:func:`run_arm`), the longest run whose gaits an agent chose and recorded
-    (``parameters["agent"]``: not an imported log; ties: the first run id)."""
+    (``parameters["agent"]``, one of ``agents`` if given: not an imported log; ties: the first run id)."""
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
+    wanted = None if agents is None else set(agents)
     chosen: dict[str, dict[str, str]] = {}
     for r in runs.itertuples():
         parameters = dataset.run_meta(r.run_id).parameters
-        if isinstance(parameters.get("agent"), str):
+        agent = parameters.get("agent")
+        if isinstance(agent, str) and (wanted is None or agent in wanted):
             arm = run_arm(parameters)
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
@@ -273,12 +276,12 @@ def learning_arms(summary: dict[str, Any]) -> list[str]:
 
 
 def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
-                     n_boot: int = 2000, seed: int = 0,
-                     baseline: str = "random") -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+                     n_boot: int = 2000, seed: int = 0, baseline: str = "random",
+                     agents: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
     """The study over every ground that has a run of a learning agent (one that records a learner).
 
     ``baseline`` is the arm the learning arms are compared with: the paper's
-    random gait selection.
+    random gait selection. ``agents``: only the runs of these agents (default all).
 
     Returns
     -------
@@ -296,7 +299,7 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     DatasetError
         If the dataset holds no run of a learning agent (such as the eSMC agent).
     """
-    runs = _runs_by_arm(dataset)
+    runs = _runs_by_arm(dataset, agents)
     learning = {g: [arm for arm, rid in by.items() if "learner" in dataset.run_meta(rid).parameters]
                 for g, by in runs.items()}
     grounds = [g for g in runs if learning[g]]

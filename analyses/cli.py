@@ -63,6 +63,20 @@ def register(subparsers) -> None:
     p = studies.add_parser("adaptation", help="value and gait selection of the eSMC agent over time (Fig. 3)")
     p.add_argument("dataset", type=Path, metavar="DATASET")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for adaptation.json and fig3.png")
+    _window_arguments(p)
+    p.set_defaults(func=cmd_adaptation)
+
+    p = studies.add_parser("compare-agents", help="every agent of the dataset against the others: value over "
+                                                  "time per ground, last-window means, time to 90%% (beyond the paper)")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="folder for compare_agents.json and compare_agents.png")
+    _window_arguments(p)
+    p.set_defaults(func=cmd_compare_agents)
+
+
+def _window_arguments(p) -> None:
+    """The smoothing and window options the adaptation study and the agents' comparison share."""
     p.add_argument("--span", type=int, default=5000, metavar="N",
                    help="smoothing window in epochs (default 5000, the paper's)")
     p.add_argument("--window", type=int, default=5000, metavar="N",
@@ -72,7 +86,14 @@ def register(subparsers) -> None:
                         "scaled as the cube root of shorter or longer windows (default 100)")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="B", help="bootstrap resamples (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the bootstrap (default 0)")
-    p.set_defaults(func=cmd_adaptation)
+
+
+def _check_window_arguments(args: argparse.Namespace) -> None:
+    for name in ("span", "window", "block", "bootstrap"):
+        if getattr(args, name) < 1:
+            raise AnalysisError(None, f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
 
 
 def cmd_classify(args: argparse.Namespace) -> int:
@@ -210,11 +231,7 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
     from .figures import plot_fig3, plot_random_valued
     from .report import write_json
 
-    for name in ("span", "window", "block", "bootstrap"):
-        if getattr(args, name) < 1:
-            raise AnalysisError(None, f"--{name} must be at least 1, got {getattr(args, name)}")
-    if args.out.exists() and not args.out.is_dir():
-        raise AnalysisError(args.out, "is a file; --out names a folder")
+    _check_window_arguments(args)
     dataset = Dataset(args.dataset)
     summary, curves = adaptation_study(dataset, span=args.span, window=args.window, block=args.block,
                                        n_boot=args.bootstrap, seed=args.seed)
@@ -251,4 +268,32 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise AnalysisError(None, f"--seeds must be at least 1, got {args.seeds}")
     reproduce(args.scale, args.out, scales_file=args.scales, seeds=args.seeds, progress=not args.quiet)
+    return 0
+
+
+def cmd_compare_agents(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from .compare_agents import compare_agents
+    from .figures import plot_agents
+    from .report import write_json
+
+    _check_window_arguments(args)
+    summary, curves = compare_agents(Dataset(args.dataset), span=args.span, window=args.window, block=args.block,
+                                     n_boot=args.bootstrap, seed=args.seed)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_json(args.out / "compare_agents.json", summary)
+        plot_agents(summary, curves, args.out / "compare_agents.png")
+    except OSError as err:
+        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    for ground, entry in summary["grounds"].items():
+        for rank in entry["ranking"]:
+            s = entry[rank["arm"]]
+            low, high = rank["last_ci95"]
+            print(f"{ground:>10} {rank['arm']:>18}: last-window value {rank['last_mean_value']:.3f} "
+                  f"[{low:.3f}, {high:.3f}], 90% of the way after epoch {s['epochs_to_90']}, "
+                  f"most selected {', '.join(s['most_selected_gaits'])}"
+                  + (" (above the next)" if rank["above_next"] else ""))
+    print(f"{args.out}: compare_agents.json, compare_agents.png")
     return 0

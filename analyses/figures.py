@@ -209,6 +209,34 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
     _save(fig, path, dpi=110)
 
 
+def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
+                title: str = "Value over time of every agent (beyond the paper's Fig. 3)") -> None:
+    """One panel per ground: each arm's smoothed value over its epochs, labelled with its last-window
+    mean and 95% interval (:func:`analyses.compare_agents.compare_agents`)."""
+    grounds = list(curves)
+    arms = sorted({arm for by in curves.values() for arm in by})
+    colours = dict(zip(arms, plt.get_cmap("tab10").colors))
+    cols = 2 if len(grounds) > 1 else 1
+    rows = -(-len(grounds) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 3.4 * rows), squeeze=False)
+    for ax, ground in zip(axes.flat, grounds):
+        entry = summary["grounds"][ground]
+        for arm, c in curves[ground].items():
+            s = entry[arm]
+            low, high = s["last_ci95"]
+            ax.plot(c["epoch"], c["value_smooth"], color=colours[arm], lw=1.5,
+                    label=f"{arm}: {s['last_mean_value']:.3f} [{low:.3f}, {high:.3f}]")
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("value (smoothed)")
+        ax.set_title(f"{ground} (last-window mean, 95% CI)", fontsize=9)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(grounds):]:
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    _save(fig, path, dpi=110)
+
+
 def plot_confusion(matrices: dict[str, pd.DataFrame], path: str | os.PathLike[str], *,
                    title: str = "Confusion matrices (rows: true, columns: predicted; shares of each true class)") -> None:
     """One panel per condition: a row-normalised confusion matrix with the share in each cell.

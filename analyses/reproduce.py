@@ -35,8 +35,10 @@ from puppy_models.features import EPOCH_FEATURES
 from puppy_models.value import EPOCH_VALUES
 
 from .adaptation import adaptation_study, arm_variant
+from .compare_agents import compare_agents
 from .classification import classification_study, collection_spread, confusion_matrices, gait_diagnostics
 from .figures import (
+    plot_agents,
     plot_confusion,
     plot_feature_distributions,
     plot_fig2,
@@ -50,8 +52,10 @@ from .sensor_stats import sensor_statistics
 
 REPRODUCE_FILE = "reproduce.toml"
 #: The paper's two agents, by the names the runs record and ``puppy collect sim --agent`` takes: random
-#: gaits (the classification study's data and the adaptation study's baseline) and the eSMC agent.
+#: gaits (the classification study's data and the adaptation study's baseline) and the eSMC agent; and
+#: the learning baselines beyond the paper, compared with both.
 RANDOM_AGENT, ESMC_AGENT = "random", "esmc"
+BASELINE_AGENTS = ("qlearning", "ucb")
 
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
               "span_epochs", "window_epochs")
@@ -138,6 +142,11 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
         _puppy("collect", "sim", "--ground", "all", "--agent", ESMC_AGENT, "--selection", selection, "--epochs",
                s["esmc_epochs"], "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs",
                s["jobs"], "--out", data, *quiet, progress=progress)
+    say(f"      ... and the learning baselines beyond the paper ({', '.join(BASELINE_AGENTS)}), as long")
+    for agent in BASELINE_AGENTS:
+        _puppy("collect", "sim", "--ground", "all", "--agent", agent, "--epochs", s["esmc_epochs"],
+               "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs", s["jobs"],
+               "--out", data, *quiet, progress=progress)
     timings["collection (or reuse)"] = time.perf_counter() - t
 
     dataset = Dataset(data)
@@ -176,10 +185,14 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     say("[4/4] adaptation study, figures and report")
     t = time.perf_counter()
     summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"],
-                                       baseline=RANDOM_AGENT)
+                                       baseline=RANDOM_AGENT, agents=(RANDOM_AGENT, ESMC_AGENT))
     write_json(out / "adaptation.json", summary)
     plot_fig3(summary, curves, figures / "fig3.png")
     plot_random_valued(summary, curves, figures / "random_valued.png")
+    comparison, all_curves = compare_agents(dataset, span=s["span_epochs"], window=s["window_epochs"],
+                                            seed=s["seed"], baseline=RANDOM_AGENT)
+    write_json(out / "compare_agents.json", comparison)
+    plot_agents(comparison, all_curves, figures / "compare_agents.png")
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
     paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]
              if r not in extra}
@@ -214,6 +227,11 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
            "matching context decides alone and its untried actions get random values; <i>per-action</i>, each "
            "action takes its value from the longest context that tried it. How often the chosen gait had a "
            "random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
+        ("Every agent against the others (not in the paper)",
+         "<p>The eSMC agent in both readings, random gaits, and two learning baselines that see what the eSMC "
+         "agent sees and earn its value (tabular Q-learning and a UCB bandit over its contexts, textbook "
+         "parameters, not tuned; docs/environments.md), each as long as the eSMC runs:</p>"
+         + image_tag(figures / "compare_agents.png", "every agent") + table_html(_comparison_table(comparison))),
         ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
          + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),
     ]
@@ -291,9 +309,23 @@ def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _comparison_table(comparison: dict) -> pd.DataFrame:
+    rows = []
+    for ground, entry in comparison["grounds"].items():
+        for rank in entry["ranking"]:
+            e = entry[rank["arm"]]
+            rows.append({"ground": ground, "agent": rank["arm"], "last mean value": rank["last_mean_value"],
+                         "last 95% CI": "[{:.3f}, {:.3f}]".format(*rank["last_ci95"]),
+                         "above the next": "" if rank["above_next"] is None else
+                         ("yes" if rank["above_next"] else "no"),
+                         "epochs to 90%": e["epochs_to_90"] if e["epochs_to_90"] is not None else "",
+                         "most selected (last window)": ", ".join(e["most_selected_gaits"])})
+    return pd.DataFrame(rows)
+
+
 def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame, summary: dict) -> str:
     lines = [f"<p>Scale <code>{scale}</code>: {s['random_epochs']} random-gait epochs and {s['esmc_epochs']} "
-             f"closed-loop eSMC epochs on each ground ({len(runs)} runs, "
+             f"closed-loop epochs of the eSMC agent (each reading) and of each learning baseline on each ground ({len(runs)} runs, "
              f"{runs['duration_s'].sum() / 3600:.2f} simulated hours), seed {s['seed']}.</p><ul>"]
     strat = results[results["cv"] == "stratified"].set_index("condition")
     for condition in ("gait|sensors", "ground|sensors", "ground|sensors+gait", "ground|sensors+gait2"):

@@ -43,19 +43,20 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
                     "Parameters and seeds", "Software", "Wall times", "Dataset",
                     "Diagnostics (not in the paper): the gait classes", "bound_left+bound_right",
                     "sensor statistics beside the lab&#x27;s Webots simulations", "webots_std",
-                    "Gait (sequence) conditions against chance", "null best 95% (%)", "per-context", "per-action"):
+                    "Gait (sequence) conditions against chance", "null best 95% (%)", "per-context", "per-action",
+                    "Every agent against the others", "qlearning", "ucb"):
         assert heading in page
     sources = re.findall(r'<img src="([^"]*)"', page)
-    assert len(sources) == 7 and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert len(sources) == 8 and all(s.startswith("data:image/png;base64,") for s in sources)
     assert "81.6" in page and "43.1" in page  # the paper's simulator accuracies beside ours
     assert "mujoco" in page and "calibration_epochs" in page
-    # the versions the runs were simulated with, as the runs record them: one set for all 12 runs
+    # the versions the runs were simulated with, as the runs record them: one set for all 20 runs
     recorded = page[page.index("The runs were simulated with"):]
     row = re.search(r"<tbody>\s*<tr>(.*?)</tr>\s*</tbody>", recorded, re.S).group(1)
     assert re.findall(r"<td>([^<]*)</td>", row) == [mujoco.__version__, numpy.__version__, puppy_version,
-                                                    platform.python_version(), "12"]
+                                                    platform.python_version(), "20"]
     assert "report.html" in result.stdout
-    for name in ("classification.csv", "adaptation.json"):
+    for name in ("classification.csv", "adaptation.json", "compare_agents.json"):
         assert (root / "out" / name).stat().st_size > 0
     # both readings of the eSMC agent beside random, on every ground
     summary = json.loads((root / "out" / "adaptation.json").read_text())
@@ -63,13 +64,18 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
         assert list(entry["runs"]) == ["esmc:per-context", "esmc:per-action", "random"]
         assert set(entry["above_random"]) == {"esmc:per-context", "esmc:per-action"}
         assert 0 <= entry["esmc:per-context"]["last_random_valued_share"] <= 1
+    # every agent, the baselines included, ranked on every ground
+    comparison = json.loads((root / "out" / "compare_agents.json").read_text())
+    for entry in comparison["grounds"].values():
+        assert {r["arm"] for r in entry["ranking"]} == {"esmc:per-context", "esmc:per-action", "random",
+                                                         "qlearning", "ucb"}
 
 
 def test_a_second_run_reuses_the_collected_datasets(reproduced):
     root, scales, _ = reproduced
     dataset = Dataset(root / "out" / "dataset")
     before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
-    assert len(before) == 12  # 4 grounds x (random, eSMC per-context, eSMC per-action)
+    assert len(before) == 20  # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb)
     again = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", root / "out", "--quiet")
     assert again.returncode == 0, again.stderr
     dataset.reload()

@@ -1,0 +1,79 @@
+"""Every agent of a dataset against the others (beyond the paper): value over time, per ground.
+
+The paper compares its eSMC agent with random gait selection only (Fig. 3).
+Here every arm of the adaptation study (:func:`analyses.adaptation.run_arm`:
+random, the eSMC agent in each reading, the learning baselines, and any
+recorded agent) is measured the same way, on the same ground:
+
+- the smoothed value over the run (:func:`analyses.adaptation.run_curves`);
+- the mean value over the first and the last ``window`` epochs (the paper:
+  5,000) with circular-block-bootstrap 95% intervals, and the most selected
+  gaits of the last window (:func:`analyses.adaptation.window_summary`);
+- ``epochs_to_90``: the first epoch at which the smoothed value has covered
+  90% of the way from the first window's mean to the last window's (None
+  when the two means are equal or the curve never gets there): how fast an
+  agent gets most of what it will get;
+- per ground, the arms ranked by their last-window mean, each with whether
+  its interval lies wholly above the next one's.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+
+from .adaptation import PAPER_SPAN, adaptation_study
+
+
+def epochs_to_fraction(curve: pd.DataFrame, first: float | None, last: float | None,
+                       fraction: float = 0.9) -> int | None:
+    """The first epoch at which ``curve["value_smooth"]`` has covered ``fraction`` of the way from
+    ``first`` to ``last`` (value units), or None (never, or the two equal)."""
+    # equal to the float rounding of a mean (1e-9 of a value unit): there is no way to cover
+    if first is None or last is None or math.isclose(first, last, rel_tol=0.0, abs_tol=1e-9):
+        return None
+    target = first + fraction * (last - first)
+    smooth = curve["value_smooth"].to_numpy(np.float64)
+    reached = smooth >= target if last > first else smooth <= target
+    hits = np.flatnonzero(reached & np.isfinite(smooth))
+    return int(curve["epoch"].iloc[hits[0]]) if hits.size else None
+
+
+def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
+                   n_boot: int = 2000, seed: int = 0,
+                   baseline: str = "random") -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+    """The comparison over every ground that has a learning agent's run.
+
+    Returns
+    -------
+    summary : dict
+        :func:`~analyses.adaptation.adaptation_study`'s summary, with per arm
+        ``epochs_to_90`` and per ground ``ranking``: the arms by last-window
+        mean value, best first, each ``{"arm", "last_mean_value",
+        "last_ci95", "above_next"}`` (its interval wholly above the next
+        arm's; None for the last).
+    curves : dict
+        Per ground, per arm, :func:`~analyses.adaptation.run_curves`.
+    """
+    summary, curves = adaptation_study(dataset, span=span, window=window, block=block, n_boot=n_boot, seed=seed,
+                                       baseline=baseline)
+    for ground, entry in summary["grounds"].items():
+        for arm in entry["runs"]:
+            entry[arm]["epochs_to_90"] = epochs_to_fraction(curves[ground][arm], entry[arm]["first_mean_value"],
+                                                            entry[arm]["last_mean_value"])
+        ranked = sorted(entry["runs"], key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
+                        else entry[a]["last_mean_value"], reverse=True)
+        entry["ranking"] = [
+            {"arm": arm, "last_mean_value": entry[arm]["last_mean_value"], "last_ci95": entry[arm]["last_ci95"],
+             "above_next": None if k + 1 == len(ranked)
+             else bool(entry[arm]["last_ci95"][0] > entry[ranked[k + 1]]["last_ci95"][1])}
+            for k, arm in enumerate(ranked)]
+    return summary, curves
+
+
+__all__ = ["compare_agents", "epochs_to_fraction"]

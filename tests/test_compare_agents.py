@@ -1,0 +1,49 @@
+"""Every agent against the others: rankings, time to 90%, the command."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analyses.compare_agents import compare_agents, epochs_to_fraction
+from conftest import puppy
+from puppy_data.dataset import Dataset
+from test_adaptation import adaptation_run
+
+
+def test_epochs_to_90_is_the_first_epoch_nine_tenths_of_the_way():
+    curve = pd.DataFrame({"epoch": np.arange(11), "value_smooth": np.linspace(-1.0, 0.0, 11)})
+    assert epochs_to_fraction(curve, -1.0, 0.0) == 9
+    assert epochs_to_fraction(curve.assign(value_smooth=curve["value_smooth"][::-1].to_numpy()), 0.0, -1.0) == 9
+    assert epochs_to_fraction(curve, -0.5, -0.5) is None
+    assert epochs_to_fraction(curve, -1.0, 0.5) is None  # never that far
+
+
+@pytest.fixture
+def agents(tmp_path):
+    """A learner that speeds up, one that stays slow, and random, on foil."""
+    n = 400
+    dataset = Dataset(tmp_path / "ds", create=True)
+    dataset.add_run(adaptation_run("sim-foil-esmc", "esmc", np.linspace(0.0, 0.25, n), ["pace"] * n, learner={}))
+    dataset.add_run(adaptation_run("sim-foil-qlearning", "qlearning", np.full(n, 0.02), ["walk"] * n,
+                                   learner={"kind": "q-learning"}))
+    dataset.add_run(adaptation_run("sim-foil-random", "random", np.full(200, 0.1), ["pace", "walk"] * 100))
+    return dataset
+
+
+def test_agents_are_ranked_by_their_last_window_with_their_intervals(agents, tmp_path):
+    summary, curves = compare_agents(agents, span=51, window=50, block=5, n_boot=300)
+    entry = summary["grounds"]["foil"]
+    assert [r["arm"] for r in entry["ranking"]] == ["esmc:per-action", "random", "qlearning"]
+    assert [r["above_next"] for r in entry["ranking"]] == [True, True, None]
+    assert entry["learning"] == ["esmc:per-action", "qlearning"]
+    assert 300 < entry["esmc:per-action"]["epochs_to_90"] < 400  # a linear ramp smoothed: late
+    assert entry["qlearning"]["epochs_to_90"] is None  # flat: nothing to cover
+    result = puppy("analyze", "compare-agents", agents.path, "--out", tmp_path / "out", "--span", "51",
+                   "--window", "50", "--block", "5", "--bootstrap", "200")
+    assert result.returncode == 0, result.stderr
+    written = json.loads((tmp_path / "out" / "compare_agents.json").read_text())
+    assert [r["arm"] for r in written["grounds"]["foil"]["ranking"]][0] == "esmc:per-action"
+    assert (tmp_path / "out" / "compare_agents.png").stat().st_size > 10_000
+    assert "qlearning: last-window value" in result.stdout
