@@ -185,9 +185,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
     expected value was a random one, over the epochs (calibration left out)."""
     grounds = list(curves)
     arms = learning_arms(summary)
-    cols = 2 if len(grounds) > 1 else 1
-    rows = -(-len(grounds) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 3.0 * rows), squeeze=False)
+    fig, axes = _ground_panels(len(grounds), (6.0, 3.0))
     colours = dict(zip(arms, ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b")))
     for ax, ground in zip(axes.flat, grounds):
         for arm in arms:
@@ -202,11 +200,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
         ax.set_ylabel("share of decisions")
         ax.set_title(ground, fontsize=9)
         ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(grounds):]:
-        ax.axis("off")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    _save(fig, path, dpi=110)
+    _finish_panels(fig, axes, len(grounds), title, path)
 
 
 def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
@@ -216,9 +210,7 @@ def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     grounds = list(curves)
     arms = sorted({arm for by in curves.values() for arm in by})
     colours = dict(zip(arms, plt.get_cmap("tab10").colors))
-    cols = 2 if len(grounds) > 1 else 1
-    rows = -(-len(grounds) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 3.4 * rows), squeeze=False)
+    fig, axes = _ground_panels(len(grounds), (6.4, 3.4))
     for ax, ground in zip(axes.flat, grounds):
         entry = summary["grounds"][ground]
         for arm, c in curves[ground].items():
@@ -230,7 +222,18 @@ def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
         ax.set_ylabel("value (smoothed)")
         ax.set_title(f"{ground} (last-window mean, 95% CI)", fontsize=9)
         ax.legend(fontsize=7)
-    for ax in list(axes.flat)[len(grounds):]:
+    _finish_panels(fig, axes, len(grounds), title, path)
+
+
+def _ground_panels(n: int, size_in: tuple[float, float]):
+    """A figure of one panel per ground, two columns (one for a single ground); ``size_in`` per panel."""
+    cols = 2 if n > 1 else 1
+    rows = -(-n // cols)
+    return plt.subplots(rows, cols, figsize=(size_in[0] * cols, size_in[1] * rows), squeeze=False)
+
+
+def _finish_panels(fig, axes, n: int, title: str, path: str | os.PathLike[str]) -> None:
+    for ax in list(axes.flat)[n:]:
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()

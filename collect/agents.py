@@ -263,46 +263,40 @@ class EsmcAgent(LearnerAgent):
         return {ESMC_MODEL_ATTACHMENT: orjson.dumps(self.learner.model_.to_dict())}
 
 
-class QLearningAgent(LearnerAgent):
+class _BaselineAgent(LearnerAgent):
+    """A learning baseline: a learner of :mod:`puppy_models.baselines` with its default parameters."""
+
+    learner_class: ClassVar[type]
+    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options(options)
+        cls.learner_class(["any"], **options)
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        return cls._calibration_suffix(options)
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
+        super().__init__(self.learner_class(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
+
+
+class QLearningAgent(_BaselineAgent):
     """A baseline (beyond the paper): tabular Q-learning over the eSMC agent's own contexts, observations
-    and value (:class:`puppy_models.baselines.QLearner`, its default parameters)."""
+    and value (:class:`puppy_models.baselines.QLearner`)."""
 
     description = "tabular Q-learning over the eSMC agent's contexts (a baseline)"
-    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
-
-    @classmethod
-    def check_options(cls, options: Mapping[str, Any]) -> None:
-        super().check_options(options)
-        QLearner(["any"], **options)
-
-    @classmethod
-    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
-        return cls._calibration_suffix(options)
-
-    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
-                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
-        super().__init__(QLearner(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
+    learner_class = QLearner
 
 
-class UcbAgent(LearnerAgent):
+class UcbAgent(_BaselineAgent):
     """A baseline (beyond the paper): a UCB1 contextual bandit over the eSMC agent's own contexts,
-    observations and value (:class:`puppy_models.baselines.UcbLearner`, its default parameters)."""
+    observations and value (:class:`puppy_models.baselines.UcbLearner`)."""
 
     description = "a UCB contextual bandit over the eSMC agent's contexts (a baseline)"
-    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
-
-    @classmethod
-    def check_options(cls, options: Mapping[str, Any]) -> None:
-        super().check_options(options)
-        UcbLearner(["any"], **options)
-
-    @classmethod
-    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
-        return cls._calibration_suffix(options)
-
-    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
-                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
-        super().__init__(UcbLearner(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
+    learner_class = UcbLearner
 
 
 #: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.

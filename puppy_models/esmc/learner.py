@@ -55,14 +55,11 @@ class EsmcLearner(OneBitLearner):
 
     Parameters
     ----------
-    gaits : sequence of str
-        The repertoire (the actions), in a fixed order.
-    seed : int
-        Seed of the generator behind every random choice.
+    gaits, seed, calibration_epochs
+        As :class:`~puppy_models.esmc.onebit.OneBitLearner`: the repertoire in
+        a fixed order, the generator's seed, the calibration's length.
     max_history : int, default 4
         Longest history h of the eSMC model (contexts of h + 1 epochs).
-    calibration_epochs : int, default 500
-        Usable epochs with random gaits before the thresholds are fixed.
     value_range : (float, float), default (-1.5, 0.0)
         Range of the random values given to untried actions: the range of
         the value function (:attr:`puppy_models.value.ValueFunction.bounds`).
@@ -73,10 +70,8 @@ class EsmcLearner(OneBitLearner):
     Attributes
     ----------
     model_ : EsmcModel
-    quantizer_ : FeatureQuantizer or None
-        None while calibrating.
-    n_observed_ : int
-        Epochs observed, usable or not.
+    quantizer_, n_observed_
+        As :class:`~puppy_models.esmc.onebit.OneBitLearner`.
     """
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, max_history: int = 4,
