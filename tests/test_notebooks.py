@@ -21,9 +21,9 @@ def small_dataset(tmp_path_factory):
     return path
 
 
-def test_there_are_the_four_notebooks_and_git_holds_them_without_outputs():
+def test_there_are_the_five_notebooks_and_git_holds_them_without_outputs():
     assert [n.stem for n in NOTEBOOKS] == ["01_collect_and_inspect", "02_terrain_classification",
-                                           "03_esmc_and_adaptive_gaits", "04_import_real_logs"]
+                                           "03_esmc_and_adaptive_gaits", "04_import_real_logs", "05_gymnasium_agents"]
     for path in NOTEBOOKS:
         for cell in nbformat.read(path, as_version=4).cells:
             if cell.cell_type == "code":
