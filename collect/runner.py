@@ -391,7 +391,7 @@ class EpochLoop:
     the choice is in its info); after a tumble (TUMBLE event at the epoch's
     last sample) the robot is put upright at the same x, y and heading, and
     the next epoch carries a RESET event and it and the one after are
-    DISCARDED. :attr:`state` is what a checkpoint needs to continue.
+    DISCARDED. :meth:`state` is what a checkpoint needs to continue.
     """
 
     def __init__(self, sim: PuppySim, *, epoch: int = 0, discard_left: int = 0,
