@@ -67,7 +67,7 @@ class RecordRuns(gym.Wrapper):
                             grounds_file=base.grounds_file,
                             agent_parameters={"agent_parameters": self.agent_parameters, "recorded_from": "gymnasium"})
         self._path = self.dataset.incoming_path(run_id)
-        self._writer = RunWriter(self._path, meta, truth=True).__enter__()
+        self._writer = RunWriter(self._path, meta, truth=True)
         self._n_epochs = 0
         return observation, info
 
@@ -85,7 +85,7 @@ class RecordRuns(gym.Wrapper):
         self._writer = self._path = None
         if writer is None:
             return
-        writer.__exit__(None, None, None)
+        writer.close()
         if self._n_epochs == 0:
             path.unlink(missing_ok=True)
             return
