@@ -49,8 +49,12 @@ import pandas as pd
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, run_agent
+from puppy_models.baselines import baseline_variant
 from puppy_models.esmc.learner import DEFAULT_SELECTION, SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
 from puppy_models.value import EPOCH_VALUES, ValueFunction
+
+#: The name runs of the paper's eSMC agent record (collect.agents.AGENTS); its arms are named by reading.
+ESMC_AGENT = "esmc"
 
 #: The paper's smoothing window and comparison window, epochs.
 PAPER_SPAN = 5000
@@ -234,25 +238,28 @@ def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int
 def run_arm(parameters: dict[str, Any]) -> str:
     """The study arm of a run, from its parameters: the agent's name (``parameters["agent"]``), and for
     an agent that records a learner (``parameters["learner"]``) ``:`` and the learner's variant
-    (:func:`puppy_models.esmc.learner.learner_variant`), e.g. ``esmc:per-context``."""
+    (:func:`puppy_models.esmc.learner.learner_variant`, e.g. ``esmc:per-context``; for a baseline its
+    hyper-parameters that differ from the defaults, :func:`puppy_models.baselines.baseline_variant`, e.g.
+    ``qlearning:alpha0.3``)."""
     agent = run_agent(parameters)
     learner = parameters.get("learner")
     if learner is None:
         return agent
     recorded = parameters.get("value_function")
     bounds = (ValueFunction.from_dict(recorded) if recorded else ValueFunction()).bounds  # the run's own
-    variant = learner_variant(learner, bounds)
+    variant = learner_variant(learner, bounds) or baseline_variant(learner)
     return f"{agent}:{variant}" if variant else agent
 
 
 def arm_variant(arm: str) -> str:
-    """The part of an arm's name after its agent's (``per-context`` of ``esmc:per-context``), else the name."""
-    return arm.partition(":")[2] or arm
+    """An eSMC arm's reading (``per-context`` of ``esmc:per-context``), else the arm's name."""
+    agent, _, variant = arm.partition(":")
+    return variant if agent == ESMC_AGENT and variant else arm
 
 
 def arm_order(arm: str) -> tuple:
     """The eSMC arms first (named by their reading), the default reading before the other, then the rest."""
-    return (":" not in arm, arm_variant(arm) != DEFAULT_SELECTION, arm)
+    return (arm.partition(":")[0] != ESMC_AGENT, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 
 def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
@@ -329,5 +336,5 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     return summary, curves
 
 
-__all__ = ["PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant", "block_bootstrap_ci",
+__all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant", "block_bootstrap_ci",
            "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]

@@ -34,7 +34,7 @@ from puppy_models.esmc import SELECTIONS
 from puppy_models.features import EPOCH_FEATURES
 from puppy_models.value import EPOCH_VALUES
 
-from .adaptation import adaptation_study, arm_variant
+from .adaptation import ESMC_AGENT, adaptation_study, arm_variant
 from .compare_agents import compare_agents
 from .classification import classification_study, collection_spread, confusion_matrices, gait_diagnostics
 from .figures import (
@@ -54,7 +54,7 @@ REPRODUCE_FILE = "reproduce.toml"
 #: The paper's two agents, by the names the runs record and ``puppy collect sim --agent`` takes: random
 #: gaits (the classification study's data and the adaptation study's baseline) and the eSMC agent; and
 #: the learning baselines beyond the paper, compared with both.
-RANDOM_AGENT, ESMC_AGENT = "random", "esmc"
+RANDOM_AGENT = "random"
 BASELINE_AGENTS = ("qlearning", "ucb")
 
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",

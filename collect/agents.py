@@ -22,7 +22,7 @@ import numpy as np
 import orjson
 
 from puppy_data.schema import EventKind
-from puppy_models.baselines import QLearner, UcbLearner
+from puppy_models.baselines import QLearner, UcbLearner, parameter_suffix
 from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
 from puppy_models.features import epoch_feature_vector
 from puppy_models.value import ValueFunction
@@ -80,6 +80,13 @@ class AgentBase:
         if unknown:
             takes = ", ".join(cls.options) or "none"
             raise ValueError(f"{cls.__name__} takes no option {unknown[0]!r} (its options: {takes})")
+        for name, value in options.items():  # numbers where the default is one (the command line gives text)
+            default = cls.options[name]
+            if isinstance(default, bool) or not isinstance(default, (int, float)):
+                continue
+            whole = isinstance(default, int)
+            if isinstance(value, bool) or not isinstance(value, int if whole else (int, float)):
+                raise ValueError(f"option {name} takes {'a whole number' if whole else 'a number'}, got {value!r}")
 
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
@@ -264,10 +271,13 @@ class EsmcAgent(LearnerAgent):
 
 
 class _BaselineAgent(LearnerAgent):
-    """A learning baseline: a learner of :mod:`puppy_models.baselines` with its default parameters."""
+    """A learning baseline: a learner of :mod:`puppy_models.baselines`, its hyper-parameters the agent's options."""
 
     learner_class: ClassVar[type]
-    options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS}
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.options = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS, **cls.learner_class.hyper_parameters()}
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
@@ -276,11 +286,12 @@ class _BaselineAgent(LearnerAgent):
 
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
-        return cls._calibration_suffix(options)
+        suffix = parameter_suffix(options, cls.learner_class.hyper_parameters())
+        return cls._calibration_suffix(options) + (f"-{suffix}" if suffix else "")
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
-                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS):
-        super().__init__(self.learner_class(gaits, seed=seed, calibration_epochs=calibration_epochs), value_function)
+                 **options: Any):
+        super().__init__(self.learner_class(gaits, seed=seed, **options), value_function)
 
 
 class QLearningAgent(_BaselineAgent):

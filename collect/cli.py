@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import itertools
+import json
 import math
 from pathlib import Path
+from typing import Any
 
 from puppy_data.errors import PuppyError
 from puppy_models.esmc.model import SELECTIONS
@@ -46,6 +49,12 @@ def register(subparsers) -> None:
     p.add_argument("--random-values", metavar="LOW,HIGH",
                    help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value "
                         "function's range); write --random-values=LOW,HIGH when LOW is negative")
+    p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                   help="any option of the agent, repeatable (e.g. --agent qlearning --option alpha=0.3); the "
+                        "options of each agent: docs/environments.md")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2,...",
+                   help="one run per value of an option, repeatable: the runs cover every combination, on every "
+                        "--ground (a hyper-parameter search, e.g. --grid alpha=0.05,0.1,0.3 --grid epsilon=0.02,0.1)")
     p.add_argument("--gaits", type=Path, metavar="FILE.toml", help="extra gaits merged over the built-in table")
     p.add_argument("--grounds", type=Path, metavar="FILE.toml", help="extra grounds merged over the catalog")
     p.add_argument("--noise", default="", metavar="PREFIX=STD,...",
@@ -104,8 +113,9 @@ AGENT_FLAGS = {"--calibration-epochs": ("calibration_epochs", int), "--selection
                "--random-values": ("random_values", lambda text: parse_range(text, "--random-values"))}
 
 
-def agent_options(args: argparse.Namespace) -> dict:
-    """The options of ``--agent`` given on the command line; CollectError for one the agent does not take."""
+def agent_options(args: argparse.Namespace) -> list[dict]:
+    """The options of ``--agent`` given on the command line, one mapping per run of each ground (several
+    with ``--grid``); CollectError for one the agent does not take."""
     agent = AGENTS[args.agent]
     options = {}
     for flag, (name, value_of) in AGENT_FLAGS.items():
@@ -116,11 +126,31 @@ def agent_options(args: argparse.Namespace) -> dict:
             takers = [a for a, cls in AGENTS.items() if name in cls.options]
             raise CollectError(None, f"{flag} applies to --agent {' or '.join(takers)} only")
         options[name] = value_of(given)
+    for text in args.option:
+        name, value = _name_value(text, "--option", "NAME=VALUE")
+        if name in options:
+            raise CollectError(None, f"--option {name}: given twice")
+        options[name] = parse_option_value(value)
+    grid: dict[str, list] = {}
+    for text in args.grid:
+        name, values = _name_value(text, "--grid", "NAME=V1,V2,...")
+        if name in options or name in grid:
+            raise CollectError(None, f"--grid {name}: given twice (or also as an option)")
+        grid[name] = [parse_option_value(v) for v in values.split(",")]
+    combinations = [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
     try:
-        agent.check_options(options)
+        for combination in combinations:
+            agent.check_options({**options, **combination})
     except ValueError as err:
         raise CollectError(None, f"--agent {args.agent}: {err}") from None
-    return options
+    return [{**options, **combination} for combination in combinations]
+
+
+def _name_value(text: str, flag: str, form: str) -> tuple[str, str]:
+    name, equals, value = text.partition("=")
+    if not equals or not name or not value:
+        raise CollectError(None, f"{flag} {text!r}: write {form}")
+    return name, value
 
 
 def cmd_collect_sim(args: argparse.Namespace) -> int:
@@ -142,13 +172,13 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
     if args.seed < 0:
         raise CollectError(None, f"--seed must be 0 or more, got {args.seed}")
-    options = agent_options(args)
+    per_ground = agent_options(args)
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
     specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options=options, noise=noise,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
-             for g in grounds]
+             for g in grounds for options in per_ground]
     if args.address is not None and args.backend != "dask":
         raise CollectError(None, "--address names a Dask scheduler: use it with --backend dask")
     results = collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet, backend=args.backend,
@@ -209,6 +239,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     except OSError as err:
         raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
     return 0
+
+
+def parse_option_value(text: str) -> Any:
+    """An option's value from the command line: a JSON number, true/false, null or list, else the text."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
 
 
 def parse_noise(text: str) -> tuple[tuple[str, float], ...]:

@@ -29,7 +29,9 @@ they are frozen is the next step (issue 18).
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Mapping
 from typing import Any, Sequence
 
 import numpy as np
@@ -56,6 +58,11 @@ class _ContextLearner(OneBitLearner):
 
     def _update(self, state: AO, action: int, value: float, next_state: AO) -> None:
         raise NotImplementedError
+
+    @classmethod
+    def hyper_parameters(cls) -> dict[str, Any]:
+        """The learner's own parameters and their defaults (beyond the repertoire, seed and calibration)."""
+        return keyword_defaults(cls, exclude=("seed", "calibration_epochs"))
 
     def _known_state(self) -> AO | None:
         """The state a choice is made in now: none at the end of a discarded epoch, before a usable one."""
@@ -187,4 +194,31 @@ class UcbLearner(_ContextLearner):
                         dict.fromkeys(self.gaits, "ucb"))
 
 
-__all__ = ["QLearner", "UcbLearner"]
+def keyword_defaults(cls: type, exclude: Sequence[str] = ()) -> dict[str, Any]:
+    """The keyword-only parameters of ``cls``'s constructor with their defaults, less ``exclude``."""
+    return {p.name: p.default for p in inspect.signature(cls.__init__).parameters.values()
+            if p.kind is p.KEYWORD_ONLY and p.name not in exclude}
+
+
+def parameter_suffix(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> str:
+    """The parameters of ``values`` that differ from ``defaults``, as ``name<value>`` joined by ``-``
+    (``alpha0.3-epsilon0.02``; "" when all are the defaults): safe in run ids and arm names."""
+    parts = [f"{name}{format(values[name], 'g')}".replace("+", "") for name in defaults
+             if name in values and values[name] != defaults[name]]
+    return "-".join(parts)
+
+
+#: The learning baselines by the ``kind`` their ``get_params`` records.
+BASELINE_LEARNERS: dict[str, type[_ContextLearner]] = {QLearner.kind: QLearner, UcbLearner.kind: UcbLearner}
+
+
+def baseline_variant(params: Mapping[str, Any]) -> str:
+    """What tells runs of one baseline apart in a study, from the learner's recorded ``get_params``:
+    its hyper-parameters that differ from the defaults (:func:`parameter_suffix`); "" for the defaults
+    and for learners that are no baseline."""
+    learner = BASELINE_LEARNERS.get(params.get("kind", ""))
+    return "" if learner is None else parameter_suffix(params, learner.hyper_parameters())
+
+
+__all__ = ["BASELINE_LEARNERS", "QLearner", "UcbLearner", "baseline_variant", "keyword_defaults",
+           "parameter_suffix"]

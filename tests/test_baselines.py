@@ -84,3 +84,25 @@ def test_the_baselines_collect_runs_under_their_own_names(tmp_path):
         decisions = [e.info for e in dataset.read_run(run_id).events if e.kind is EventKind.DECISION]
         assert len(decisions) == 8 and decisions[0]["source"] == dict.fromkeys(learner["gaits"], "calibrating")
         assert any(set(d["source"].values()) != {"calibrating"} for d in decisions)  # learning began
+
+
+def test_hyper_parameters_are_agent_options_that_name_the_run_and_its_arm(tmp_path):
+    from analyses.adaptation import arm_order, arm_variant, run_arm
+    from collect.agents import AGENTS
+
+    assert AGENTS["qlearning"].options == {"calibration_epochs": 500, "alpha": 0.1, "gamma": 0.9, "epsilon": 0.1}
+    assert AGENTS["ucb"].options == {"calibration_epochs": 500, "c": 1.5}
+    tuned = SimRunSpec("foil", 4, seed=1, agent="qlearning", options={"alpha": 0.3, "epsilon": 0.02})
+    assert tuned.run_id == "sim-foil-qlearning-s1-e4-alpha0.3-epsilon0.02"
+    assert SimRunSpec("foil", 4, seed=1, agent="qlearning", options={"alpha": 0.1}).run_id == "sim-foil-qlearning-s1-e4"
+    with pytest.raises(ValueError, match="no option 'beta'"):
+        SimRunSpec("foil", 4, seed=1, agent="ucb", options={"beta": 1})
+    with pytest.raises(ValueError, match="c must be >= 0"):
+        SimRunSpec("foil", 4, seed=1, agent="ucb", options={"c": -1})
+    learner = AGENTS["qlearning"](("a", "b"), seed=1, alpha=0.3, epsilon=0.02).parameters()["learner"]
+    assert (learner["alpha"], learner["epsilon"], learner["gamma"]) == (0.3, 0.02, 0.9)
+    arm = run_arm({"agent": "qlearning", "learner": learner})
+    assert arm == "qlearning:alpha0.3-epsilon0.02" and arm_variant(arm) == arm
+    assert run_arm({"agent": "ucb", "learner": AGENTS["ucb"](("a",)).parameters()["learner"]}) == "ucb"
+    arms = ["random", arm, "esmc:per-action", "esmc:per-context", "qlearning"]
+    assert sorted(arms, key=arm_order) == ["esmc:per-context", "esmc:per-action", "qlearning", arm, "random"]

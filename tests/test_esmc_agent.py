@@ -207,7 +207,14 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     assert "--agent esmc" in wrong.stderr
     for flags, message in ((("--selection", "per-action"), "--selection applies to --agent esmc only"),
                            (("--agent", "esmc", "--random-values=0,-1"), "expected LOW,HIGH"),
-                           (("--agent", "esmc", "--random-values=a"), "expected LOW,HIGH")):
+                           (("--agent", "esmc", "--random-values=a"), "expected LOW,HIGH"),
+                           (("--agent", "ucb", "--option", "c"), "--option 'c': write NAME=VALUE"),
+                           (("--agent", "ucb", "--option", "c=1", "--option", "c=2"), "--option c: given twice"),
+                           (("--agent", "ucb", "--grid", "c=1,2", "--option", "c=2"), "--grid c: given twice"),
+                           (("--agent", "ucb", "--grid", "c=1,-2"), "c must be >= 0, got -2"),
+                           (("--agent", "ucb", "--option", "calibration_epochs=2.5"),
+                            "option calibration_epochs takes a whole number, got 2.5"),
+                           (("--agent", "ucb", "--option", "c=high"), "option c takes a number, got 'high'")):
         wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", *flags, "--out", tmp_path / "ds2")
         assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1 and message in wrong.stderr
     other = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12", "--calibration-epochs",
@@ -216,3 +223,13 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     assert "sim-foil-esmc-s0-e12-c5-per-action-rv-1.0_0.0" in other.stdout
     learner = Dataset(tmp_path / "ds").run_meta("sim-foil-esmc-s0-e12-c5-per-action-rv-1.0_0.0").parameters["learner"]
     assert learner["selection"] == "per-action" and learner["value_range"] == [-1.0, 0.0]
+    tuned = puppy("collect", "sim", "--ground", "foil", "--agent", "ucb", "--epochs", "3", "--option", "c=0.5",
+                  "--option", "calibration_epochs=2", "--quiet", "--out", tmp_path / "ds")
+    assert tuned.returncode == 0, tuned.stderr
+    assert Dataset(tmp_path / "ds").run_meta("sim-foil-ucb-s0-e3-c2-c0.5").parameters["learner"]["c"] == 0.5
+    grid = puppy("collect", "sim", "--ground", "foil", "--agent", "qlearning", "--epochs", "3", "--grid",
+                 "alpha=0.1,0.5", "--grid", "epsilon=0,0.2", "--jobs", "2", "--quiet", "--out", tmp_path / "grid")
+    assert grid.returncode == 0, grid.stderr
+    assert sorted(Dataset(tmp_path / "grid").runs()["run_id"]) == [
+        "sim-foil-qlearning-s0-e3-alpha0.5-epsilon0", "sim-foil-qlearning-s0-e3-alpha0.5-epsilon0.2",
+        "sim-foil-qlearning-s0-e3-epsilon0", "sim-foil-qlearning-s0-e3-epsilon0.2"]
