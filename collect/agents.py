@@ -22,9 +22,11 @@ import numpy as np
 import orjson
 
 from puppy_data.schema import EventKind
-from puppy_models.baselines import QLearner, UcbLearner, parameter_suffix
+from puppy_models.baselines import QLearner, UcbLearner
+from puppy_models.dqn import DqnLearner
 from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
 from puppy_models.features import epoch_feature_vector
+from puppy_models.params import parameter_suffix
 from puppy_models.value import ValueFunction
 
 from collect.checkpoint import decode_rng_state, encode_rng_state
@@ -310,11 +312,57 @@ class UcbAgent(_BaselineAgent):
     learner_class = UcbLearner
 
 
+class DqnAgent(LearnerAgent):
+    """A deep-RL baseline (beyond the paper): stable-baselines3's DQN on the gait-selection task
+    (:class:`puppy_models.dqn.DqnLearner`; needs the optional extra ``rl``). Its options are the
+    learner's parameters.
+
+    Its generators are stable-baselines3's (NumPy's, PyTorch's and Python's
+    global ones, swapped per learner), which do not fit in a JSON
+    checkpoint: a resumed run rebuilds the learner from its seed and feeds it
+    the run's epochs again, which gives back the same network and the same
+    choices (checked against the count in the checkpoint).
+    """
+
+    description = "stable-baselines3's DQN on the gait-selection task (a baseline; needs the rl extra)"
+    options: ClassVar[Mapping[str, Any]] = DqnLearner.hyper_parameters()
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options(options)
+        DqnLearner.check_params(**options)
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        suffix = parameter_suffix(options, cls.options)
+        return f"-{suffix}" if suffix else ""
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 **options: Any):
+        super().__init__(DqnLearner(gaits, seed=seed, **options), value_function)
+
+    def checkpoint(self) -> dict:
+        return {"epochs_seen": self.learner.epochs_seen_}
+
+    def restore(self, checkpoint: dict, epochs: Sequence[EpochResult] = ()) -> None:
+        for result in epochs:
+            self._observe(result)
+        if self.learner.epochs_seen_ != checkpoint["epochs_seen"]:
+            raise ValueError(f"the DQN's checkpoint is after {checkpoint['epochs_seen']} epochs, "
+                             f"the run has {self.learner.epochs_seen_}")
+
+    def attachments(self) -> dict[str, bytes]:
+        """The trained network (:data:`DQN_POLICY_ATTACHMENT`, ``stable_baselines3.DQN.load`` reads it)."""
+        return {DQN_POLICY_ATTACHMENT: self.learner.policy_file()}
+
+
+#: Name of the DQN agent's final network (stable-baselines3's zip) in its run file.
+DQN_POLICY_ATTACHMENT = "dqn_policy.zip"
 #: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
 ESMC_MODEL_ATTACHMENT = "esmc_model.json"
 
 #: The agents the collector can run, by the name runs record and the command line takes: the paper's
-#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2), and two learning
+#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2), and three learning
 #: baselines beyond the paper.
 AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent, "qlearning": QLearningAgent,
-                                      "ucb": UcbAgent}
+                                      "ucb": UcbAgent, "dqn": DqnAgent}

@@ -29,15 +29,16 @@ they are frozen is the next step (issue 18).
 
 from __future__ import annotations
 
-import inspect
 import math
 from collections.abc import Mapping
 from typing import Any, Sequence
 
 import numpy as np
 
+from .dqn import DqnLearner
 from .esmc.model import AO, EsmcError
 from .esmc.onebit import DEFAULT_CALIBRATION_EPOCHS, Decision, OneBitLearner
+from .params import keyword_defaults, parameter_suffix
 
 
 class _ContextLearner(OneBitLearner):
@@ -194,22 +195,8 @@ class UcbLearner(_ContextLearner):
                         dict.fromkeys(self.gaits, "ucb"))
 
 
-def keyword_defaults(cls: type, exclude: Sequence[str] = ()) -> dict[str, Any]:
-    """The keyword-only parameters of ``cls``'s constructor with their defaults, less ``exclude``."""
-    return {p.name: p.default for p in inspect.signature(cls.__init__).parameters.values()
-            if p.kind is p.KEYWORD_ONLY and p.name not in exclude}
-
-
-def parameter_suffix(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> str:
-    """The parameters of ``values`` that differ from ``defaults``, as ``name<value>`` joined by ``-``
-    (``alpha0.3-epsilon0.02``; "" when all are the defaults): safe in run ids and arm names."""
-    parts = [f"{name}{format(values[name], 'g')}".replace("+", "") for name in defaults
-             if name in values and values[name] != defaults[name]]
-    return "-".join(parts)
-
-
 #: The learning baselines by the ``kind`` their ``get_params`` records.
-BASELINE_LEARNERS: dict[str, type[_ContextLearner]] = {QLearner.kind: QLearner, UcbLearner.kind: UcbLearner}
+BASELINE_LEARNERS: dict[str, type] = {QLearner.kind: QLearner, UcbLearner.kind: UcbLearner, DqnLearner.kind: DqnLearner}
 
 
 def baseline_variant(params: Mapping[str, Any]) -> str:
@@ -220,5 +207,4 @@ def baseline_variant(params: Mapping[str, Any]) -> str:
     return "" if learner is None else parameter_suffix(params, learner.hyper_parameters())
 
 
-__all__ = ["BASELINE_LEARNERS", "QLearner", "UcbLearner", "baseline_variant", "keyword_defaults",
-           "parameter_suffix"]
+__all__ = ["BASELINE_LEARNERS", "QLearner", "UcbLearner", "baseline_variant"]

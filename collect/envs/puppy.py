@@ -62,6 +62,7 @@ from gymnasium import spaces
 
 from puppy_data.schema import LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, EventKind
 from puppy_models.features import FEATURE_NAMES, epoch_feature_vector
+from puppy_models.spaces import gait_selection_observation, gait_selection_spaces
 from puppy_models.value import ValueFunction
 
 from collect.collector import run_seeds
@@ -133,16 +134,13 @@ class GaitSelection(_PuppyEnv):
         self.observation = observation
         self.gaits: tuple[str, ...] = tuple(self.gait_table)
         self.value_function = value_function or ValueFunction()
-        self.action_space = spaces.Discrete(len(self.gaits))
-        features = (spaces.MultiBinary(len(FEATURE_NAMES)) if observation == "bits"
-                    else spaces.Box(-np.inf, np.inf, (len(FEATURE_NAMES),), np.float64))
-        self.observation_space = spaces.Dict({"features": features, "gait": spaces.Discrete(len(self.gaits))})
+        self.observation_space, self.action_space = gait_selection_spaces(len(self.gaits), bits=observation == "bits")
         self.loop: EpochLoop | None = None
 
     def _observe(self, features: np.ndarray, gait: str) -> dict[str, Any]:
         if self.observation == "bits":
             features = (features > self.thresholds).astype(np.int8)
-        return {"features": features, "gait": self.gaits.index(gait)}
+        return gait_selection_observation(features, self.gaits.index(gait))
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         self.loop = EpochLoop(self._new_sim(seed))
