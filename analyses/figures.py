@@ -141,7 +141,7 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     fig, axes = plt.subplots(len(grounds), len(arms), figsize=(6.2 * len(arms), 3.4 * len(grounds)), squeeze=False)
     gaits = sorted({c.removeprefix("freq_") for by in curves.values() for df in by.values()
                     for c in df.columns if c.startswith("freq_")})
-    colours = dict(zip(gaits, plt.get_cmap("tab10").colors))
+    colours = _colours(gaits)
     span = summary["parameters"]["span_epochs"]
     for row, ground in zip(axes, grounds):
         for ax, arm in zip(row, arms):
@@ -209,7 +209,7 @@ def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     mean and 95% interval (:func:`analyses.compare_agents.compare_agents`)."""
     grounds = list(curves)
     arms = sorted({arm for by in curves.values() for arm in by})
-    colours = dict(zip(arms, plt.get_cmap("tab10").colors))
+    colours = _colours(arms)
     fig, axes = _ground_panels(len(grounds), (6.4, 3.4))
     for ax, ground in zip(axes.flat, grounds):
         entry = summary["grounds"][ground]
@@ -223,6 +223,13 @@ def plot_agents(summary: dict, curves: dict, path: str | os.PathLike[str], *,
         ax.set_title(f"{ground} (last-window mean, 95% CI)", fontsize=9)
         ax.legend(fontsize=7)
     _finish_panels(fig, axes, len(grounds), title, path)
+
+
+def _colours(names) -> dict:
+    """A colour per name: tab10's, or tab20's for more than ten names (repeating beyond twenty)."""
+    names = list(names)
+    palette = plt.get_cmap("tab10" if len(names) <= 10 else "tab20").colors
+    return {name: palette[k % len(palette)] for k, name in enumerate(names)}
 
 
 def _ground_panels(n: int, size_in: tuple[float, float]):
@@ -278,7 +285,7 @@ def plot_feature_distributions(feats: pd.DataFrame, gait: str, path: str | os.Pa
     data = feats[(feats["gait"] == gait) & ~feats["discarded"].astype(bool)]
     grounds = sorted(data["ground"].astype(str).unique())
     fig, axes = plt.subplots(2, 5, figsize=(15, 5.6))
-    colours = dict(zip(grounds, plt.get_cmap("tab10").colors))
+    colours = _colours(grounds)
     for ax, feature in zip(axes.flat, FEATURES):
         values = data[feature.name].dropna()
         if values.empty:

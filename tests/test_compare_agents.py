@@ -47,3 +47,14 @@ def test_agents_are_ranked_by_their_last_window_with_their_intervals(agents, tmp
     assert [r["arm"] for r in written["grounds"]["foil"]["ranking"]][0] == "esmc:per-action"
     assert (tmp_path / "out" / "compare_agents.png").stat().st_size > 10_000
     assert "qlearning: last-window value" in result.stdout
+
+
+def test_the_figure_takes_more_arms_than_a_palette_has_colours(tmp_path):
+    # a hyper-parameter search puts a dozen arms on one ground
+    from analyses.figures import plot_agents
+
+    arms = [f"qlearning:alpha{k}" for k in range(12)]
+    curve = pd.DataFrame({"epoch": np.arange(5), "value_smooth": np.linspace(-0.4, -0.2, 5)})
+    summary = {"grounds": {"foil": {arm: {"last_mean_value": -0.2, "last_ci95": [-0.21, -0.19]} for arm in arms}}}
+    plot_agents(summary, {"foil": dict.fromkeys(arms, curve)}, tmp_path / "many.png")
+    assert (tmp_path / "many.png").stat().st_size > 10_000
