@@ -336,5 +336,6 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     return summary, curves
 
 
-__all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant", "block_bootstrap_ci",
-           "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]
+__all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
+           "block_bootstrap_ci", "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block",
+           "window_summary"]

@@ -229,8 +229,9 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
            "random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
         ("Every agent against the others (not in the paper)",
          "<p>The eSMC agent in both readings, random gaits, and two learning baselines that see what the eSMC "
-         "agent sees and earn its value (tabular Q-learning and a UCB bandit over its contexts, textbook "
-         "parameters, not tuned; docs/environments.md), each as long as the eSMC runs:</p>"
+         "agent sees and earn its value (tabular Q-learning and a UCB bandit over its contexts, their "
+         "parameters chosen by a small search on one ground and one seed, then frozen; docs/environments.md), "
+         "each as long as the eSMC runs:</p>"
          + image_tag(figures / "compare_agents.png", "every agent") + table_html(_comparison_table(comparison))),
         ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
          + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),

@@ -276,6 +276,9 @@ class _BaselineAgent(LearnerAgent):
     """A learning baseline: a learner of :mod:`puppy_models.baselines`, its hyper-parameters the agent's options."""
 
     learner_class: ClassVar[type]
+    #: The hyper-parameters the search tuned (docs/environments.md), named in every run id whatever their
+    #: value, so that a run of other defaults (before the search, or after another) never takes its id.
+    searched: ClassVar[tuple[str, ...]] = ()
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -288,7 +291,7 @@ class _BaselineAgent(LearnerAgent):
 
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
-        suffix = parameter_suffix(options, cls.learner_class.hyper_parameters())
+        suffix = parameter_suffix(options, cls.learner_class.hyper_parameters(), cls.searched)
         return cls._calibration_suffix(options) + (f"-{suffix}" if suffix else "")
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
@@ -302,6 +305,7 @@ class QLearningAgent(_BaselineAgent):
 
     description = "tabular Q-learning over the eSMC agent's contexts (a baseline)"
     learner_class = QLearner
+    searched = ("alpha", "gamma", "epsilon")
 
 
 class UcbAgent(_BaselineAgent):
@@ -310,6 +314,7 @@ class UcbAgent(_BaselineAgent):
 
     description = "a UCB contextual bandit over the eSMC agent's contexts (a baseline)"
     learner_class = UcbLearner
+    searched = ("c",)
 
 
 class DqnAgent(LearnerAgent):
@@ -326,6 +331,7 @@ class DqnAgent(LearnerAgent):
 
     description = "stable-baselines3's DQN on the gait-selection task (a baseline; needs the rl extra)"
     options: ClassVar[Mapping[str, Any]] = DqnLearner.hyper_parameters()
+    searched = ("learning_rate", "gamma", "target_update_interval")  # as _BaselineAgent.searched
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
@@ -334,7 +340,7 @@ class DqnAgent(LearnerAgent):
 
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
-        suffix = parameter_suffix(options, cls.options)
+        suffix = parameter_suffix(options, cls.options, cls.searched)
         return f"-{suffix}" if suffix else ""
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,

@@ -21,10 +21,12 @@ choice is uniformly random, as the eSMC agent's values are then all random.
     ``c * sqrt(2 ln N / n)`` (N the context's visits, n the action's);
     untried actions first, drawn uniformly among them.
 
-Their parameters are textbook defaults, not tuned (alpha 0.1, gamma 0.9,
-epsilon 0.1; c = 1.5, the value's range, UCB1's constant for rewards in
-[0, 1] scaled to it); a documented search on one ground and one seed before
-they are frozen is the next step (issue 18).
+Their defaults were chosen by a small search on one ground and one seed
+(foil, seed 1, 5,000 epochs per setting, ranked by the mean value of the
+last 2,000; ``scripts/search-baselines``, docs/environments.md) and then
+frozen for every ground: Q-learning alpha 0.6, gamma 0.2, epsilon 0.005
+(before the search, the textbook's 0.1, 0.9, 0.1); UCB c = 0.03 (before, 1.5,
+the value's range).
 """
 
 from __future__ import annotations
@@ -88,12 +90,13 @@ class QLearner(_ContextLearner):
     ----------
     gaits, seed, calibration_epochs
         As :class:`~puppy_models.esmc.onebit.OneBitLearner`.
-    alpha : float, default 0.1
+    alpha : float, default 0.6
         Learning rate, in (0, 1].
-    gamma : float, default 0.9
+    gamma : float, default 0.2
         Discount per epoch, in [0, 1).
-    epsilon : float, default 0.1
+    epsilon : float, default 0.005
         Probability of a uniformly random gait instead of the greedy one, in [0, 1].
+        (The defaults: the search of the module docstring.)
 
     Attributes
     ----------
@@ -104,7 +107,7 @@ class QLearner(_ContextLearner):
     kind = "q-learning"
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
-                 alpha: float = 0.1, gamma: float = 0.9, epsilon: float = 0.1):
+                 alpha: float = 0.6, gamma: float = 0.2, epsilon: float = 0.005):
         super().__init__(gaits, seed=seed, calibration_epochs=calibration_epochs)
         if not 0 < alpha <= 1 or not 0 <= gamma < 1 or not 0 <= epsilon <= 1:
             raise EsmcError(None, f"need 0 < alpha <= 1, 0 <= gamma < 1, 0 <= epsilon <= 1; got alpha {alpha!r}, "
@@ -148,8 +151,8 @@ class UcbLearner(_ContextLearner):
     ----------
     gaits, seed, calibration_epochs
         As :class:`~puppy_models.esmc.onebit.OneBitLearner`.
-    c : float, default 1.5
-        Weight of the exploration bonus, in value units (the value's range).
+    c : float, default 0.03
+        Weight of the exploration bonus, in value units (the search of the module docstring).
 
     Attributes
     ----------
@@ -160,7 +163,7 @@ class UcbLearner(_ContextLearner):
     kind = "ucb"
 
     def __init__(self, gaits: Sequence[str], *, seed: int = 0, calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS,
-                 c: float = 1.5):
+                 c: float = 0.03):
         super().__init__(gaits, seed=seed, calibration_epochs=calibration_epochs)
         if not c >= 0:
             raise EsmcError(None, f"c must be >= 0, got {c!r}")

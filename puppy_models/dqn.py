@@ -91,8 +91,12 @@ class DqnLearner:
 
     The defaults are stable-baselines3's (``DQN``'s own: Adam, batch 32, a
     gradient step every 4 epochs, Huber loss, two hidden layers of 64), except
-    ``learning_starts`` (the other agents' 500 random calibration epochs) and
-    the replay buffer, which holds every epoch of a paper-scale run.
+    ``learning_starts`` (the other agents' 500 random calibration epochs), the
+    replay buffer, which holds every epoch of a paper-scale run, and
+    ``gamma`` 0.9 and ``target_update_interval`` 1,000 (stable-baselines3's:
+    0.99 and 10,000), chosen with the tabular baselines' parameters by the
+    search of :mod:`puppy_models.baselines` (``learning_rate`` 1e-3 and 1e-4,
+    ``target_update_interval`` 250, 1,000 and 2,500, ``gamma`` 0.9 and 0.99).
 
     Parameters
     ----------
@@ -118,16 +122,16 @@ class DqnLearner:
 
     kind = "dqn"
 
-    def __init__(self, gaits: Sequence[str], *, seed: int = 0, learning_rate: float = 1e-4, gamma: float = 0.99,
-                 target_update_interval: int = 10_000, learning_starts: int = DEFAULT_CALIBRATION_EPOCHS,
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, learning_rate: float = 1e-4, gamma: float = 0.9,
+                 target_update_interval: int = 1000, learning_starts: int = DEFAULT_CALIBRATION_EPOCHS,
                  exploration_fraction: float = 0.1, exploration_final_eps: float = 0.05, hidden_units: int = 64,
                  horizon_epochs: int = DQN_HORIZON_EPOCHS):
         if not gaits:
             raise EsmcError(None, "DqnLearner needs at least one gait, got an empty repertoire")
         self.gaits = tuple(gaits)
         self.seed = seed
-        self.params_ = {"learning_rate": learning_rate, "gamma": gamma, "target_update_interval": target_update_interval,
-                        "learning_starts": learning_starts, "exploration_fraction": exploration_fraction,
+        self.params_ = {"learning_rate": learning_rate, "gamma": gamma,
+                        "target_update_interval": target_update_interval, "learning_starts": learning_starts, "exploration_fraction": exploration_fraction,
                         "exploration_final_eps": exploration_final_eps, "hidden_units": hidden_units,
                         "horizon_epochs": horizon_epochs}
         self.check_params(**self.params_)

@@ -13,11 +13,13 @@ def keyword_defaults(cls: type, exclude: Sequence[str] = ()) -> dict[str, Any]:
             if p.kind is p.KEYWORD_ONLY and p.name not in exclude}
 
 
-def parameter_suffix(values: Mapping[str, Any], defaults: Mapping[str, Any]) -> str:
-    """The parameters of ``values`` that differ from ``defaults``, as ``name<value>`` joined by ``-``
-    (``alpha0.3-epsilon0.02``; "" when all are the defaults): safe in run ids and arm names."""
+def parameter_suffix(values: Mapping[str, Any], defaults: Mapping[str, Any], always: Sequence[str] = ()) -> str:
+    """The parameters of ``defaults`` (in its order) that ``values`` sets to something else, and those of
+    ``always`` whatever their value, as ``name<value>`` joined by ``-`` (``alpha0.3-epsilon0.02``; "" for
+    none): safe in run ids and arm names."""
+    values = {**defaults, **values}
     parts = [f"{name}{format(values[name], 'g')}".replace("+", "") for name in defaults
-             if name in values and values[name] != defaults[name]]
+             if name in always or values[name] != defaults[name]]
     return "-".join(parts)
 
 

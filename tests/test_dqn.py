@@ -77,16 +77,18 @@ def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_pat
 
     spec = SimRunSpec("foil", 24, seed=1, agent="dqn", options={"learning_starts": 8, "target_update_interval": 4})
     run_id, added = collect_run(spec, Dataset(tmp_path / "ds", create=True).path)
-    assert added and run_id == "sim-foil-dqn-s1-e24-target_update_interval4-learning_starts8"
+    assert added
+    assert run_id == "sim-foil-dqn-s1-e24-learning_rate0.0001-gamma0.9-target_update_interval4-learning_starts8"
     dataset = Dataset(tmp_path / "ds")
     learner = dataset.run_meta(run_id).parameters["learner"]
-    assert learner["kind"] == "dqn" and learner["learning_starts"] == 8 and learner["gamma"] == 0.99
+    assert learner["kind"] == "dqn" and learner["learning_starts"] == 8 and learner["gamma"] == 0.9
     run = dataset.read_run(run_id)
     decisions = [e.info for e in run.events if e.kind is EventKind.DECISION]
     assert len(decisions) == 24
     assert [set(d["source"].values()) for d in decisions[:7]] == [{"calibrating"}] * 7
     assert {v for d in decisions[8:] for v in d["source"].values()} == {"dqn"}
-    assert all(d["best"] == max(d["expected"], key=d["expected"].get) for d in decisions[8:])
+    # epsilon decays over a tenth of the 30,000-epoch horizon, whatever the run's length: still near 1
+    assert all(0 <= d["p_best"] < 0.01 for d in decisions[8:])
     model = sb3.DQN.load(io.BytesIO(dataset.attachments(run_id)[DQN_POLICY_ATTACHMENT]), device="cpu")
     observation = {"features": np.zeros((1, 10)), "gait": np.array([0])}
     assert 0 <= int(model.predict(observation, deterministic=True)[0][0]) < len(learner["gaits"])
