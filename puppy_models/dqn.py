@@ -131,9 +131,9 @@ class DqnLearner:
         self.gaits = tuple(gaits)
         self.seed = seed
         self.params_ = {"learning_rate": learning_rate, "gamma": gamma,
-                        "target_update_interval": target_update_interval, "learning_starts": learning_starts, "exploration_fraction": exploration_fraction,
-                        "exploration_final_eps": exploration_final_eps, "hidden_units": hidden_units,
-                        "horizon_epochs": horizon_epochs}
+                        "target_update_interval": target_update_interval, "learning_starts": learning_starts,
+                        "exploration_fraction": exploration_fraction, "exploration_final_eps": exploration_final_eps,
+                        "hidden_units": hidden_units, "horizon_epochs": horizon_epochs}
         self.check_params(**self.params_)
         # The network runs on the CPU and needs no Triton (PyTorch's GPU kernel compiler). Importing it
         # after MuJoCo has loaded Mesa's OSMesa (offscreen rendering, collect sets MUJOCO_GL=osmesa)
