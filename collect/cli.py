@@ -25,9 +25,13 @@ def register(subparsers) -> None:
     collect = subparsers.add_parser("collect", help="produce runs into a dataset")
     sources = collect.add_subparsers(title="sources", metavar="SOURCE", required=True)
 
-    p = sources.add_parser("sim", help="simulate Puppy in MuJoCo, one run per ground")
-    p.add_argument("--ground", required=True, metavar="NAME|all",
-                   help="a ground of the catalog, a comma-separated list, or 'all'")
+    p = sources.add_parser("sim", help="simulate Puppy in MuJoCo, one run per ground or mixed arena")
+    floor = p.add_mutually_exclusive_group(required=True)
+    floor.add_argument("--ground", metavar="NAME|all",
+                       help="a ground of the catalog, a comma-separated list, or 'all'")
+    floor.add_argument("--arena", metavar="NAME|all",
+                       help="a mixed arena of patches of grounds (collect/data/arenas.toml: quadrants, "
+                            "checkerboard), a comma-separated list, or 'all'")
     p.add_argument("--epochs", required=True, type=int, metavar="N", help="2-s epochs per run")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="collection seed (default 0)")
     p.add_argument("--jobs", type=int, default=1, metavar="J",
@@ -158,14 +162,15 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
 
     from collect.collector import SimRunSpec, collect_sim
     from collect.gaits import load_gaits
-    from collect.grounds import load_grounds
+    from collect.grounds import load_arenas, load_grounds
 
-    catalog = load_grounds(args.grounds)
     load_gaits(args.gaits)
-    grounds = list(catalog) if args.ground == "all" else args.ground.split(",")
+    kind, asked = ("ground", args.ground) if args.arena is None else ("arena", args.arena)
+    catalog = load_grounds(args.grounds) if args.arena is None else load_arenas(args.grounds)
+    grounds = list(catalog) if asked == "all" else asked.split(",")
     unknown = [g for g in grounds if g not in catalog]
     if unknown:
-        raise CollectError(None, f"unknown ground {', '.join(unknown)}; the catalog has {', '.join(catalog)}")
+        raise CollectError(None, f"unknown {kind} {', '.join(unknown)}; the catalog has {', '.join(catalog)}")
     if args.epochs < 1:
         raise CollectError(None, f"--epochs must be at least 1, got {args.epochs}")
     if args.jobs < 1:

@@ -36,7 +36,7 @@ from puppy_models.value import ValueFunction
 
 from collect.agents import AGENTS, Agent
 from collect.gaits import GAITS_FILE, load_gaits
-from collect.grounds import GROUNDS_FILE, load_grounds
+from collect.grounds import ARENAS_FILE, GROUNDS_FILE, load_grounds
 from collect.model import ROBOT_FILE
 from collect.runner import EpochResult, PuppySim, RunConfig, run_epochs
 
@@ -53,7 +53,7 @@ class SimRunSpec:
     collection get independent gait sequences and terrains.
     """
 
-    ground: str
+    ground: str  #: a ground of the catalog, or a mixed arena (collect/data/arenas.toml)
     n_epochs: int
     seed: int
     agent: str = "random"  #: a name of :data:`collect.agents.AGENTS`
@@ -162,7 +162,8 @@ def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_fun
                     "timestep_s": sim.model.opt.timestep, "gaits_file": gaits_file,
                     "grounds_file": grounds_file, "arena_half_m": sim.arena.half_m,
                     "value_function": value_function.to_dict(),
-                    "data_files_sha256": _data_file_checksums(gaits_file, grounds_file), "sim_revision": SIM_REVISION,
+                    "data_files_sha256": _data_file_checksums(gaits_file, grounds_file, sim.layout is not None),
+                    "sim_revision": SIM_REVISION,
                     "versions": _versions(),
                     **agent_parameters},
         software_version=__version__,
@@ -211,9 +212,12 @@ def logged_epochs(run: Run) -> list[EpochResult]:
     return out
 
 
-def _data_file_checksums(gaits_file: str | None, grounds_file: str | None) -> dict[str, str]:
-    """SHA-256 of every world description the run was built from: robot, gaits, grounds, user files."""
+def _data_file_checksums(gaits_file: str | None, grounds_file: str | None, arena: bool) -> dict[str, str]:
+    """SHA-256 of every world description the run was built from: robot, gaits, grounds, the mixed
+    arenas (``arena``: for a run on one), user files."""
     files = {"robot": ROBOT_FILE, "gaits": GAITS_FILE, "grounds": GROUNDS_FILE}
+    if arena:
+        files["arenas"] = ARENAS_FILE
     if gaits_file:
         files["user_gaits"] = Path(gaits_file)
     if grounds_file:
@@ -377,9 +381,11 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     dataset_path = dataset.path.resolve()
     total = sum(s.n_epochs for s in specs)
     # Costliest runs first, so that parallel jobs finish together. A bumpy
-    # ground's height-field contacts make its steps about twice as slow.
+    # ground's height-field contacts make its steps about twice as slow (a
+    # mixed arena counts as bumpy: the robot may spend the run on its bumps).
     catalogs = {s.grounds_file: load_grounds(s.grounds_file) for s in specs}
-    cost = [s.n_epochs * (2 if catalogs[s.grounds_file][s.ground].bumps else 1) for s in specs]
+    cost = [s.n_epochs * (1 if s.ground in catalogs[s.grounds_file] and not catalogs[s.grounds_file][s.ground].bumps
+                          else 2) for s in specs]
     order = sorted(range(len(specs)), key=lambda i: -cost[i])
     results: dict[int, tuple[str, bool]] = {}
     with progress_bar(total, desc="collect", unit="epoch", enabled=progress, smoothing=0.05) as bar:

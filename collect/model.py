@@ -1,8 +1,10 @@
-"""The MuJoCo model of Puppy on one ground: robot file + ground + arena.
+"""The MuJoCo model of Puppy on one ground or a mixed arena: robot file + floor + arena.
 
-The robot is ``collect/data/puppy.xml``; the ground (a plane or a bumpy
-height field) and the arena walls are added at load time with ``MjSpec``, so
-one robot file serves every ground of the catalog. Lengths in m, angles in rad.
+The robot is ``collect/data/puppy.xml``; the floor (a plane or a bumpy
+height field for one ground; for a mixed arena, a box or a height field per
+tile, each with its ground's friction) and the arena walls are added at load
+time with ``MjSpec``, so one robot file serves every ground and arena of the
+catalogs. Lengths in m, angles in rad.
 """
 
 from __future__ import annotations
@@ -14,25 +16,30 @@ import numpy as np
 
 from puppy_data.schema import LEGS, SENSOR_NAMES, TRUTH_NAMES
 
-from collect.grounds import Arena, Ground, bump_heights
+from collect.grounds import Arena, ArenaLayout, Ground, bump_heights
 
 ROBOT_FILE = Path(__file__).parent / "data" / "puppy.xml"
 
 #: Base thickness of the height field below its lowest point, m (MuJoCo
 #: needs a solid base for its collision prisms).
 _HFIELD_BASE_M = 0.1
+#: Thickness of a flat tile of a mixed arena (a box whose top is the floor), m.
+_TILE_THICKNESS_M = 0.1
+#: Colours of a mixed arena's grounds in renderings, in the order the layout first names them.
+_TILE_RGBA = ([0.75, 0.75, 0.78, 1], [0.85, 0.85, 0.8, 1], [0.62, 0.48, 0.32, 1], [0.2, 0.2, 0.22, 1],
+              [0.45, 0.55, 0.45, 1], [0.5, 0.45, 0.6, 1])
 
 # Component suffixes of multi-dimensional MuJoCo sensors, in MuJoCo's order.
 _SUFFIXES = {3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}
 
 
 class PuppyModel:
-    """A compiled model of Puppy on one ground, and where to find things in it.
+    """A compiled model of Puppy on one ground or a mixed arena, and where to find things in it.
 
     Attributes
     ----------
     model : mujoco.MjModel
-    ground : Ground
+    ground : Ground or ArenaLayout
     arena : Arena
     sensor_index : dict[str, int]
         Channel name (``puppy_data.schema``) -> index into ``MjData.sensordata``.
@@ -45,22 +52,33 @@ class PuppyModel:
     hip_target_period_s : float
         How often the controller sends new hip targets, s (PuPy: every 20 ms).
     heights : np.ndarray or None
-        Ground height field in m (rows y, columns x), None for flat ground.
+        Ground height field in m (rows y, columns x) of one bumpy ground,
+        None for flat ground and for mixed arenas.
+    height_fields : list of (x0_m, y0_m, size_m, heights)
+        Every height field of the floor: its south-west corner, side and heights.
     """
 
-    def __init__(self, ground: Ground, arena: Arena, seed: int = 0):
+    def __init__(self, ground: Ground | ArenaLayout, arena: Arena, seed: int = 0):
         self.ground = ground
         self.arena = arena
         spec = mujoco.MjSpec.from_file(str(ROBOT_FILE))
+        rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         self.heights = None
-        if ground.bumps is not None:
-            rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-            self.heights = bump_heights(ground.bumps, arena, rng)
-        _add_ground(spec, ground, arena, self.heights)
+        if isinstance(ground, ArenaLayout):
+            self.height_fields = _add_tiles(spec, ground, arena, rng)
+        else:
+            if ground.bumps is not None:
+                self.heights = bump_heights(ground.bumps, arena.size_m, rng)
+            _add_ground(spec, ground, arena, self.heights)
+            self.height_fields = [] if self.heights is None else [(-arena.half_m, -arena.half_m, arena.size_m,
+                                                                   self.heights)]
         self.model = spec.compile()
-        if self.heights is not None:
-            top = ground.bumps.height_max_m
-            self.model.hfield_data[:] = (self.heights / top).ravel()
+        # MuJoCo rescales given data to [0, 1], so the heights go in after
+        # compiling, as fractions of each field's top (its ground's height_max_m).
+        for k, (_, _, _, heights) in enumerate(self.height_fields):
+            top = self.model.hfield_size[k, 2]
+            adr = self.model.hfield_adr[k]
+            self.model.hfield_data[adr:adr + heights.size] = (heights / top).ravel()
 
         m = self.model
         self.sensor_index: dict[str, int] = {}
@@ -123,14 +141,16 @@ class PuppyModel:
 
     def ground_height(self, x: float, y: float, radius: float = 0.2) -> float:
         """Highest point of the ground within ``radius`` m of (x, y), m."""
-        if self.heights is None:
-            return 0.0
-        half, n = self.arena.half_m, self.heights.shape[0]
-        cell = self.arena.size_m / (n - 1)
-        j0, j1 = (np.clip([(x - radius + half) / cell, (x + radius + half) / cell + 1], 0, n)).astype(int)
-        i0, i1 = (np.clip([(y - radius + half) / cell, (y + radius + half) / cell + 1], 0, n)).astype(int)
-        patch = self.heights[i0:i1, j0:j1]
-        return float(patch.max()) if patch.size else 0.0
+        highest = 0.0
+        for x0, y0, size, heights in self.height_fields:
+            n = heights.shape[0]
+            cell = size / (n - 1)
+            j0, j1 = (np.clip([(x - radius - x0) / cell, (x + radius - x0) / cell + 1], 0, n)).astype(int)
+            i0, i1 = (np.clip([(y - radius - y0) / cell, (y + radius - y0) / cell + 1], 0, n)).astype(int)
+            patch = heights[i0:i1, j0:j1]
+            if patch.size:
+                highest = max(highest, float(patch.max()))
+        return highest
 
     def rest_qpos(self, x: float, y: float, yaw: float, roll: float = 0.0, pitch: float = 0.0) -> np.ndarray:
         """Joint positions of the robot in its rest pose at (x, y) m, just above the ground.
@@ -150,13 +170,16 @@ class PuppyModel:
         return q
 
 
+# Floor and walls touch the robot (contype 1) but not each other. The
+# floor's priority makes its friction the contact's friction.
+_FLOOR = dict(contype=0, conaffinity=1, priority=1)
+
+
 def _add_ground(spec: mujoco.MjSpec, ground: Ground, arena: Arena, heights: np.ndarray | None) -> None:
-    """Add the ground and the four arena walls to the world body of ``spec``."""
+    """Add one ground over the whole arena, and the arena's walls and light, to the world body of ``spec``."""
     half = arena.half_m
     world = spec.worldbody
-    # Ground and walls touch the robot (contype 1) but not each other. The
-    # ground's priority makes its friction the contact's friction.
-    common = dict(contype=0, conaffinity=1, priority=1, rgba=[0.55, 0.5, 0.45, 1])
+    common = dict(_FLOOR, rgba=[0.55, 0.5, 0.45, 1])
     if heights is None:
         world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[half, half, 0.1],
                        friction=[ground.friction, 0.005, 0.0001], **common)
@@ -168,6 +191,41 @@ def _add_ground(spec: mujoco.MjSpec, ground: Ground, arena: Arena, heights: np.n
                         nrow=n, ncol=n, userdata=np.zeros(n * n).tolist())
         world.add_geom(name="ground", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="ground",
                        friction=[ground.friction, 0.005, 0.0001], **common)
+    _add_walls(spec, arena, common)
+
+
+def _add_tiles(spec: mujoco.MjSpec, layout: ArenaLayout, arena: Arena,
+               rng: np.random.Generator) -> list[tuple[float, float, float, np.ndarray]]:
+    """Add a mixed arena's tiles, and the walls and light, to ``spec``; return its height fields
+    (south-west corner x, y, side, heights; m), drawn from ``rng`` tile by tile, north-west first."""
+    world = spec.worldbody
+    half, tile = arena.half_m, layout.tile_m
+    colour = {g.name: _TILE_RGBA[i % len(_TILE_RGBA)] for i, g in enumerate(layout.grounds)}
+    fields = []
+    for r, row in enumerate(layout.tiles):
+        for c, ground in enumerate(row):
+            x0, y0 = -half + c * tile, half - (r + 1) * tile
+            name, friction = f"ground_{r}_{c}", [ground.friction, 0.005, 0.0001]
+            common = dict(_FLOOR, name=name, friction=friction, rgba=colour[ground.name])
+            if ground.bumps is None:
+                world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[tile / 2, tile / 2, _TILE_THICKNESS_M / 2],
+                               pos=[x0 + tile / 2, y0 + tile / 2, -_TILE_THICKNESS_M / 2], **common)
+                continue
+            # Bumps kept whole inside the tile: beyond 3 sigma a bump is < 1% of its height.
+            heights = bump_heights(ground.bumps, tile, rng, margin_m=3 * ground.bumps.radius_max_m)
+            n = heights.shape[0]
+            spec.add_hfield(name=name, size=[tile / 2, tile / 2, ground.bumps.height_max_m, _HFIELD_BASE_M],
+                            nrow=n, ncol=n, userdata=np.zeros(n * n).tolist())
+            world.add_geom(type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=name,
+                           pos=[x0 + tile / 2, y0 + tile / 2, 0.0], **common)
+            fields.append((x0, y0, tile, heights))
+    _add_walls(spec, arena, dict(_FLOOR, rgba=[0.55, 0.5, 0.45, 1]))
+    return fields
+
+
+def _add_walls(spec: mujoco.MjSpec, arena: Arena, common: dict) -> None:
+    """The four walls of the arena and the light over it."""
+    world, half = spec.worldbody, arena.half_m
     t, h = arena.wall_thickness_m / 2, arena.wall_height_m / 2
     for name, pos, size in (
         ("wall_east", [half + t, 0, h], [t, half + 2 * t, h]),

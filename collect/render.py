@@ -29,15 +29,18 @@ class RenderError(PuppyError):
 
 
 def _model_for(run: Run):
-    from collect.grounds import Bumps, Ground, load_arena
+    from collect.grounds import ArenaLayout, Bumps, Ground, load_arena
     from collect.model import PuppyModel
 
     params = run.meta.parameters
     ground_params = params.get("ground")
     if not run.has_truth or ground_params is None:
         raise RenderError(None, "only simulated runs with truth channels can be rendered (the trunk pose is needed)")
-    bumps = ground_params.get("bumps")
-    ground = Ground(run.meta.ground, float(ground_params["friction"]), Bumps(**bumps) if bumps else None)
+    if "arena" in ground_params:
+        ground = ArenaLayout.from_dict(ground_params)
+    else:
+        bumps = ground_params.get("bumps")
+        ground = Ground(run.meta.ground, float(ground_params["friction"]), Bumps(**bumps) if bumps else None)
     return PuppyModel(ground, load_arena(params.get("grounds_file")), int(params.get("sim_seed", 0)))
 
 

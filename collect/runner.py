@@ -1,4 +1,4 @@
-"""The epoch runner: Puppy walking 2-s epochs of one gait each on one ground.
+"""The epoch runner: Puppy walking 2-s epochs of one gait each on one ground or a mixed arena.
 
 Physics runs at the model's time step (2 ms); the 11 sensor channels and the
 truth channels are sampled at 50 Hz, 100 samples per epoch. Each epoch's hip
@@ -9,8 +9,9 @@ released).
 
 Between epochs the runner watches for tumbles (as the paper: from the
 accelerometer's Z signal), puts a tumbled robot upright where it lies, marks
-the following epochs discarded, and runs the wall reflex. Time is integer
-nanoseconds from the start of the run.
+the following epochs discarded, and runs the wall reflex. On a mixed arena
+each epoch ends with a GROUND event: the ground under the trunk for most of
+its samples. Time is integer nanoseconds from the start of the run.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from puppy_models.value import TUMBLE_ACC_Z_MAX_G, TUMBLE_WINDOW_S, tumbled_from
 from collect.agents import Agent
 from collect.checkpoint import decode_rng_state, encode_rng_state
 from collect.gaits import Gait, GaitError, load_gaits
-from collect.grounds import Arena, Ground, GroundError, load_arena, load_grounds
+from collect.grounds import Arena, ArenaLayout, Ground, load_arena, load_floor
 from collect.model import PuppyModel
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -134,7 +135,7 @@ class EpochResult(NamedTuple):
         ``puppy_data.schema.TRUTH_NAMES`` -> float64 (100,).
     events : list[Event]
         EPOCH_START at the first sample, then any of RESET, DISCARDED,
-        REFLEX (at the first sample), TUMBLE and DECISION (at the last sample).
+        REFLEX (at the first sample), GROUND, TUMBLE and DECISION (at the last sample).
     checkpoint : dict or None
         The run's state after the epoch, for resuming it.
     """
@@ -171,12 +172,12 @@ def _yaw(w: float, x: float, y: float, z: float) -> float:
 
 
 class PuppySim:
-    """Puppy on one ground: the physics, epoch by epoch.
+    """Puppy on one ground or a mixed arena: the physics, epoch by epoch.
 
     Parameters
     ----------
-    ground : str or Ground
-        A ground of the catalog (name) or a Ground.
+    ground : str, Ground or ArenaLayout
+        A ground or a mixed arena of the catalogs (name), or either itself.
     seed : int
         Run seed: draws the bumpy terrain and the sensor noise.
     gaits : dict[str, Gait], optional
@@ -186,13 +187,11 @@ class PuppySim:
         A user's ground catalog merged over the built-in one.
     """
 
-    def __init__(self, ground: str | Ground = "foil", *, seed: int = 0, gaits: Mapping[str, Gait] | None = None,
-                 config: RunConfig | None = None, grounds_file: str | Path | None = None):
+    def __init__(self, ground: str | Ground | ArenaLayout = "foil", *, seed: int = 0,
+                 gaits: Mapping[str, Gait] | None = None, config: RunConfig | None = None,
+                 grounds_file: str | Path | None = None):
         if isinstance(ground, str):
-            catalog = load_grounds(grounds_file)
-            if ground not in catalog:
-                raise GroundError(None, f"unknown ground {ground!r}; the catalog has {', '.join(catalog)}")
-            ground = catalog[ground]
+            ground = load_floor(ground, grounds_file)
         self.seed = seed
         self.config = config or RunConfig()
         self.gaits = dict(gaits) if gaits is not None else load_gaits()
@@ -231,6 +230,11 @@ class PuppySim:
         # across runs. Kept for the whole run to avoid setting it up per epoch.
         self._rollout = mujoco.rollout.Rollout(nthread=0)
         self.put_down(0.0, 0.0, 0.0)
+
+    @property
+    def layout(self) -> ArenaLayout | None:
+        """The mixed arena walked on, or None on one ground."""
+        return self.ground if isinstance(self.ground, ArenaLayout) else None
 
     # -- state -------------------------------------------------------------
 
@@ -344,6 +348,18 @@ class PuppySim:
 
     # -- watching ----------------------------------------------------------
 
+    def ground_under(self, result: EpochResult) -> dict[str, Any] | None:
+        """On a mixed arena, the ground under the trunk during the epoch (the GROUND event's info):
+        ``ground``, under most samples (a tie goes to the one reached first); ``changed``, whether
+        another was under some; ``samples``, how many samples each had. None on one ground."""
+        if self.layout is None:
+            return None
+        names = self.layout.grounds_at(result.truth["pos_x"], result.truth["pos_y"])
+        order, first, counts = np.unique(names, return_index=True, return_counts=True)
+        best = max(range(len(order)), key=lambda k: (counts[k], -first[k]))
+        return {"ground": str(order[best]), "changed": len(order) > 1,
+                "samples": {str(g): int(n) for g, n in zip(order, counts)}}
+
     def tumbled(self, result: EpochResult) -> tuple[bool, dict[str, Any]]:
         """The paper's test on the accelerometer's Z signal, with the truth cross-check in the info."""
         window = int(round(self.config.tumble_window_s * 1e9 / SAMPLE_PERIOD_NS))
@@ -426,6 +442,8 @@ class EpochLoop:
         t0, t_last = int(result.t_ns[0]), int(result.t_ns[-1])
         result.events.extend(Event(t0, kind, epoch, "", info) for kind, info in self.pending)
         self.pending = []
+        if (under := sim.ground_under(result)) is not None:
+            result.events.append(Event(t_last, EventKind.GROUND, epoch, "", under))
         tumbled, info = sim.tumbled(result)
         if tumbled:
             result.events.append(Event(t_last, EventKind.TUMBLE, epoch, "", info))

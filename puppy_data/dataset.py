@@ -74,9 +74,10 @@ FORMAT = "puppy-smc dataset"
 #: Version of the dataset's tables and manifest (``schema_version`` in the manifest; the run files have
 #: :data:`~puppy_data.schema.SCHEMA_VERSION`). 1, until 2026-12-16: the epochs tables held the value and
 #: the features were cached under features/ (such a dataset reads: those columns and that folder are
-#: ignored, the value is derived afresh); 2: every derived quantity under derived/. Releases that read
-#: only 1 refuse a dataset of 2 rather than read its epochs without values.
-DATASET_VERSION = 2
+#: ignored, the value is derived afresh); 2: every derived quantity under derived/; 3: the epochs tables'
+#: ``ground_under`` and ``ground_changed`` (mixed arenas; tables of 1 and 2 read them as the run's ground
+#: and False). Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
+DATASET_VERSION = 3
 
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
@@ -91,7 +92,7 @@ SAMPLES_SCHEMA = pa.schema(
 EPOCHS_SCHEMA = pa.schema(
     [("run_id", pa.string()), ("epoch", pa.int32()), ("t_start_ns", pa.int64()), ("n_samples", pa.int32()),
      ("gait", pa.string()), ("tumbled", pa.bool_()), ("reset", pa.bool_()), ("reflex", pa.bool_()),
-     ("discarded", pa.bool_())]
+     ("discarded", pa.bool_()), ("ground_under", pa.string()), ("ground_changed", pa.bool_())]
 )
 
 
@@ -484,11 +485,15 @@ class Dataset:
 
     def epochs(self, *, ground=None, gait=None, source=None, run=None, agent=None,
                derived: Sequence[Derivation] = ()) -> pd.DataFrame:
-        """One row per epoch: run_id, epoch, t_start_ns, n_samples, gait, the flags, ground
-        (filters as :meth:`samples`); then the columns of each quantity in ``derived`` (e.g.
+        """One row per epoch: run_id, epoch, t_start_ns, n_samples, gait, the flags, ground_under,
+        ground_changed (see :meth:`Run.epochs <puppy_data.run.Run.epochs>`), ground (the run's: a ground or a
+        mixed arena; filters as :meth:`samples`); then the columns of each quantity in ``derived`` (e.g.
         ``puppy_models.value.EPOCH_VALUES``), computed once per run and cached (:class:`Derivation`).
         A dataset that cannot be written to gets them computed in memory, with a warning."""
         epochs = self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None, agent)
+        # Tables written before schema version 3 lack the columns: all their runs walked on one ground.
+        epochs["ground_under"] = epochs["ground_under"].fillna(epochs["ground"])
+        epochs["ground_changed"] = epochs["ground_changed"].fillna(False).astype(bool)
         names = [*epochs.columns, *(c for quantity in derived for c in quantity.columns)]
         twice = sorted({c for c in names if names.count(c) > 1})
         if twice:

@@ -174,8 +174,12 @@ class Run:
         return out
 
     def epochs(self) -> pd.DataFrame:
-        """The epochs table: one row per epoch start, with its gait and flags.
+        """The epochs table: one row per epoch start, with its gait, its flags and the ground under the robot.
 
+        ``ground_under`` is the ground under most of the epoch's samples and
+        ``ground_changed`` says another was under some of them, from the
+        GROUND events of a run on a mixed arena; on one ground they are the
+        run's ground and False.
         (The value of each epoch is the models' business: :func:`puppy_models.value.epoch_values`.)
         """
         starts = self.epoch_starts()
@@ -192,6 +196,11 @@ class Run:
         flagged = {kind: {e.epoch for e in self.events if e.kind is kind} for kind in EPOCH_FLAGS}
         for kind in EPOCH_FLAGS:
             rows[_FLAG_COLUMNS[kind]] = np.array([e.epoch in flagged[kind] for e in starts], dtype=bool)
+        under = {e.epoch: e.info for e in self.events if e.kind is EventKind.GROUND}
+        rows["ground_under"] = [str(under[e.epoch]["ground"]) if e.epoch in under else self.meta.ground
+                                for e in starts]
+        rows["ground_changed"] = np.array([bool(under.get(e.epoch, {}).get("changed", False)) for e in starts],
+                                          dtype=bool)
         return pd.DataFrame(rows)
 
     # -- checks ----------------------------------------------------------------

@@ -47,6 +47,7 @@ from .errors import RunFileError
 from .run import Run
 from .schema import (
     DEFAULT_ROBOT,
+    READABLE_SCHEMA_VERSIONS,
     SCHEMA_VERSION,
     SENSOR_CHANNELS,
     SENSOR_NAMES,
@@ -441,8 +442,9 @@ def _meta_record(meta: RunMeta) -> dict[str, str]:
 
 def _parse_meta(record: Mapping[str, str], parser: _Parser) -> RunMeta:
     version = record.get("schema_version", "")
-    if version != str(SCHEMA_VERSION):
-        raise parser.fail(f"unknown schema version {version!r}: this software reads version {SCHEMA_VERSION}")
+    if version not in {str(v) for v in READABLE_SCHEMA_VERSIONS}:
+        raise parser.fail(f"unknown schema version {version!r}: this software reads versions "
+                          f"{', '.join(map(str, READABLE_SCHEMA_VERSIONS))}")
     try:
         seed = record.get("seed", "")
         return RunMeta(

@@ -18,8 +18,12 @@ from typing import Any, Mapping, NamedTuple
 
 #: Version of the run files (MCAP schemas and metadata); the dataset's tables
 #: and manifest have their own, ``puppy_data.dataset.DATASET_VERSION``.
-#: Readers refuse files of another version instead of guessing.
-SCHEMA_VERSION = 1
+#: Readers refuse files of another version instead of guessing. 1: until
+#: 2026-12-16; 2: GROUND events, the ground under the robot in each epoch of
+#: a run on a mixed arena (files of version 1 read as they are: they have none).
+SCHEMA_VERSION = 2
+#: The run-file versions this software reads.
+READABLE_SCHEMA_VERSIONS = (1, 2)
 
 SAMPLE_RATE_HZ = 50
 SAMPLE_PERIOD_NS = 1_000_000_000 // SAMPLE_RATE_HZ  # 20 ms
@@ -93,6 +97,9 @@ class EventKind(str, enum.Enum):
     REFLEX = "reflex"  #: the wall reflex backed the robot up during this epoch
     DISCARDED = "discarded"  #: this epoch is not to be used for learning/classification
     DECISION = "decision"  #: an agent chose the next gait at the end of this epoch; info says how
+    #: the ground under the robot during this epoch of a run on a mixed arena (at its last sample):
+    #: info ``ground`` (under most of its samples), ``changed`` (another ground under some), ``samples``
+    GROUND = "ground"
 
 
 class Event(NamedTuple):

@@ -117,8 +117,8 @@ def test_a_folder_that_is_not_a_dataset_is_refused(tmp_path, run_file):
 
 def test_a_dataset_of_another_schema_version_is_refused(dataset):
     manifest = dataset.path / MANIFEST
-    manifest.write_bytes(manifest.read_bytes().replace(b'"schema_version": 2', b'"schema_version": "2"'))
-    assert_one_line_error(puppy("info", dataset.path), manifest, "unknown schema version '2'")
+    manifest.write_bytes(manifest.read_bytes().replace(b'"schema_version": 3', b'"schema_version": "3"'))
+    assert_one_line_error(puppy("info", dataset.path), manifest, "unknown schema version '3'")
 
 
 def test_a_missing_file_is_one_line(tmp_path):

@@ -204,14 +204,24 @@ def test_dataset_files_get_the_users_usual_permissions(mixed):
         assert path.stat().st_mode & 0o777 == expected, path
 
 
-def test_a_dataset_of_the_first_version_reads_and_a_newer_one_is_refused(mixed):
+def test_datasets_of_earlier_versions_read_and_a_newer_one_is_refused(mixed):
     import pyarrow.parquet as pq
 
     from puppy_models.value import EPOCH_VALUES, epoch_values
 
-    # version 1: stale value columns in the epochs tables
     manifest = json.loads((mixed.path / MANIFEST).read_text())
-    assert manifest["schema_version"] == 2
+    assert manifest["schema_version"] == 3
+    # version 2: no ground_under, ground_changed in the epochs tables
+    manifest["schema_version"] = 2
+    (mixed.path / MANIFEST).write_text(json.dumps(manifest))
+    for entry in manifest["runs"].values():
+        table = mixed.path / entry["epochs"]
+        pq.write_table(pq.read_table(table).drop_columns(["ground_under", "ground_changed"]), table)
+    got = Dataset(mixed.path).epochs()
+    assert (got["ground_under"] == got["ground"]).all() and len(got) == 9
+    assert got["ground_changed"].dtype == bool and not got["ground_changed"].any()
+
+    # version 1: stale value columns in the epochs tables
     manifest["schema_version"] = 1
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
     table = mixed.path / manifest["runs"]["foil-a"]["epochs"]
@@ -220,9 +230,9 @@ def test_a_dataset_of_the_first_version_reads_and_a_newer_one_is_refused(mixed):
     got = Dataset(mixed.path).epochs(run="foil-a", derived=[EPOCH_VALUES])  # the stale columns are not read
     np.testing.assert_array_equal(got["value"].to_numpy(), epoch_values(mixed.read_run("foil-a"))["value"].to_numpy())
 
-    manifest["schema_version"] = 3
+    manifest["schema_version"] = 4
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
-    with pytest.raises(DatasetError, match="schema version 3 is newer than this puppy-smc reads .up to 2.: upgrade"):
+    with pytest.raises(DatasetError, match="schema version 4 is newer than this puppy-smc reads .up to 3.: upgrade"):
         Dataset(mixed.path)
 
 

@@ -129,3 +129,21 @@ def test_writer_leaves_a_readable_cut_off_file_when_the_run_fails(tmp_path):
     result = open_run_file(path)
     assert not result.complete
     assert result.run.n_samples == 2 * EPOCH_SAMPLES
+
+
+def test_a_run_file_of_the_first_schema_version_still_reads(tmp_path, monkeypatch):
+    from mcap.reader import make_reader
+
+    from puppy_data import runfile
+
+    run = make_run(2)
+    monkeypatch.setattr(runfile, "SCHEMA_VERSION", 1)
+    old = write_run(run, tmp_path / "v1.mcap")
+    monkeypatch.undo()
+    with old.open("rb") as fh:
+        (record,) = [m for m in make_reader(fh).iter_metadata() if m.name == "puppy_smc.run"]
+    assert record.metadata["schema_version"] == "1"
+    assert_same_run(read_run(old), run)
+    dataset = Dataset(tmp_path / "ds", create=True)
+    dataset.ingest(old)
+    assert (dataset.epochs()["ground_under"] == run.meta.ground).all()
