@@ -320,7 +320,8 @@ def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
     _check_same_simulator(parameters, spec.run_id, dataset.path, "already in the dataset",
                           "collect into another dataset")
     stored = parameters.get("data_files_sha256")
-    now = _data_file_checksums(spec.gaits_file, spec.grounds_file)
+    now = _data_file_checksums(spec.gaits_file, spec.grounds_file,
+                               arena=spec.ground not in load_grounds(spec.grounds_file))
     if stored is not None and stored != now:
         differ = sorted(k for k in stored.keys() | now.keys() if stored.get(k) != now.get(k))
         raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, built from other world "

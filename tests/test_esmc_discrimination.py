@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analyses.esmc_discrimination import SmoothedEsmc, esmc_ground_discrimination
+from analyses.esmc_discrimination import esmc_ground_discrimination
+from puppy_models.esmc.smoothed import SmoothedEsmc
 from puppy_models.esmc import AO, EsmcModel
 from puppy_models.features import FEATURE_NAMES
 
