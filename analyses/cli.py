@@ -75,6 +75,25 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_compare_agents)
 
 
+    p = studies.add_parser("recognize", help="online ground recognition over runs on mixed arenas: posteriors, "
+                                             "accuracy, confusion, latency after crossings (beyond the paper)")
+    p.add_argument("dataset", type=Path, metavar="DATASET", help="a dataset holding runs on mixed arenas")
+    p.add_argument("--models", required=True, type=Path, metavar="MODELS",
+                   help="a dataset of one-ground runs to learn the per-ground models from, or a recognizer file "
+                        "an earlier run wrote (recognizer.json.gz)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR",
+                   help="folder for recognition.json, posteriors.parquet, crossings.csv, confusion.csv, "
+                        "recognizer.json.gz and a path figure per run")
+    p.add_argument("--switch-rate", type=float, default=None, metavar="P",
+                   help="the persistence prior: probability per epoch that the ground changes (default 0.01; "
+                        "with a recognizer file, its own)")
+    p.add_argument("--train-agent", metavar="NAME",
+                   help="learn from the one-ground runs of this agent only (e.g. random); default all")
+    p.add_argument("--runs", metavar="ID,...", help="recognise these runs (comma-separated ids); default every "
+                                                    "run on a mixed arena")
+    p.set_defaults(func=cmd_recognize)
+
+
 def _window_arguments(p) -> None:
     """The smoothing and window options the adaptation study and the agents' comparison share."""
     p.add_argument("--span", type=int, default=5000, metavar="N",
@@ -296,4 +315,57 @@ def cmd_compare_agents(args: argparse.Namespace) -> int:
                   f"most selected {', '.join(s['most_selected_gaits'])}"
                   + (" (above the next)" if rank["above_next"] else ""))
     print(f"{args.out}: compare_agents.json, compare_agents.png")
+    return 0
+
+
+def cmd_recognize(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import MANIFEST, Dataset
+    from puppy_models.recognition import DEFAULT_SWITCH_RATE, GroundRecognizer
+
+    from .figures import plot_recognition_path
+    from .recognition import RecognitionError, recognize, train_recognizer
+    from .report import write_json
+
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
+    if args.switch_rate is not None and not 0 <= args.switch_rate < 1:
+        raise AnalysisError(None, f"--switch-rate must lie in [0, 1), got {args.switch_rate}")
+    dataset = Dataset(args.dataset)
+    try:
+        if (args.models / MANIFEST).is_file():
+            rate = DEFAULT_SWITCH_RATE if args.switch_rate is None else args.switch_rate
+            recognizer = train_recognizer(Dataset(args.models), agent=args.train_agent, switch_rate=rate)
+        else:
+            if args.train_agent is not None:
+                raise AnalysisError(args.models, "is a recognizer file, already trained: --train-agent needs a dataset")
+            recognizer = GroundRecognizer.load(args.models)
+            if args.switch_rate is not None:
+                recognizer.switch_rate = args.switch_rate
+        result = recognize(dataset, recognizer, runs=None if args.runs is None else args.runs.split(","))
+    except RecognitionError as err:
+        raise AnalysisError(None, str(err)) from err
+    summary = result["summary"]
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        recognizer.save(args.out / "recognizer.json.gz")
+        write_json(args.out / "recognition.json", summary)
+        result["epochs"].to_parquet(args.out / "posteriors.parquet", index=False)
+        result["crossings"].to_csv(args.out / "crossings.csv", index=False)
+        result["confusion"].to_csv(args.out / "confusion.csv")
+        for run_id, epochs in result["epochs"].groupby("run_id", sort=True):
+            plot_recognition_path(epochs, dataset.run_meta(run_id).parameters["ground"],
+                                  args.out / f"path_{run_id}.png", title=f"{run_id}: the robot's path, one dot per "
+                                                                       "epoch (tiles shaded by ground; star: start)")
+    except OSError as err:
+        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    crossings = summary["crossings"]
+    print(f"recognised {summary['n_usable']} usable epochs of {len(summary['runs'])} run(s): accuracy "
+          f"{100 * summary['accuracy']:.1f}% (within tiles {100 * summary['accuracy_within_tiles']:.1f}%, chance "
+          f"{100 * summary['chance']:.1f}%), switch rate {recognizer.switch_rate:g} per epoch")
+    if crossings["n"]:
+        print(f"{crossings['n']} boundary crossings, {crossings['caught']} caught before the next; median latency "
+              f"{crossings['median_latency_epochs']:g} epochs (mean {crossings['mean_latency_epochs']:.1f})"
+              if crossings["caught"] else f"{crossings['n']} boundary crossings, none caught before the next")
+    print(f"{args.out}: recognition.json, posteriors.parquet, crossings.csv, confusion.csv, recognizer.json.gz, "
+          "path_<run>.png")
     return 0

@@ -322,5 +322,50 @@ def plot_trajectories(paths: dict[str, pd.DataFrame], arena_half_m: float, path:
     _save(fig, path, dpi=110)
 
 
+def plot_recognition_path(epochs: pd.DataFrame, layout: dict, path: str | os.PathLike[str], *,
+                          title: str = "") -> None:
+    """The robot's path over a mixed arena, coloured by the true ground (left) and the recognised one (right).
+
+    Parameters
+    ----------
+    epochs : DataFrame
+        One run's epochs in order, with ``x_m``, ``y_m`` (the trunk's mean
+        position in the epoch, m), ``ground_under`` and ``recognised``
+        (:func:`analyses.recognition.recognize`).
+    layout : dict
+        The arena's layout as the run records it (``parameters.ground``:
+        ``tile_m``, ``tiles``, rows north to south, each west to east).
+    """
+    tiles, tile = layout["tiles"], float(layout["tile_m"])
+    grounds = sorted({g for row in tiles for g in row} | set(epochs["ground_under"].astype(str))
+                     | set(epochs["recognised"].astype(str)))
+    colours = _colours(grounds)
+    half_x, half_y = len(tiles[0]) * tile / 2, len(tiles) * tile / 2
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.6))
+    for ax, column, label in ((axes[0], "ground_under", "true ground"), (axes[1], "recognised", "recognised ground")):
+        for r, row in enumerate(tiles):
+            for c, ground in enumerate(row):
+                ax.add_patch(plt.Rectangle((-half_x + c * tile, half_y - (r + 1) * tile), tile, tile,
+                                           color=colours[ground], alpha=0.18, lw=0))
+        ax.plot(epochs["x_m"], epochs["y_m"], color="0.6", lw=0.3, zorder=1)
+        for ground in grounds:
+            at = epochs[epochs[column].astype(str) == ground]
+            ax.scatter(at["x_m"], at["y_m"], s=2, color=colours[ground], label=ground, zorder=2, linewidths=0)
+        ax.plot(epochs["x_m"].iloc[:1], epochs["y_m"].iloc[:1], "k*", ms=8, zorder=3)
+        ax.set_aspect("equal")
+        ax.set_xlim(-half_x, half_x)
+        ax.set_ylim(-half_y, half_y)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        right = (epochs["ground_under"].astype(str) == epochs["recognised"].astype(str)).mean()
+        ax.set_title(f"coloured by the {label}" + ("" if column == "ground_under" else
+                                                    f" (right in {100 * right:.0f}% of the epochs)"), fontsize=9)
+    axes[1].legend(fontsize=7, markerscale=4, loc="upper left", bbox_to_anchor=(1.01, 1))
+    fig.suptitle(title or "The robot's path over the arena, one dot per epoch (tiles shaded by ground; star: start)",
+                 fontsize=10)
+    fig.tight_layout()
+    _save(fig, path, dpi=110)
+
+
 __all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_random_valued",
-           "plot_trajectories"]
+           "plot_recognition_path", "plot_trajectories"]

@@ -16,17 +16,21 @@ owns its random state, seeded at construction, so a run is reproducible.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Sequence
 
 import numpy as np
 import orjson
 
+from puppy_data.runfile import file_sha256
 from puppy_data.schema import EventKind
 from puppy_models.baselines import QLearner, UcbLearner
 from puppy_models.dqn import DqnLearner
+from puppy_models.esmc.aware import GroundAwareEsmcLearner
 from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
 from puppy_models.features import epoch_feature_vector
 from puppy_models.params import parameter_suffix
+from puppy_models.recognition import GroundRecognizer
 from puppy_models.value import ValueFunction
 
 from collect.checkpoint import decode_rng_state, encode_rng_state
@@ -272,6 +276,56 @@ class EsmcAgent(LearnerAgent):
         return {ESMC_MODEL_ATTACHMENT: orjson.dumps(self.learner.model_.to_dict())}
 
 
+class EsmcAwareAgent(EsmcAgent):
+    """The eSMC agent with a model and value table per ground, acting with the one a ground recogniser
+    believes in (beyond the paper; :class:`puppy_models.esmc.aware.GroundAwareEsmcLearner`), for mixed
+    arenas. Option ``recognizer``: the file ``puppy analyze recognize`` wrote (``recognizer.json.gz``);
+    the run records its SHA-256, and its id the first 8 hex digits, so runs of other recognisers differ.
+    """
+
+    description = ("the eSMC agent with a model per ground, switched by a ground recogniser (option "
+                   "recognizer=FILE; beyond the paper)")
+    options: ClassVar[Mapping[str, Any]] = {**EsmcAgent.options, "recognizer": None}
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        super().check_options({k: v for k, v in options.items() if k != "recognizer"})
+        if not isinstance(options.get("recognizer"), str):
+            raise ValueError("the esmc-aware agent needs --option recognizer=FILE (a recognizer file that "
+                             "puppy analyze recognize wrote)")
+        GroundRecognizer.load(options["recognizer"])  # an EsmcError (a ValueError) names the file
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        return (super().run_id_suffix({k: v for k, v in options.items() if k != "recognizer"})
+                + f"-rec{file_sha256(Path(options['recognizer']))[:8]}")
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 calibration_epochs: int = DEFAULT_CALIBRATION_EPOCHS, max_history: int = 4,
+                 selection: str = DEFAULT_SELECTION, random_values: tuple[float, float] | None = None,
+                 recognizer: str | None = None):
+        value_function = value_function or ValueFunction()
+        self.recognizer_file = str(recognizer)
+        LearnerAgent.__init__(self, GroundAwareEsmcLearner(
+            gaits, GroundRecognizer.load(self.recognizer_file), seed=seed, max_history=max_history,
+            calibration_epochs=calibration_epochs, selection=selection,
+            value_range=value_function.bounds if random_values is None else random_values), value_function)
+
+    def next_gait(self, result: EpochResult) -> str:
+        gait = super().next_gait(result)
+        learner = self.learner
+        self._decision.update(belief=learner.belief_,
+                              posterior=dict(zip(learner.recognizer.grounds_, learner.filter_.posterior_.tolist())))
+        return gait
+
+    def parameters(self) -> dict[str, Any]:
+        return {**super().parameters(), "recognizer_sha256": file_sha256(Path(self.recognizer_file))}
+
+    def attachments(self) -> dict[str, bytes]:
+        """The model of each ground at the end (:data:`ESMC_MODELS_ATTACHMENT`: ground -> EsmcModel.to_dict)."""
+        return {ESMC_MODELS_ATTACHMENT: orjson.dumps({g: m.to_dict() for g, m in self.learner.models_.items()})}
+
+
 class _BaselineAgent(LearnerAgent):
     """A learning baseline: a learner of :mod:`puppy_models.baselines`, its hyper-parameters the agent's options."""
 
@@ -366,9 +420,11 @@ class DqnAgent(LearnerAgent):
 DQN_POLICY_ATTACHMENT = "dqn_policy.zip"
 #: Name of the eSMC agent's final model (EsmcModel.to_dict as JSON) in its run file.
 ESMC_MODEL_ATTACHMENT = "esmc_model.json"
+#: Name of the ground-aware eSMC agent's final models (ground -> EsmcModel.to_dict, JSON) in its run file.
+ESMC_MODELS_ATTACHMENT = "esmc_models.json"
 
 #: The agents the collector can run, by the name runs record and the command line takes: the paper's
-#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2), and three learning
-#: baselines beyond the paper.
+#: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2); beyond the paper, three
+#: learning baselines and the ground-aware eSMC agent for mixed arenas.
 AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent, "qlearning": QLearningAgent,
-                                      "ucb": UcbAgent, "dqn": DqnAgent}
+                                      "ucb": UcbAgent, "dqn": DqnAgent, "esmc-aware": EsmcAwareAgent}

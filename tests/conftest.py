@@ -15,6 +15,28 @@ def run_file(tmp_path):
     return write_run(make_run(4, tumble_every=2), tmp_path / "run.mcap")
 
 
+def recognizer_epochs(grounds=("foil", "rubber"), n_epochs: int = 12):
+    """Epochs with features of synthetic runs on ``grounds`` (one run each, another seed per ground)."""
+    import pandas as pd
+
+    from puppy_models.features import epoch_features
+
+    tables = []
+    for k, ground in enumerate(grounds):
+        run = make_run(n_epochs, run_id=f"{ground}-run", ground=ground, seed=k)
+        feats = epoch_features(run.samples())
+        tables.append(run.epochs().assign(ground=ground).merge(feats, on=["run_id", "epoch"]))
+    return pd.concat(tables, ignore_index=True)
+
+
+@pytest.fixture(scope="session")
+def recognizer_file(tmp_path_factory):
+    """A ground recognizer fitted on synthetic runs on foil and rubber, saved as a file."""
+    from puppy_models.recognition import GroundRecognizer
+
+    return GroundRecognizer().fit(recognizer_epochs()).save(tmp_path_factory.mktemp("rec") / "recognizer.json.gz")
+
+
 def stored_files(root: Path) -> dict:
     """Every file of a dataset but its lock and staging area (``.tmp/``), with its mtime and bytes:
     equal before and after means nothing stored was touched."""

@@ -71,14 +71,15 @@ def test_options_an_agent_does_not_take_are_refused_before_anything_is_simulated
 
 
 @pytest.mark.parametrize("name", sorted(AGENTS))
-def test_every_registered_agent_resumes_from_its_checkpoint_as_if_never_stopped(name):
+def test_every_registered_agent_resumes_from_its_checkpoint_as_if_never_stopped(name, recognizer_file):
     # the collector's --resume: a new agent restored from the checkpoint and the epochs so far
     # must go on choosing exactly as the one that ran on; what it records must be JSON
     if name == "dqn":
         pytest.importorskip("stable_baselines3", reason="the rl extra (scripts/setup test installs it)")
     epochs = logged_epochs(make_run(12, tumble_every=5))
     gaits = ["bound_forwards", "crawl", "pace", "walk"]
-    short = {"calibration_epochs": 4, "learning_starts": 4}  # learning starts within the 12 epochs
+    short = {"calibration_epochs": 4, "learning_starts": 4,  # learning starts within the 12 epochs
+             "recognizer": str(recognizer_file)}
     options = {k: v for k, v in short.items() if k in AGENTS[name].options}
     whole = AGENTS[name](gaits, seed=3, **options)
     choices, checkpoint = [whole.first_gait()], None
