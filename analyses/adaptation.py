@@ -130,19 +130,32 @@ def block_bootstrap_ci(values: np.ndarray, *, block: int, n_boot: int, rng: np.r
     whose blocks cannot wrap, draws the values near the ends less often
     and gives off-centre intervals on short series.
     """
+    means = block_bootstrap_means(values, block=block, n_boot=n_boot, rng=rng)
+    if means is None:
+        return float("nan"), float("nan")
+    return percentile_interval(means, level)
+
+
+def block_bootstrap_means(values: np.ndarray, *, block: int, n_boot: int,
+                          rng: np.random.Generator) -> np.ndarray | None:
+    """The ``n_boot`` resampled means of :func:`block_bootstrap_ci`'s circular block bootstrap (None when empty)."""
     x = np.asarray(values, dtype=np.float64)
     n = x.size
     if n == 0:
-        return float("nan"), float("nan")
+        return None
     block = max(1, min(block, n))
     n_blocks = -(-n // block)
     starts = rng.integers(0, n, size=(n_boot, n_blocks))
     lengths = np.full(n_blocks, block)
     lengths[-1] = n - block * (n_blocks - 1)
     cums = np.concatenate([[0.0], np.cumsum(np.concatenate([x, x[:block - 1]]))])
-    means = (cums[starts + lengths] - cums[starts]).sum(axis=1) / n
+    return (cums[starts + lengths] - cums[starts]).sum(axis=1) / n
+
+
+def percentile_interval(draws: np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """The central ``level`` interval of bootstrap draws (percentiles)."""
     tail = (1 - level) / 2 * 100
-    low, high = np.percentile(means, [tail, 100 - tail])
+    low, high = np.percentile(draws, [tail, 100 - tail])
     return float(low), float(high)
 
 
@@ -337,5 +350,5 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
 
 
 __all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
-           "block_bootstrap_ci", "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block",
+           "block_bootstrap_ci", "block_bootstrap_means", "percentile_interval", "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block",
            "window_summary"]

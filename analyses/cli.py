@@ -94,6 +94,22 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_recognize)
 
 
+    p = studies.add_parser("ground-aware", help="the ground-aware eSMC agent against the paper's on mixed arenas, "
+                                                "paired by seed: value over time, per ground, gaits (beyond the paper)")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for ground_aware.json and "
+                                                                          "ground_aware.png")
+    p.add_argument("--window", type=int, default=2500, metavar="N",
+                   help="epochs per window of the value over time (default 2500)")
+    p.add_argument("--last", type=int, default=5000, metavar="N", help="epochs of the last window (default 5000)")
+    p.add_argument("--span", type=int, default=5000, metavar="N", help="smoothing window of the curves (default 5000)")
+    p.add_argument("--block", type=int, default=100, metavar="N",
+                   help="bootstrap block for 5,000 epochs, scaled as the cube root (default 100)")
+    p.add_argument("--bootstrap", type=int, default=2000, metavar="B", help="bootstrap resamples (default 2000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the bootstrap (default 0)")
+    p.set_defaults(func=cmd_ground_aware)
+
+
 def _window_arguments(p) -> None:
     """The smoothing and window options the adaptation study and the agents' comparison share."""
     p.add_argument("--span", type=int, default=5000, metavar="N",
@@ -368,4 +384,40 @@ def cmd_recognize(args: argparse.Namespace) -> int:
               if crossings["caught"] else f"{crossings['n']} boundary crossings, none caught before the next")
     print(f"{args.out}: recognition.json, posteriors.parquet, crossings.csv, confusion.csv, recognizer.json.gz, "
           "path_<run>.png")
+    return 0
+
+
+def cmd_ground_aware(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+
+    from .figures import plot_ground_aware
+    from .ground_aware import ground_aware_study
+    from .report import write_json
+
+    for name in ("window", "last", "span", "block", "bootstrap"):
+        if getattr(args, name) < 1:
+            raise AnalysisError(None, f"--{name} must be at least 1, got {getattr(args, name)}")
+    if args.out.exists() and not args.out.is_dir():
+        raise AnalysisError(args.out, "is a file; --out names a folder")
+    summary, tables = ground_aware_study(Dataset(args.dataset), window=args.window, last=args.last, span=args.span,
+                                         block=args.block, n_boot=args.bootstrap, seed=args.seed)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_json(args.out / "ground_aware.json", summary)
+        plot_ground_aware(summary, tables, args.out / "ground_aware.png")
+    except OSError as err:
+        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    for arena, entry in summary["arenas"].items():
+        last = entry["last"]
+        for agent in ("blind", "aware"):
+            s = last[agent]
+            print(f"{arena:>12} {agent:>5}: last-window value {s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}] "
+                  f"over {len(entry['pairs'])} seed(s)")
+        for d in last["per_seed"]:
+            print(f"{arena:>12} seed {d['seed']}: aware - blind {d['difference']:+.3f} "
+                  f"[{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}]")
+        rec = entry["recognition"]["belief_right"]
+        if rec is not None:
+            print(f"{arena:>12}: the aware agent's belief was the ground under it in {100 * rec:.1f}% of its epochs")
+    print(f"{args.out}: ground_aware.json, ground_aware.png")
     return 0

@@ -367,5 +367,60 @@ def plot_recognition_path(epochs: pd.DataFrame, layout: dict, path: str | os.Pat
     _save(fig, path, dpi=110)
 
 
-__all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_random_valued",
-           "plot_recognition_path", "plot_trajectories"]
+def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str]) -> None:
+    """Per mixed arena (one row): value over time of the blind and the aware eSMC agent (window means over
+    the seeds with 95% intervals, each run's smoothed curve thin), last-window value per ground under the
+    robot, and the gaits each agent chose most there (:func:`analyses.ground_aware.ground_aware_study`)."""
+    arenas = list(summary["arenas"])
+    colours = {"blind": "#1f77b4", "aware": "#d62728"}
+    names = {"blind": "eSMC (one model)", "aware": "eSMC, a model per recognised ground"}
+    fig, axes = plt.subplots(len(arenas), 3, figsize=(16, 4.4 * len(arenas)), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.6, 1, 1.2]})
+    window = summary["parameters"]["window_epochs"]
+    for row, arena in zip(axes, arenas):
+        entry = summary["arenas"][arena]
+        ax = row[0]
+        for agent in ("blind", "aware"):
+            for t in tables[arena][agent]:
+                ax.plot(t["epoch"], t["value_smooth"], color=colours[agent], lw=0.6, alpha=0.5)
+            w = [x for x in entry["windows"][agent] if x["mean"] is not None]
+            centre = np.array([x["start_epoch"] + window / 2 for x in w])
+            mean = np.array([x["mean"] for x in w])
+            err = np.array([[x["mean"] - x["ci95"][0], x["ci95"][1] - x["mean"]] for x in w]).T
+            ax.errorbar(centre, mean, yerr=err, fmt="o-", ms=3, lw=1.2, capsize=2, color=colours[agent],
+                        label=f"{names[agent]} ({len(tables[arena][agent])} seeds)")
+        ax.set_xlabel("epoch")
+        ax.set_ylabel("value")
+        ax.set_title(f"{arena}: value, means of {window}-epoch windows over the seeds (95% intervals);\n"
+                     "thin: each run smoothed", fontsize=9)
+        ax.legend(fontsize=7)
+        ax = row[1]
+        grounds = list(entry["by_ground"])
+        x = np.arange(len(grounds))
+        for k, agent in enumerate(("blind", "aware")):
+            stats = [entry["by_ground"][g][agent] for g in grounds]
+            mean = np.array([np.nan if s["mean"] is None else s["mean"] for s in stats])
+            low = np.array([np.nan if s["ci95"][0] is None else s["ci95"][0] for s in stats])
+            high = np.array([np.nan if s["ci95"][1] is None else s["ci95"][1] for s in stats])
+            ax.bar(x + (k - 0.5) * 0.38, mean, 0.38, yerr=[mean - low, high - mean], capsize=2,
+                   color=colours[agent], label=names[agent])
+        ax.set_xticks(x, grounds, fontsize=8)
+        ax.set_ylabel("value")
+        ax.set_title(f"last {summary['parameters']['last_epochs']} epochs, by the ground under the robot",
+                     fontsize=9)
+        ax = row[2]
+        ax.axis("off")
+        lines = []
+        for g in grounds:
+            for agent in ("blind", "aware"):
+                s = entry["by_ground"][g][agent]
+                top = ", ".join(f"{n.replace('_', ' ')} {100 * f:.0f}%" for n, f in s["most_chosen_gaits"].items())
+                lines.append(f"{g:>10} {agent:>5} ({100 * s['share_of_epochs']:.0f}% of epochs): {top}")
+        ax.text(0, 1, "most chosen gaits, last window\n\n" + "\n".join(lines), va="top", family="monospace",
+                fontsize=6.5, transform=ax.transAxes)
+    fig.tight_layout()
+    _save(fig, path, dpi=110)
+
+
+__all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_ground_aware",
+           "plot_random_valued", "plot_recognition_path", "plot_trajectories"]

@@ -186,3 +186,38 @@ def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path)
                   tmp_path / "again")
     assert again.returncode == 0, again.stderr
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "posteriors.parquet"), posteriors)
+
+
+def test_the_ground_aware_study_pairs_the_agents_by_seed(tmp_path, recognizer_file):
+    from analyses.ground_aware import ground_aware_study
+    from puppy_data.dataset import Dataset
+    from puppy_models.value import EPOCH_VALUES
+
+    grounds = tmp_path / "stripes.toml"
+    grounds.write_text(STRIPS)
+    common = ("--arena", "stripes", "--grounds", grounds, "--epochs", "24", "--calibration-epochs", "6",
+              "--out", tmp_path / "ds", "--quiet", "--jobs", "2")
+    for seed in ("0", "1"):
+        for agent in (("--agent", "esmc"), ("--agent", "esmc-aware", "--option", f"recognizer={recognizer_file}")):
+            result = puppy("collect", "sim", *common, *agent, "--seed", seed)
+            assert result.returncode == 0, result.stderr
+    dataset = Dataset(tmp_path / "ds")
+    summary, tables = ground_aware_study(dataset, window=8, last=8, n_boot=200)
+    entry = summary["arenas"]["stripes"]
+    assert [p["seed"] for p in entry["pairs"]] == [0, 1]
+    for pair, diff in zip(entry["pairs"], entry["last"]["per_seed"]):
+        means = []
+        for agent in ("blind", "aware"):
+            e = dataset.epochs(run=pair[agent], derived=[EPOCH_VALUES]).sort_values("epoch")
+            means.append(e["value"].where(~e["discarded"]).iloc[-8:].mean())  # discarded epochs left out
+        assert diff["difference"] == pytest.approx(means[1] - means[0])
+        assert diff["ci95"][0] <= diff["difference"] <= diff["ci95"][1]
+    assert len(entry["windows"]["aware"]) == 3
+    shares = [entry["by_ground"][g]["aware"]["share_of_epochs"] for g in entry["by_ground"]]
+    assert sum(shares) == pytest.approx(1.0)
+    assert entry["recognition"]["belief_right"] is not None
+    out = tmp_path / "out"
+    result = puppy("analyze", "ground-aware", tmp_path / "ds", "--out", out, "--window", "8", "--last", "8",
+                   "--bootstrap", "200")
+    assert result.returncode == 0, result.stderr
+    assert "aware - blind" in result.stdout and (out / "ground_aware.png").stat().st_size > 10_000

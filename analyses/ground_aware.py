@@ -1,0 +1,175 @@
+"""The ground-aware eSMC agent against the ground-blind one on mixed arenas (beyond the paper).
+
+For each mixed arena, the runs of the paper's eSMC agent (``esmc``, the
+default reading) and of the ground-aware agent (``esmc-aware``, a model and
+value table per ground, switched by the recogniser) that share a collection
+seed and a length are paired: the same terrain, the same start, the same
+learner seed. Measured, in the adaptation study's terms
+(:mod:`analyses.adaptation`; discarded epochs left out):
+
+- **value over time**: the mean value of consecutive windows of
+  ``window_epochs``, averaged over the seeds, with a 95% interval from a
+  stratified circular block bootstrap (each seed's run resampled on its
+  own, the draws averaged: the interval of the seed average given these
+  seeds, not of a new seed), and each run's smoothed curve;
+- **the last window** (``last_epochs``): per agent its seed-averaged mean
+  with the same interval; per seed the difference aware - blind with its
+  interval (the two runs resampled independently); how many seeds favour
+  the aware agent;
+- **where the difference comes from**: over the last window, per ground
+  under the robot, each agent's mean value (interval as above), its share
+  of the epochs, and its most chosen gaits;
+- **recognition while acting**: how often the aware agent's belief (its
+  DECISION events) was the ground under it.
+"""
+
+from __future__ import annotations
+
+import zlib
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+from puppy_data.errors import DatasetError
+from puppy_data.schema import EventKind
+from puppy_models.esmc.learner import DEFAULT_SELECTION
+from puppy_models.value import EPOCH_VALUES
+
+from .adaptation import PAPER_SPAN, agent_choices, block_bootstrap_means, loess, percentile_interval, run_arm, \
+    scaled_block
+from .recognition import is_mixed
+
+BLIND_ARM = f"esmc:{DEFAULT_SELECTION}"
+AWARE_ARM = "esmc-aware"
+
+
+def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
+    """Per mixed arena, the (seed, blind run, aware run) pairs of equal length, by seed."""
+    found: dict[tuple[str, int, int], dict[str, str]] = {}
+    runs = dataset.runs()
+    for r in runs.itertuples():
+        meta = dataset.run_meta(r.run_id)
+        if not is_mixed(meta) or meta.seed is None:
+            continue
+        arm = run_arm(meta.parameters)
+        if arm in (BLIND_ARM, AWARE_ARM):
+            found.setdefault((r.ground, meta.seed, int(r.n_epochs)), {}).setdefault(arm, r.run_id)
+    pairs: dict[str, list[dict[str, Any]]] = {}
+    for (arena, seed, n), arms in sorted(found.items()):
+        if len(arms) == 2:
+            pairs.setdefault(arena, []).append({"seed": seed, "n_epochs": n, "blind": arms[BLIND_ARM],
+                                                "aware": arms[AWARE_ARM]})
+    return pairs
+
+
+def _run_table(dataset: Dataset, run_id: str) -> pd.DataFrame:
+    """One run's epochs: value (NaN when discarded), the chosen gait, the ground under the robot, the belief."""
+    epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).sort_values("epoch").reset_index(drop=True)
+    events = dataset.read_run(run_id).events
+    belief = {e.epoch: e.info.get("belief") for e in events if e.kind is EventKind.DECISION}
+    return pd.DataFrame({
+        "epoch": epochs["epoch"].to_numpy(),
+        "value": np.where(epochs["discarded"].to_numpy(bool), np.nan, epochs["value"].to_numpy(np.float64)),
+        "chosen": agent_choices(dataset, run_id, epochs, events).to_numpy(),
+        "ground_under": epochs["ground_under"].astype(str).to_numpy(),
+        "belief": [belief.get(int(k)) for k in epochs["epoch"]],
+    })
+
+
+def _seed_average(parts: list[np.ndarray], *, block: int, n_boot: int, rng: np.random.Generator) -> dict[str, Any]:
+    """Mean over seeds of each part's mean (NaN dropped) and the stratified block-bootstrap 95% interval."""
+    parts = [p[np.isfinite(p)] for p in parts]
+    parts = [p for p in parts if p.size]
+    if not parts:
+        return {"mean": None, "ci95": [None, None], "n_epochs": 0}
+    draws = np.mean([block_bootstrap_means(p, block=scaled_block(block, p.size), n_boot=n_boot, rng=rng)
+                     for p in parts], axis=0)
+    low, high = percentile_interval(draws)
+    return {"mean": float(np.mean([p.mean() for p in parts])), "ci95": [low, high],
+            "n_epochs": int(sum(p.size for p in parts))}
+
+
+def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPER_SPAN, span: int = PAPER_SPAN,
+                       block: int = 100, n_boot: int = 2000, seed: int = 0) -> tuple[dict[str, Any], dict]:
+    """The study over every mixed arena with paired blind and aware runs (see the module docstring).
+
+    Returns
+    -------
+    summary : dict
+        Per arena: ``pairs``, ``windows`` (per agent, per window of
+        ``window`` epochs: start epoch, seed-averaged mean, ci95),
+        ``last`` (per agent; per seed the difference), ``by_ground``,
+        ``recognition`` (the aware agent's belief against the ground).
+    tables : dict
+        Per arena, per agent, the runs' epoch tables (value, chosen,
+        ground_under, belief) with ``value_smooth`` (loess over ``span``).
+
+    Raises
+    ------
+    DatasetError
+        If no arena has a blind and an aware run of the same seed and length.
+    """
+    pairs = _paired_runs(dataset)
+    if not pairs:
+        raise DatasetError(dataset.path, "no mixed-arena runs of the esmc and the esmc-aware agents with the same "
+                                         "seed and length: collect both with puppy collect sim --arena NAME")
+    summary: dict[str, Any] = {"parameters": {"window_epochs": window, "last_epochs": last, "span_epochs": span,
+                                              "block_epochs": block, "n_bootstrap": n_boot, "seed": seed},
+                               "arenas": {}}
+    tables: dict[str, dict[str, list[pd.DataFrame]]] = {}
+    for arena, matched in pairs.items():
+        rng = np.random.default_rng([seed, zlib.crc32(arena.encode())])
+        runs = {agent: [_run_table(dataset, p[agent]) for p in matched] for agent in ("blind", "aware")}
+        for tabs in runs.values():
+            for t in tabs:
+                t["value_smooth"] = loess(t["value"].to_numpy(), min(span, len(t)))
+        tables[arena] = runs
+        n = min(p["n_epochs"] for p in matched)
+        w_last = min(last, n // 2)
+        entry: dict[str, Any] = {"pairs": matched, "n_epochs": n, "windows": {}, "last": {}, "by_ground": {}}
+        for agent, tabs in runs.items():
+            entry["windows"][agent] = [
+                {"start_epoch": start, **_seed_average([t["value"].to_numpy()[start:start + window] for t in tabs],
+                                                       block=block, n_boot=n_boot, rng=rng)}
+                for start in range(0, n - window + 1, window)]
+            entry["last"][agent] = _seed_average([t["value"].to_numpy()[n - w_last:] for t in tabs], block=block,
+                                                 n_boot=n_boot, rng=rng)
+        per_seed = []
+        for p, blind, aware in zip(matched, runs["blind"], runs["aware"]):
+            b, a = (t["value"].to_numpy()[n - w_last:] for t in (blind, aware))
+            b, a = b[np.isfinite(b)], a[np.isfinite(a)]
+            draws = (block_bootstrap_means(a, block=scaled_block(block, a.size), n_boot=n_boot, rng=rng)
+                     - block_bootstrap_means(b, block=scaled_block(block, b.size), n_boot=n_boot, rng=rng))
+            low, high = percentile_interval(draws)
+            per_seed.append({"seed": p["seed"], "difference": float(a.mean() - b.mean()), "ci95": [low, high]})
+        entry["last"]["per_seed"] = per_seed
+        entry["last"]["seeds_favouring_aware"] = sum(d["ci95"][0] > 0 for d in per_seed)
+        entry["last"]["seeds_favouring_blind"] = sum(d["ci95"][1] < 0 for d in per_seed)
+        grounds = sorted({g for tabs in runs.values() for t in tabs for g in t["ground_under"].unique()})
+        for ground in grounds:
+            row: dict[str, Any] = {}
+            for agent, tabs in runs.items():
+                parts = [t.iloc[n - w_last:] for t in tabs]
+                here = [p[p["ground_under"] == ground] for p in parts]
+                row[agent] = _seed_average([h["value"].to_numpy() for h in here], block=block, n_boot=n_boot, rng=rng)
+                row[agent]["share_of_epochs"] = float(sum(len(h) for h in here) / sum(len(p) for p in parts))
+                chosen = pd.concat([h.loc[h["value"].notna(), "chosen"] for h in here])
+                freq = chosen.value_counts(normalize=True)
+                row[agent]["most_chosen_gaits"] = {g: round(float(f), 3) for g, f in freq.iloc[:3].items()}
+            if row["blind"]["mean"] is not None and row["aware"]["mean"] is not None:
+                row["difference"] = row["aware"]["mean"] - row["blind"]["mean"]
+            entry["by_ground"][ground] = row
+        aware = pd.concat(runs["aware"], ignore_index=True)
+        judged = aware[aware["belief"].notna()]
+        tail = pd.concat([t.iloc[n - w_last:] for t in runs["aware"]], ignore_index=True)
+        tail = tail[tail["belief"].notna()]
+        entry["recognition"] = {
+            "belief_right": float((judged["belief"] == judged["ground_under"]).mean()) if len(judged) else None,
+            "belief_right_last": float((tail["belief"] == tail["ground_under"]).mean()) if len(tail) else None}
+        summary["arenas"][arena] = entry
+    return summary, tables
+
+
+__all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study"]
