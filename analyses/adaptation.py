@@ -275,10 +275,14 @@ def arm_order(arm: str) -> tuple:
     return (arm.partition(":")[0] != ESMC_AGENT, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 
-def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
-    """Per ground, per arm (:func:`run_arm`), the longest run whose gaits an agent chose and recorded
-    (``parameters["agent"]``, one of ``agents`` if given: not an imported log; ties: the first run id)."""
+def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
+                 grounds: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
+    """Per ground (of ``grounds`` if given), per arm (:func:`run_arm`), the longest run whose gaits an agent
+    chose and recorded (``parameters["agent"]``, one of ``agents`` if given: not an imported log; ties: the
+    first run id)."""
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
+    if grounds is not None:
+        runs = runs[runs["ground"].isin(list(grounds))]
     wanted = None if agents is None else set(agents)
     chosen: dict[str, dict[str, str]] = {}
     for r in runs.itertuples():
@@ -297,11 +301,13 @@ def learning_arms(summary: dict[str, Any]) -> list[str]:
 
 def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
                      n_boot: int = 2000, seed: int = 0, baseline: str = "random",
-                     agents: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+                     agents: Iterable[str] | None = None,
+                     grounds: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
     """The study over every ground that has a run of a learning agent (one that records a learner).
 
     ``baseline`` is the arm the learning arms are compared with: the paper's
-    random gait selection. ``agents``: only the runs of these agents (default all).
+    random gait selection. ``agents``: only the runs of these agents (default all); ``grounds``: only
+    the runs on these grounds (default all, mixed arenas too).
 
     Returns
     -------
@@ -319,7 +325,7 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     DatasetError
         If the dataset holds no run of a learning agent (such as the eSMC agent).
     """
-    runs = _runs_by_arm(dataset, agents)
+    runs = _runs_by_arm(dataset, agents, grounds)
     learning = {g: [arm for arm, rid in by.items() if "learner" in dataset.run_meta(rid).parameters]
                 for g, by in runs.items()}
     grounds = [g for g in runs if learning[g]]

@@ -386,7 +386,8 @@ def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str])
             w = [x for x in entry["windows"][agent] if x["mean"] is not None]
             centre = np.array([x["start_epoch"] + window / 2 for x in w])
             mean = np.array([x["mean"] for x in w])
-            err = np.array([[x["mean"] - x["ci95"][0], x["ci95"][1] - x["mean"]] for x in w]).T
+            # clipped at 0: a window of one bootstrap block resamples to its mean, give or take rounding
+            err = np.clip(np.array([[x["mean"] - x["ci95"][0], x["ci95"][1] - x["mean"]] for x in w]).T, 0, None)
             ax.errorbar(centre, mean, yerr=err, fmt="o-", ms=3, lw=1.2, capsize=2, color=colours[agent],
                         label=f"{names[agent]} ({len(tables[arena][agent])} seeds)")
         ax.set_xlabel("epoch")
@@ -402,7 +403,7 @@ def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str])
             mean = np.array([np.nan if s["mean"] is None else s["mean"] for s in stats])
             low = np.array([np.nan if s["ci95"][0] is None else s["ci95"][0] for s in stats])
             high = np.array([np.nan if s["ci95"][1] is None else s["ci95"][1] for s in stats])
-            ax.bar(x + (k - 0.5) * 0.38, mean, 0.38, yerr=[mean - low, high - mean], capsize=2,
+            ax.bar(x + (k - 0.5) * 0.38, mean, 0.38, yerr=np.clip([mean - low, high - mean], 0, None), capsize=2,
                    color=colours[agent], label=names[agent])
         ax.set_xticks(x, grounds, fontsize=8)
         ax.set_ylabel("value")

@@ -43,9 +43,13 @@ from .figures import (
     plot_feature_distributions,
     plot_fig2,
     plot_fig3,
+    plot_ground_aware,
     plot_random_valued,
+    plot_recognition_path,
     plot_trajectories,
 )
+from .ground_aware import ground_aware_study
+from .recognition import is_mixed, recognize
 from .paper_results import load_paper_preferences, load_paper_results
 from .report import image_tag, table_html, write_csv, write_json, write_report
 from .sensor_stats import sensor_statistics
@@ -59,6 +63,10 @@ BASELINE_AGENTS = ("qlearning", "ucb")
 
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
               "span_epochs", "window_epochs")
+#: The mixed-arena keys of a scale (beyond the paper), optional: 0, or a scale without them, skips that part.
+ARENA_KEYS = ("arena_random_epochs", "arena_esmc_epochs", "arena_seeds")
+#: The mixed arena of the reproduction: the one whose tiles the robot crosses most often (5-m tiles).
+ARENA = "checkerboard"
 PACKAGES = ("puppy-smc", "numpy", "pandas", "pyarrow", "scikit-learn", "mujoco", "mcap", "matplotlib", "h5py",
             "rosbags")
 
@@ -78,7 +86,7 @@ def load_scales(path: str | os.PathLike[str] | None = None) -> dict[str, dict[st
         raise ReproduceError(where, f"cannot read the scales: {err}") from None
     for name, scale in scales.items():
         missing = [k for k in SCALE_KEYS if k not in scale]
-        bad = [k for k in SCALE_KEYS if k in scale and (not isinstance(scale[k], int) or scale[k] < 0)]
+        bad = [k for k in SCALE_KEYS + ARENA_KEYS if k in scale and (not isinstance(scale[k], int) or scale[k] < 0)]
         if missing or bad:
             raise ReproduceError(where, f"scale {name!r}: missing {missing} or not non-negative integers {bad}")
     return scales
@@ -131,12 +139,12 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     started = time.perf_counter()
     quiet = [] if progress else ["--quiet"]
 
-    say(f"[1/4] collecting {s['random_epochs']} random-gait epochs per ground")
+    say(f"[1/5] collecting {s['random_epochs']} random-gait epochs per ground")
     t = time.perf_counter()
     for seed in range(s["seed"], s["seed"] + seeds):
         _puppy("collect", "sim", "--ground", "all", "--agent", RANDOM_AGENT, "--epochs", s["random_epochs"],
                "--seed", seed, "--jobs", s["jobs"], "--out", data, *quiet, progress=progress)
-    say(f"[2/4] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground, for each reading of the action "
+    say(f"[2/5] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground, for each reading of the action "
         f"selection ({', '.join(SELECTIONS)})")
     for selection in SELECTIONS:
         _puppy("collect", "sim", "--ground", "all", "--agent", ESMC_AGENT, "--selection", selection, "--epochs",
@@ -151,12 +159,14 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
 
     dataset = Dataset(data)
     runs = dataset.runs()
+    runs = runs[[not is_mixed(dataset.run_meta(r)) for r in runs["run_id"]]]  # the arenas come in step 5
+    grounds = sorted(runs["ground"].unique())
     collections = runs.loc[(runs["agent"] == RANDOM_AGENT) & (runs["n_epochs"] == s["random_epochs"])
                            & runs["seed"].between(s["seed"], s["seed"] + seeds - 1)]
     random_ids = list(collections.loc[collections["seed"] == s["seed"], "run_id"])
     random_feats = dataset.epochs(run=random_ids, derived=[EPOCH_FEATURES])
 
-    say("[3/4] classification study (random-gait runs)")
+    say("[3/5] classification study (random-gait runs)")
     t = time.perf_counter()
     results = classification_study(random_feats, "both", n_splits=s["folds"], seed=s["seed"],
                                    block_epochs=s["block_epochs"], progress=progress)
@@ -182,15 +192,15 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
         spread_html = _spread_html(spread, seeds)
     timings["classification study"] = time.perf_counter() - t
 
-    say("[4/4] adaptation study, figures and report")
+    say("[4/5] adaptation study, figures and report")
     t = time.perf_counter()
     summary, curves = adaptation_study(dataset, span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"],
-                                       baseline=RANDOM_AGENT, agents=(RANDOM_AGENT, ESMC_AGENT))
+                                       baseline=RANDOM_AGENT, agents=(RANDOM_AGENT, ESMC_AGENT), grounds=grounds)
     write_json(out / "adaptation.json", summary)
     plot_fig3(summary, curves, figures / "fig3.png")
     plot_random_valued(summary, curves, figures / "random_valued.png")
     comparison, all_curves = compare_agents(dataset, span=s["span_epochs"], window=s["window_epochs"],
-                                            seed=s["seed"], baseline=RANDOM_AGENT)
+                                            seed=s["seed"], baseline=RANDOM_AGENT, grounds=grounds)
     write_json(out / "compare_agents.json", comparison)
     plot_agents(comparison, all_curves, figures / "compare_agents.png")
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
@@ -205,9 +215,16 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     _puppy("render", data, "--run", styrofoam[0], "--start", "20", "--out", still, progress=False)
     timings["adaptation study and figures"] = time.perf_counter() - t
 
+    arena_html = ""
+    if s.get("arena_random_epochs", 0) and s.get("arena_esmc_epochs", 0):
+        t = time.perf_counter()
+        arena_html = _mixed_arena(s, data, out, figures, random_feats, quiet, progress, say)
+        timings["mixed arena"] = time.perf_counter() - t
+        dataset.reload()  # the dataset's tables below list the arena's runs too
+
     sections = [
         ("What was run", _summary_html(s, scale_name, runs, results, summary)),
-        ("Dataset", table_html(runs[["run_id", "ground", "n_epochs", "duration_s"]], floatfmt="{:.0f}")
+        ("Dataset", table_html(dataset.runs()[["run_id", "ground", "n_epochs", "duration_s"]], floatfmt="{:.0f}")
          + _flags_html(dataset) + _run_versions_html(dataset)),
         ("Fig. 2: ground classification with action context", image_tag(figures / "fig2.png", "Fig. 2")
          + table_html(_classification_table(results))),
@@ -235,6 +252,8 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          + image_tag(figures / "compare_agents.png", "every agent") + table_html(_comparison_table(comparison))),
         ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
          + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),
+        *([(f"Beyond the paper: recognising the ground while walking a mixed arena ({ARENA})", arena_html)]
+          if arena_html else []),
     ]
     timings["total"] = time.perf_counter() - started
     parameters = {"scale": scale_name, **s, "seeds": seeds, "dataset": str(data)}
@@ -244,6 +263,78 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     say(f"{report}: written in {timings['total']:.0f} s")
     return report
 
+
+
+def _mixed_arena(s: dict, data: Path, out: Path, figures: Path, random_feats: pd.DataFrame, quiet: list[str],
+                 progress: bool, say: Callable[[str], None]) -> str:
+    """Step 5: random runs on the mixed arena, recognised by models of the random one-ground runs; the
+    ground-aware eSMC agent against the paper's on it, paired by seed. Returns the report's section."""
+    from puppy_models.recognition import GroundRecognizer
+
+    seeds = range(s["seed"], s["seed"] + max(s["arena_seeds"], 1))
+    say(f"[5/5] beyond the paper, on the mixed arena {ARENA}: {s['arena_random_epochs']} random-gait epochs per seed "
+        f"recognised, then the ground-aware and the paper's eSMC agent, {s['arena_esmc_epochs']} epochs each, "
+        f"seeds {seeds[0]}-{seeds[-1]}")
+    recognizer = GroundRecognizer().fit(random_feats)
+    recognizer_file = recognizer.save(out / "recognizer.json.gz")
+    common = ("--arena", ARENA, "--jobs", s["jobs"], "--out", data, *quiet)
+    for seed in seeds:
+        _puppy("collect", "sim", *common, "--agent", RANDOM_AGENT, "--epochs", s["arena_random_epochs"], "--seed",
+               seed, progress=progress)
+        for agent in ((ESMC_AGENT,), ("esmc-aware", "--option", f"recognizer={recognizer_file.resolve()}")):
+            _puppy("collect", "sim", *common, "--agent", *agent, "--epochs", s["arena_esmc_epochs"],
+                   "--calibration-epochs", s["calibration_epochs"], "--seed", seed, progress=progress)
+    dataset = Dataset(data)
+    mixed_random = [r for r in dataset.run_ids if is_mixed(dataset.run_meta(r)) and dataset.run_meta(r).ground == ARENA
+                    and dataset.run_meta(r).agent == RANDOM_AGENT and dataset.run_meta(r).seed in seeds
+                    and dataset.run_meta(r).parameters.get("n_epochs") == s["arena_random_epochs"]]
+    result = recognize(dataset, recognizer, runs=sorted(mixed_random))
+    rec = result["summary"]
+    write_json(out / "recognition.json", rec)
+    first = sorted(mixed_random)[0]
+    plot_recognition_path(result["epochs"][result["epochs"]["run_id"] == first],
+                          dataset.run_meta(first).parameters["ground"], figures / "recognition_path.png",
+                          title=f"{first}: the robot's path, one dot per epoch (tiles shaded by ground; star: start)")
+    study, tables = ground_aware_study(dataset, window=max(s["window_epochs"] // 2, 1), last=s["window_epochs"],
+                                       span=s["span_epochs"], seed=s["seed"])
+    write_json(out / "ground_aware.json", study)
+    plot_ground_aware(study, tables, figures / "ground_aware.png")
+    crossings = rec["crossings"]
+    latency = ("none caught" if not crossings["caught"] else
+               f"{crossings['caught']} caught before the robot moved on, median latency "
+               f"{crossings['median_latency_epochs']:g} epochs (mean {crossings['mean_latency_epochs']:.1f}; 90% "
+               f"within {crossings['latency_quantiles_epochs']['0.9']:g})")
+    confusion = pd.DataFrame(rec["confusion"]).T.rename_axis("true (rows), recognised (columns)").reset_index()
+    entry = study["arenas"].get(ARENA)
+    html = (f"<p>The floor of the arena is a checkerboard of 5-m tiles of the four grounds. A recogniser "
+            f"(docs/recognition.md) holds a posterior over the grounds after every epoch: one eSMC model per ground, "
+            f"learned from the random-gait runs above, and a hidden Markov model with a switch rate of "
+            f"{recognizer.switch_rate:g} per epoch. Over {len(mixed_random)} random-gait run(s) of "
+            f"{s['arena_random_epochs']} epochs on the arena, the most probable ground was the one under the robot "
+            f"in <b>{100 * rec['accuracy']:.1f}%</b> of the {rec['n_usable']} usable epochs (chance, the most "
+            f"frequent ground: {100 * rec['chance']:.1f}%; epochs that did not cross an edge: "
+            f"{100 * rec['accuracy_within_tiles']:.1f}%). The robot crossed {crossings['n']} edges between grounds, "
+            f"{latency}.</p>" + table_html(confusion)
+            + image_tag(figures / "recognition_path.png", "the path by true and recognised ground"))
+    if entry is not None:
+        last = entry["last"]
+        rows = [{"agent": "eSMC (the paper's)" if a == "blind" else "eSMC, a model per recognised ground",
+                 "last-window value": last[a]["mean"], "95% CI": "[{:.3f}, {:.3f}]".format(*last[a]["ci95"])}
+                for a in ("blind", "aware")]
+        seeds_table = pd.DataFrame([{"seed": d["seed"], "aware - blind": d["difference"],
+                                     "95% CI": "[{:+.3f}, {:+.3f}]".format(*d["ci95"])} for d in last["per_seed"]])
+        by_ground = pd.DataFrame([{"ground under the robot": g, "blind": r["blind"]["mean"], "aware": r["aware"]["mean"],
+                                   "aware - blind": r.get("difference"),
+                                   "share of epochs (aware)": r["aware"]["share_of_epochs"]}
+                                  for g, r in entry["by_ground"].items()])
+        html += (f"<p>The ground-aware eSMC agent keeps one model and value table per ground and acts with the one "
+                 f"the recogniser believes; the paper's agent keeps one. Both on the arena, {entry['n_epochs']} "
+                 f"epochs, paired by seed (same terrain, start and learner seed). The aware agent's belief was the "
+                 f"ground under it in {100 * entry['recognition']['belief_right']:.1f}% of its epochs. Last "
+                 f"{study['parameters']['last_epochs']} epochs:</p>" + table_html(pd.DataFrame(rows), floatfmt="{:.3f}")
+                 + table_html(seeds_table, floatfmt="{:+.3f}") + "<p>By the ground under the robot:</p>"
+                 + table_html(by_ground, floatfmt="{:.3f}") + image_tag(figures / "ground_aware.png", "ground-aware"))
+    return html
 
 
 def _spread_html(spread: pd.DataFrame, seeds: int) -> str:

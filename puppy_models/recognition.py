@@ -55,9 +55,9 @@ from .esmc.smoothed import DEFAULT_ALPHA, SmoothedEsmc
 from .features import FEATURE_NAMES, usable_epochs
 
 #: Probability per epoch that the ground changes, the persistence prior's
-#: default: one change in 100 epochs (200 s). The choice is ours: a robot
-#: walking straight at about 0.1 m/s crosses a 5-m tile in about 25 epochs, a
-#: random walker takes several times longer (measured in docs/recognition.md).
+#: default: one change in 100 epochs (200 s). The choice is ours, made before
+#: measuring: the random-gait robot crossed an edge every 44 epochs on the
+#: checkerboard's 5-m tiles and every 185 on the quadrants (docs/recognition.md).
 DEFAULT_SWITCH_RATE = 0.01
 
 FORMAT_NAME = "puppy-ground-recognizer"

@@ -205,7 +205,7 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
                   "--out", tmp_path / "ds2")
     assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1
     assert "--agent esmc" in wrong.stderr
-    for flags, message in ((("--selection", "per-action"), "--selection applies to --agent esmc only"),
+    for flags, message in ((("--selection", "per-action"), "--selection applies to --agent esmc or esmc-aware only"),
                            (("--agent", "esmc", "--random-values=0,-1"), "expected LOW,HIGH"),
                            (("--agent", "esmc", "--random-values=a"), "expected LOW,HIGH"),
                            (("--agent", "ucb", "--option", "c"), "--option 'c': write NAME=VALUE"),

@@ -23,6 +23,9 @@ folds = 3
 block_epochs = 10
 span_epochs = 21
 window_epochs = 20
+arena_random_epochs = 40
+arena_esmc_epochs = 50
+arena_seeds = 1
 """
 
 
@@ -44,22 +47,26 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
                     "Diagnostics (not in the paper): the gait classes", "bound_left+bound_right",
                     "sensor statistics beside the lab&#x27;s Webots simulations", "webots_std",
                     "Gait (sequence) conditions against chance", "null best 95% (%)", "per-context", "per-action",
-                    "Every agent against the others", "qlearning", "ucb"):
+                    "Every agent against the others", "qlearning", "ucb",
+                    "Beyond the paper: recognising the ground while walking a mixed arena (checkerboard)",
+                    "true (rows), recognised (columns)", "a model per recognised ground"):
         assert heading in page
     sources = re.findall(r'<img src="([^"]*)"', page)
-    assert len(sources) == 8 and all(s.startswith("data:image/png;base64,") for s in sources)
+    assert len(sources) == 10 and all(s.startswith("data:image/png;base64,") for s in sources)
     assert "81.6" in page and "43.1" in page  # the paper's simulator accuracies beside ours
     assert "mujoco" in page and "calibration_epochs" in page
-    # the versions the runs were simulated with, as the runs record them: one set for all 20 runs
+    # the versions the runs were simulated with, as the runs record them: one set for all 23 runs
     recorded = page[page.index("The runs were simulated with"):]
     row = re.search(r"<tbody>\s*<tr>(.*?)</tr>\s*</tbody>", recorded, re.S).group(1)
     assert re.findall(r"<td>([^<]*)</td>", row) == [mujoco.__version__, numpy.__version__, puppy_version,
-                                                    platform.python_version(), "20"]
+                                                    platform.python_version(), "23"]
     assert "report.html" in result.stdout
-    for name in ("classification.csv", "adaptation.json", "compare_agents.json"):
+    for name in ("classification.csv", "adaptation.json", "compare_agents.json", "recognition.json",
+                 "ground_aware.json", "recognizer.json.gz"):
         assert (root / "out" / name).stat().st_size > 0
-    # both readings of the eSMC agent beside random, on every ground
+    # both readings of the eSMC agent beside random, on every ground (the mixed arena has its own section)
     summary = json.loads((root / "out" / "adaptation.json").read_text())
+    assert set(summary["grounds"]) == {"foil", "styrofoam", "cardboard", "rubber"}
     for entry in summary["grounds"].values():
         assert list(entry["runs"]) == ["esmc:per-context", "esmc:per-action", "random"]
         assert set(entry["above_random"]) == {"esmc:per-context", "esmc:per-action"}
@@ -75,7 +82,9 @@ def test_a_second_run_reuses_the_collected_datasets(reproduced):
     root, scales, _ = reproduced
     dataset = Dataset(root / "out" / "dataset")
     before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
-    assert len(before) == 20  # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb)
+    # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb), and on the mixed arena
+    # random, eSMC and the ground-aware eSMC agent
+    assert len(before) == 23
     again = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", root / "out", "--quiet")
     assert again.returncode == 0, again.stderr
     dataset.reload()
@@ -93,7 +102,8 @@ def test_more_seeds_add_collections_and_their_spread_and_leave_fig2_alone(reprod
     result = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", out, "--quiet", "--seeds", "2")
     assert result.returncode == 0, result.stderr
     runs = Dataset(out / "dataset").runs()
-    assert sorted(runs.loc[runs["agent"] == "random", "seed"]) == [0] * 4 + [1] * 4
+    assert sorted(runs.loc[(runs["agent"] == "random") & (runs["ground"] != "checkerboard"), "seed"]) == \
+        [0] * 4 + [1] * 4
     per_collection = pd.read_csv(out / "classification_seeds.csv")
     assert sorted(per_collection["collection_seed"].unique()) == [0, 1]
     first = per_collection[per_collection["collection_seed"] == 0].set_index("condition")["accuracy_mean"]
