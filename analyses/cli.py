@@ -213,10 +213,14 @@ def study_runs(dataset, agent: str | None, run_ids: str | None):
 
     ``run_ids`` (comma-separated) if given, narrowed to ``agent`` if that is
     given too; else the runs of ``agent``, by default ``random``; ``all``
-    takes every run. Prints which runs on stdout, and a note on stderr when
-    they mix agents.
+    takes every run. Runs on a mixed arena are left out: their ``ground`` names
+    the arena, not a ground to classify. Prints which runs on stdout, and a
+    note on stderr when they mix agents.
     """
+    from .recognition import is_mixed
+
     known = dataset.runs()
+    known = known[[not is_mixed(dataset.run_meta(r)) for r in known["run_id"]]]
     if run_ids is None:
         agent = agent or "random"
         chosen = known
@@ -339,7 +343,7 @@ def cmd_recognize(args: argparse.Namespace) -> int:
     from puppy_models.recognition import DEFAULT_SWITCH_RATE, GroundRecognizer
 
     from .figures import plot_recognition_path
-    from .recognition import RecognitionError, recognize, train_recognizer
+    from .recognition import RecognitionError, is_mixed, recognize, train_recognizer
     from .report import write_json
 
     if args.out.exists() and not args.out.is_dir():
@@ -369,6 +373,8 @@ def cmd_recognize(args: argparse.Namespace) -> int:
         result["crossings"].to_csv(args.out / "crossings.csv", index=False)
         result["confusion"].to_csv(args.out / "confusion.csv")
         for run_id, epochs in result["epochs"].groupby("run_id", sort=True):
+            if not is_mixed(dataset.run_meta(run_id)):
+                continue  # one ground: no arena to draw
             plot_recognition_path(epochs, dataset.run_meta(run_id).parameters["ground"],
                                   args.out / f"path_{run_id}.png", title=f"{run_id}: the robot's path, one dot per "
                                                                        "epoch (tiles shaded by ground; star: start)")

@@ -17,8 +17,9 @@ learner seed. Measured, in the adaptation study's terms
   interval (the two runs resampled independently); how many seeds favour
   the aware agent;
 - **where the difference comes from**: over the last window, per ground
-  under the robot, each agent's mean value (interval as above), its share
-  of the epochs, and its most chosen gaits;
+  under the robot (the patches of one ground pooled), each agent's mean
+  value (interval as above), its share of the epochs, and its most chosen
+  gaits;
 - **recognition while acting**: how often the aware agent's belief (its
   DECISION events) was the ground under it.
 """
@@ -46,22 +47,36 @@ AWARE_ARM = "esmc-aware"
 
 
 def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
-    """Per mixed arena, the (seed, blind run, aware run) pairs of equal length, by seed."""
-    found: dict[tuple[str, int, int], dict[str, str]] = {}
-    runs = dataset.runs()
-    for r in runs.itertuples():
+    """The (seed, blind run, aware run) pairs by comparison: runs of one arena, length, calibration and
+    reading of the action selection, and, for the aware agent, one recogniser (its file's SHA-256).
+
+    A comparison is named by its arena; where one arena has several, the name adds what tells them apart.
+    """
+    found: dict[tuple, dict[int, dict[str, str]]] = {}
+    for r in dataset.runs().sort_values("run_id").itertuples():
         meta = dataset.run_meta(r.run_id)
-        if not is_mixed(meta) or meta.seed is None:
-            continue
         arm = run_arm(meta.parameters)
-        if arm in (BLIND_ARM, AWARE_ARM):
-            found.setdefault((r.ground, meta.seed, int(r.n_epochs)), {}).setdefault(arm, r.run_id)
-    pairs: dict[str, list[dict[str, Any]]] = {}
-    for (arena, seed, n), arms in sorted(found.items()):
-        if len(arms) == 2:
-            pairs.setdefault(arena, []).append({"seed": seed, "n_epochs": n, "blind": arms[BLIND_ARM],
-                                                "aware": arms[AWARE_ARM]})
-    return pairs
+        if not is_mixed(meta) or meta.seed is None or arm not in (BLIND_ARM, AWARE_ARM):
+            continue
+        learner = meta.parameters.get("learner", {})
+        if learner.get("selection", DEFAULT_SELECTION) != DEFAULT_SELECTION:
+            continue
+        base = (r.ground, int(r.n_epochs), learner.get("calibration_epochs"))
+        sha = meta.parameters.get("recognizer_sha256") if arm == AWARE_ARM else None
+        found.setdefault(base, {}).setdefault(meta.seed, {}).setdefault(arm, []).append((sha, r.run_id))
+    comparisons: dict[tuple, list[dict[str, Any]]] = {}
+    for base, by_seed in found.items():
+        for seed, arms in sorted(by_seed.items()):
+            if len(arms) < 2:
+                continue
+            for sha, aware in arms[AWARE_ARM]:
+                comparisons.setdefault((*base, sha), []).append(
+                    {"seed": seed, "n_epochs": base[1], "blind": arms[BLIND_ARM][0][1], "aware": aware,
+                     "calibration_epochs": base[2], "recognizer_sha256": sha})
+    arenas = [key[0] for key in comparisons]
+    return {(key[0] if arenas.count(key[0]) == 1 else
+             f"{key[0]} ({key[1]} epochs, calibration {key[2]}, recogniser {str(key[3])[:8]})"): pairs
+            for key, pairs in sorted(comparisons.items(), key=lambda item: str(item[0]))}
 
 
 def _run_table(dataset: Dataset, run_id: str) -> pd.DataFrame:
@@ -126,7 +141,7 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
             for t in tabs:
                 t["value_smooth"] = loess(t["value"].to_numpy(), min(span, len(t)))
         tables[arena] = runs
-        n = min(p["n_epochs"] for p in matched)
+        n = matched[0]["n_epochs"]  # every pair of a comparison has the same length
         w_last = min(last, n // 2)
         entry: dict[str, Any] = {"pairs": matched, "n_epochs": n, "windows": {}, "last": {}, "by_ground": {}}
         for agent, tabs in runs.items():
@@ -163,11 +178,8 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
             entry["by_ground"][ground] = row
         aware = pd.concat(runs["aware"], ignore_index=True)
         judged = aware[aware["belief"].notna()]
-        tail = pd.concat([t.iloc[n - w_last:] for t in runs["aware"]], ignore_index=True)
-        tail = tail[tail["belief"].notna()]
         entry["recognition"] = {
-            "belief_right": float((judged["belief"] == judged["ground_under"]).mean()) if len(judged) else None,
-            "belief_right_last": float((tail["belief"] == tail["ground_under"]).mean()) if len(tail) else None}
+            "belief_right": float((judged["belief"] == judged["ground_under"]).mean()) if len(judged) else None}
         summary["arenas"][arena] = entry
     return summary, tables
 

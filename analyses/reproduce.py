@@ -216,7 +216,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     timings["adaptation study and figures"] = time.perf_counter() - t
 
     arena_html = ""
-    if s.get("arena_random_epochs", 0) and s.get("arena_esmc_epochs", 0):
+    if s.get("arena_random_epochs", 0) and s.get("arena_esmc_epochs", 0) and s.get("arena_seeds", 0):
         t = time.perf_counter()
         arena_html = _mixed_arena(s, data, out, figures, random_feats, quiet, progress, say)
         timings["mixed arena"] = time.perf_counter() - t
@@ -271,7 +271,7 @@ def _mixed_arena(s: dict, data: Path, out: Path, figures: Path, random_feats: pd
     ground-aware eSMC agent against the paper's on it, paired by seed. Returns the report's section."""
     from puppy_models.recognition import GroundRecognizer
 
-    seeds = range(s["seed"], s["seed"] + max(s["arena_seeds"], 1))
+    seeds = range(s["seed"], s["seed"] + s["arena_seeds"])
     say(f"[5/5] beyond the paper, on the mixed arena {ARENA}: {s['arena_random_epochs']} random-gait epochs per seed "
         f"recognised, then the ground-aware and the paper's eSMC agent, {s['arena_esmc_epochs']} epochs each, "
         f"seeds {seeds[0]}-{seeds[-1]}")

@@ -211,7 +211,7 @@ def _add_tiles(spec: mujoco.MjSpec, layout: ArenaLayout, arena: Arena,
                 world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[tile / 2, tile / 2, _TILE_THICKNESS_M / 2],
                                pos=[x0 + tile / 2, y0 + tile / 2, -_TILE_THICKNESS_M / 2], **common)
                 continue
-            # Bumps kept whole inside the tile: beyond 3 sigma a bump is < 1% of its height.
+            # Bumps kept whole inside the tile: 3 sigma out a bump is e^-4.5 (1.1%) of its height.
             heights = bump_heights(ground.bumps, tile, rng, margin_m=3 * ground.bumps.radius_max_m)
             n = heights.shape[0]
             spec.add_hfield(name=name, size=[tile / 2, tile / 2, ground.bumps.height_max_m, _HFIELD_BASE_M],

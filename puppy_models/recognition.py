@@ -298,10 +298,6 @@ class GroundFilter:
         self.history_ = (*self.history_, ao)[-(self.recognizer.max_history + 1):]
         return self.posterior_.copy()
 
-    def state(self) -> dict[str, Any]:
-        """The filter's state, JSON-serialisable."""
-        return {"posterior": self.posterior_.tolist(), "history": [[a.gait, a.bits] for a in self.history_]}
-
 
 def _logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray:
     top = np.max(a, axis=axis, keepdims=True)

@@ -81,8 +81,8 @@ def test_the_bumps_of_a_tile_stay_inside_it(seed):
     assert len(fields) == 6  # the checkerboard's styrofoam tiles: 3 in each of 2 rows
     for _, _, size, heights in fields:
         assert size == 5.0 and 0.02 < heights.max() <= 0.03
-        # level with the flat tiles at its edges (bumps < 1% of their height 3 radii out)
-        assert np.r_[heights[0], heights[-1], heights[:, 0], heights[:, -1]].max() < 0.01 * 0.03
+        # level with the flat tiles at its edges: 3 radii out a bump is e^-4.5 (1.1%) of its height
+        assert np.r_[heights[0], heights[-1], heights[:, 0], heights[:, -1]].max() <= np.exp(-4.5) * 0.03
     assert not np.array_equal(fields[0][3], fields[1][3])
 
 

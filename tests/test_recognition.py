@@ -108,26 +108,36 @@ def test_fitting_needs_two_grounds_and_a_valid_switch_rate(epochs):
 
 
 def test_the_aware_learner_learns_each_epoch_into_the_model_of_the_ground_it_believes(fitted, epochs):
+    from puppy_models.esmc.model import AO, EsmcModel
+
+    # cardboard, then foil, then rubber, 15 epochs each: the belief moves during the calibration (20 epochs,
+    # whose pairs are learned when it ends) and after it
+    stream = epochs.sort_values(["ground", "epoch"])
     learner = GroundAwareEsmcLearner(("bound_forwards", "crawl", "pace", "walk"), fitted, seed=1,
-                                     calibration_epochs=3)
+                                     calibration_epochs=20)
     tracker = fitted.filter()
-    believed = []
-    stream = epochs.sort_values(["ground", "epoch"])  # cardboard, then foil, then rubber: the belief moves
-    for row in stream.itertuples():
+    log = []  # per usable epoch: the belief after it, its gait, features and value
+    for k, row in enumerate(stream.itertuples()):
         x = np.array([getattr(row, f) for f in FEATURE_NAMES])
+        value = -0.1 * (k % 7)
         tracker.observe(row.gait, x, reset=row.reset, discarded=row.discarded)
-        learner.observe(row.gait, x, -0.5, reset=row.reset, discarded=row.discarded)
-        assert learner.belief_ == tracker.ground and learner.model_ is learner.models_[tracker.ground]
-        if not row.discarded:
-            believed.append(tracker.ground)
+        learner.observe(row.gait, x, value, reset=row.reset, discarded=row.discarded)
+        assert learner.model_ is learner.models_[tracker.ground]  # decisions come from the believed ground
+        log.append((tracker.ground, row.gait, x, value))
         learner.decide()
-    counts = {g: sum(sum(n.values()) for n in m.transitions_[0].values()) for g, m in learner.models_.items()}
-    pairs = {g: believed.count(g) for g in fitted.grounds_}
-    # every learned pair but the first of each stretch follows a context in its own model
-    assert sum(counts.values()) < len(believed) and all(counts[g] <= pairs[g] for g in fitted.grounds_)
-    assert sum(pairs[g] > 0 for g in fitted.grounds_) >= 2
-    for g, model in learner.models_.items():
-        assert model.n_updates_ == pairs[g]
+    beliefs = [b for b, *_ in log]
+    assert len(set(beliefs[:20])) > 1 and len(set(beliefs[20:])) > 1
+    # each ground's model is an eSMC model fed the pairs believed there, a new history at each change of belief
+    expected = {g: EsmcModel(max_history=4) for g in fitted.grounds_}
+    last = None
+    for belief, gait, x, value in log:
+        bits = int((x > learner.quantizer_.thresholds_).astype(np.int64) @ (1 << np.arange(len(x))))
+        if belief != last:
+            expected[belief].reset_history()
+        expected[belief].update(AO(gait, bits), value)
+        last = belief
+    for g in fitted.grounds_:
+        assert learner.models_[g].to_dict() == expected[g].to_dict(), g
 
 
 def test_crossings_are_caught_when_the_recognised_ground_first_matches():
@@ -140,7 +150,7 @@ def test_crossings_are_caught_when_the_recognised_ground_first_matches():
     assert got["stay_epochs"].tolist() == [3, 2, 2]
 
 
-STRIPS = """
+STRIPES = """
 [arena]
 size_m = 4.0
 wall_height_m = 0.3
@@ -160,11 +170,16 @@ tiles = [
 
 def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path):
     grounds = tmp_path / "stripes.toml"
-    grounds.write_text(STRIPS)
+    grounds.write_text(STRIPES)
     for args in (("--ground", "foil,rubber", "--epochs", "40"),
                  ("--arena", "stripes", "--grounds", grounds, "--epochs", "30")):
         result = puppy("collect", "sim", *args, "--out", tmp_path / "ds", "--quiet", "--jobs", "2")
         assert result.returncode == 0, result.stderr
+    from analyses.cli import study_runs
+    from puppy_data.dataset import Dataset
+
+    studied, _ = study_runs(Dataset(tmp_path / "ds"), "random", None)  # classify: an arena is no ground class
+    assert set(studied["ground"]) == {"foil", "rubber"}
     out = tmp_path / "out"
     result = puppy("analyze", "recognize", tmp_path / "ds", "--models", tmp_path / "ds", "--out", out)
     assert result.returncode == 0, result.stderr
@@ -194,7 +209,7 @@ def test_the_ground_aware_study_pairs_the_agents_by_seed(tmp_path, recognizer_fi
     from puppy_models.value import EPOCH_VALUES
 
     grounds = tmp_path / "stripes.toml"
-    grounds.write_text(STRIPS)
+    grounds.write_text(STRIPES)
     common = ("--arena", "stripes", "--grounds", grounds, "--epochs", "24", "--calibration-epochs", "6",
               "--out", tmp_path / "ds", "--quiet", "--jobs", "2")
     for seed in ("0", "1"):

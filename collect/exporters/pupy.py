@@ -50,8 +50,7 @@ def _write_experiment(group, run: Run) -> None:
     epochs = run.epochs()
     group.create_dataset("gait", data=np.array(epochs["gait"].tolist(), dtype=object),
                          dtype=load_h5py().string_dtype())
-    # per epoch: on a mixed arena, the ground under the robot
-    group.create_dataset("ground", data=np.array(epochs["ground_under"].tolist(), dtype=object),
+    group.create_dataset("ground", data=np.array([run.meta.ground] * len(epochs), dtype=object),
                          dtype=load_h5py().string_dtype())
     group.create_dataset("tumble", data=epochs["tumbled"].to_numpy(np.int8))
     group.create_dataset("reset", data=epochs["reset"].to_numpy(np.int8))

@@ -16,8 +16,7 @@ after every epoch:
 
 Everything else is the eSMC learner's: calibration of the agent's own
 thresholds over its first usable epochs (the recogniser's are its own),
-breaks, random values, the choice. With a single-ground recogniser it is
-the eSMC learner.
+breaks, random values, the choice.
 """
 
 from __future__ import annotations
