@@ -110,6 +110,16 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_ground_aware)
 
 
+def _write_into(out: Path, *writers) -> None:
+    """Make the folder ``out`` and call each writer with it; a failed write is one line naming the folder."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for write in writers:
+            write(out)
+    except OSError as err:
+        raise AnalysisError(out, f"cannot write: {err.strerror or err}") from err
+
+
 def _window_arguments(p) -> None:
     """The smoothing and window options the adaptation study and the agents' comparison share."""
     p.add_argument("--span", type=int, default=5000, metavar="N",
@@ -274,13 +284,9 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
     dataset = Dataset(args.dataset)
     summary, curves = adaptation_study(dataset, span=args.span, window=args.window, block=args.block,
                                        n_boot=args.bootstrap, seed=args.seed)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_json(args.out / "adaptation.json", summary)
-        plot_fig3(summary, curves, args.out / "fig3.png")
-        plot_random_valued(summary, curves, args.out / "random_valued.png")
-    except OSError as err:
-        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    _write_into(args.out, lambda out: write_json(out / "adaptation.json", summary),
+                lambda out: plot_fig3(summary, curves, out / "fig3.png"),
+                lambda out: plot_random_valued(summary, curves, out / "random_valued.png"))
     for ground, entry in summary["grounds"].items():
         for arm, run_id in entry["runs"].items():
             s = entry[arm]
@@ -320,12 +326,8 @@ def cmd_compare_agents(args: argparse.Namespace) -> int:
     _check_window_arguments(args)
     summary, curves = compare_agents(Dataset(args.dataset), span=args.span, window=args.window, block=args.block,
                                      n_boot=args.bootstrap, seed=args.seed)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_json(args.out / "compare_agents.json", summary)
-        plot_agents(summary, curves, args.out / "compare_agents.png")
-    except OSError as err:
-        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    _write_into(args.out, lambda out: write_json(out / "compare_agents.json", summary),
+                lambda out: plot_agents(summary, curves, out / "compare_agents.png"))
     for ground, entry in summary["grounds"].items():
         for rank in entry["ranking"]:
             s = entry[rank["arm"]]
@@ -407,12 +409,8 @@ def cmd_ground_aware(args: argparse.Namespace) -> int:
         raise AnalysisError(args.out, "is a file; --out names a folder")
     summary, tables = ground_aware_study(Dataset(args.dataset), window=args.window, last=args.last, span=args.span,
                                          block=args.block, n_boot=args.bootstrap, seed=args.seed)
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_json(args.out / "ground_aware.json", summary)
-        plot_ground_aware(summary, tables, args.out / "ground_aware.png")
-    except OSError as err:
-        raise AnalysisError(args.out, f"cannot write: {err.strerror or err}") from err
+    _write_into(args.out, lambda out: write_json(out / "ground_aware.json", summary),
+                lambda out: plot_ground_aware(summary, tables, out / "ground_aware.png"))
     for arena, entry in summary["arenas"].items():
         last = entry["last"]
         for agent in ("blind", "aware"):
