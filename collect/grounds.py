@@ -175,17 +175,17 @@ class ArenaLayout(NamedTuple):
         return cls(d["arena"], float(d["tile_m"]), tuple(tuple(grounds[n] for n in row) for row in d["tiles"]))
 
 
-def load_arenas(user_file: str | Path | None = None, arena: Arena | None = None) -> dict[str, ArenaLayout]:
+def load_arenas(user_file: str | Path | None = None) -> dict[str, ArenaLayout]:
     """The built-in mixed arenas, with the ``[arenas]`` of ``user_file`` merged over them.
 
     Tiles name grounds of the catalog (with ``user_file``'s); a user's layout
-    must cover ``arena`` (default :func:`load_arena`, with ``user_file``'s
-    ``[arena]``) exactly, and a built-in one that does not (the user's arena
+    must cover the arena (:func:`load_arena`, with ``user_file``'s ``[arena]``)
+    exactly, and a built-in one that does not (the user's arena
     has another size) is left out. No arena may share a name with a ground
     (a run's ``ground`` names one or the other).
     """
     grounds = load_grounds(user_file)
-    arena = arena or load_arena(user_file)
+    arena = load_arena(user_file)
     layouts: dict[str, ArenaLayout] = {}
     for name, entry in _load(ARENAS_FILE).get("arenas", {}).items():
         layout = _parse_layout(name, entry, grounds, str(ARENAS_FILE))
