@@ -370,12 +370,13 @@ def plot_recognition_path(epochs: pd.DataFrame, layout: dict, path: str | os.Pat
 def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str]) -> None:
     """Per mixed arena (one row): value over time of the blind and the aware eSMC agent (window means over
     the seeds with 95% intervals, each run's smoothed curve thin), last-window value per ground under the
-    robot, and the gaits each agent chose most there (:func:`analyses.ground_aware.ground_aware_study`)."""
+    robot, the difference aware - blind per tile of the arena, and the gaits each agent chose most per
+    ground (:func:`analyses.ground_aware.ground_aware_study`)."""
     arenas = list(summary["arenas"])
     colours = {"blind": "#1f77b4", "aware": "#d62728"}
     names = {"blind": "eSMC (one model)", "aware": "eSMC, a model per recognised ground"}
-    fig, axes = plt.subplots(len(arenas), 3, figsize=(16, 4.4 * len(arenas)), squeeze=False,
-                             gridspec_kw={"width_ratios": [1.6, 1, 1.2]})
+    fig, axes = plt.subplots(len(arenas), 4, figsize=(20, 4.4 * len(arenas)), squeeze=False,
+                             gridspec_kw={"width_ratios": [1.6, 1, 0.9, 1.2]})
     window = summary["parameters"]["window_epochs"]
     for row, arena in zip(axes, arenas):
         entry = summary["arenas"][arena]
@@ -410,6 +411,22 @@ def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str])
         ax.set_title(f"last {summary['parameters']['last_epochs']} epochs, by the ground under the robot",
                      fontsize=9)
         ax = row[2]
+        tiles = entry["tiles"]
+        diff = np.full((len(tiles), len(tiles[0])), np.nan)
+        for cell in entry["by_tile"]:
+            if cell["blind"]["mean"] is not None and cell["aware"]["mean"] is not None:
+                diff[cell["row"], cell["col"]] = cell["aware"]["mean"] - cell["blind"]["mean"]
+        top = np.nanmax(np.abs(diff)) if np.isfinite(diff).any() else 1.0
+        image = ax.imshow(diff, cmap="RdBu", vmin=-top, vmax=top)
+        for cell in entry["by_tile"]:
+            label = cell["ground"][:4] + ("" if np.isnan(diff[cell["row"], cell["col"]]) else
+                                          f"\n{diff[cell['row'], cell['col']]:+.3f}")
+            ax.text(cell["col"], cell["row"], label, ha="center", va="center", fontsize=6)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title("aware - blind per tile, last window\n(north up; blank: not visited by both)", fontsize=9)
+        fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
+        ax = row[3]
         ax.axis("off")
         lines = []
         for g in grounds:

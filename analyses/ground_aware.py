@@ -19,7 +19,8 @@ learner seed. Measured, in the adaptation study's terms
 - **where the difference comes from**: over the last window, per ground
   under the robot (the patches of one ground pooled), each agent's mean
   value (interval as above), its share of the epochs, and its most chosen
-  gaits;
+  gaits; and per patch (tile) of the arena, each agent's mean value and
+  epochs there (the tile of the trunk's mean position in the epoch);
 - **recognition while acting**: how often the aware agent's belief (its
   DECISION events) was the ground under it.
 """
@@ -79,12 +80,28 @@ def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
             for key, pairs in sorted(comparisons.items(), key=lambda item: str(item[0]))}
 
 
+def tile_of(layout: dict[str, Any], x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row, column) of the tile under each point (m) of a layout as runs record it (``parameters.ground``:
+    rows north to south, each west to east); points beyond the floor take the nearest tile."""
+    tiles, size = layout["tiles"], float(layout["tile_m"])
+    half_x, half_y = len(tiles[0]) * size / 2, len(tiles) * size / 2
+    col = np.clip(np.floor((np.asarray(x, dtype=float) + half_x) / size), 0, len(tiles[0]) - 1).astype(int)
+    row = np.clip(np.floor((half_y - np.asarray(y, dtype=float)) / size), 0, len(tiles) - 1).astype(int)
+    return row, col
+
+
 def _run_table(dataset: Dataset, run_id: str) -> pd.DataFrame:
-    """One run's epochs: value (NaN when discarded), the chosen gait, the ground under the robot, the belief."""
+    """One run's epochs: value (NaN when discarded), the chosen gait, the ground under the robot, the belief,
+    and the tile of the trunk's mean position."""
     epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).sort_values("epoch").reset_index(drop=True)
     events = dataset.read_run(run_id).events
     belief = {e.epoch: e.info.get("belief") for e in events if e.kind is EventKind.DECISION}
+    centre = dataset.samples(run=run_id, columns=["epoch", "pos_x", "pos_y"]).groupby("epoch")[["pos_x", "pos_y"]].mean()
+    centre = centre.reindex(epochs["epoch"])
+    row, col = tile_of(dataset.run_meta(run_id).parameters["ground"], centre["pos_x"].to_numpy(),
+                       centre["pos_y"].to_numpy())
     return pd.DataFrame({
+        "tile_row": row, "tile_col": col,
         "epoch": epochs["epoch"].to_numpy(),
         "value": np.where(epochs["discarded"].to_numpy(bool), np.nan, epochs["value"].to_numpy(np.float64)),
         "chosen": agent_choices(dataset, run_id, epochs, events).to_numpy(),
@@ -176,6 +193,16 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
             if row["blind"]["mean"] is not None and row["aware"]["mean"] is not None:
                 row["difference"] = row["aware"]["mean"] - row["blind"]["mean"]
             entry["by_ground"][ground] = row
+        layout = dataset.run_meta(matched[0]["blind"]).parameters["ground"]
+        entry["tiles"] = layout["tiles"]
+        entry["by_tile"] = []
+        for (r, c), ground in np.ndenumerate(np.array(layout["tiles"], dtype=object)):
+            cell: dict[str, Any] = {"row": r, "col": c, "ground": ground}
+            for agent, tabs in runs.items():
+                here = pd.concat([t.iloc[n - w_last:] for t in tabs])
+                here = here[(here["tile_row"] == r) & (here["tile_col"] == c)]["value"].dropna()
+                cell[agent] = {"mean": float(here.mean()) if len(here) else None, "n_epochs": int(len(here))}
+            entry["by_tile"].append(cell)
         aware = pd.concat(runs["aware"], ignore_index=True)
         judged = aware[aware["belief"].notna()]
         entry["recognition"] = {
@@ -184,4 +211,4 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
     return summary, tables
 
 
-__all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study"]
+__all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study", "tile_of"]

@@ -165,3 +165,14 @@ def test_a_mixed_arena_run_is_replayed_on_its_own_floor(tmp_path):
     assert replayed.model.ngeom == simulated.model.ngeom
     np.testing.assert_array_equal(replayed.model.geom_friction, simulated.model.geom_friction)
     np.testing.assert_array_equal(replayed.model.hfield_data, simulated.model.hfield_data)
+
+
+def test_the_analyses_find_the_same_tile_as_the_simulator():
+    from analyses.ground_aware import tile_of
+
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(-13, 13, 500), rng.uniform(-13, 13, 500)  # some beyond the walls
+    for layout in load_arenas().values():
+        expected = layout.tile_of(x, y)
+        got = tile_of(layout.to_dict(), x, y)
+        assert all(np.array_equal(a, b) for a, b in zip(got, expected))

@@ -231,6 +231,11 @@ def test_the_ground_aware_study_pairs_the_agents_by_seed(tmp_path, recognizer_fi
     shares = [entry["by_ground"][g]["aware"]["share_of_epochs"] for g in entry["by_ground"]]
     assert sum(shares) == pytest.approx(1.0)
     assert entry["recognition"]["belief_right"] is not None
+    # every last-window epoch with a value lies on one tile, of the ground the layout puts there
+    for agent in ("blind", "aware"):
+        valued = sum(int(t["value"].iloc[-8:].notna().sum()) for t in tables["stripes"][agent])
+        assert sum(cell[agent]["n_epochs"] for cell in entry["by_tile"]) == valued
+    assert all(cell["ground"] == entry["tiles"][cell["row"]][cell["col"]] for cell in entry["by_tile"])
     out = tmp_path / "out"
     result = puppy("analyze", "ground-aware", tmp_path / "ds", "--out", out, "--window", "8", "--last", "8",
                    "--bootstrap", "200")
