@@ -6,6 +6,7 @@ import argparse
 import itertools
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -106,7 +107,8 @@ def register(subparsers) -> None:
     p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
     p.add_argument("--start", type=float, default=0.0, metavar="S", help="start time in s (default 0)")
     p.add_argument("--seconds", type=float, default=6.0, metavar="T", help="length in s (default 6)")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per s (default 20)")
+    p.add_argument("--fps", type=float, default=20.0,
+                   help="frames per s, at most the 50 Hz sample rate (default 20)")
     p.add_argument("--size", default="480x360", metavar="WxH", help="image size in pixels (default 480x360)")
     p.add_argument("--out", required=True, type=Path, metavar="FILE.gif|FILE.png")
     p.set_defaults(func=cmd_render)
@@ -287,6 +289,7 @@ def parse_range(text: str, flag: str) -> tuple[float, float]:
 def cmd_render(args: argparse.Namespace) -> int:
     from puppy_data.dataset import Dataset
     from puppy_data.runfile import read_run
+    from puppy_data.schema import SAMPLE_RATE_HZ
 
     from collect.render import RenderError, render_frames, save_frames
 
@@ -303,6 +306,11 @@ def cmd_render(args: argparse.Namespace) -> int:
         run = dataset.read_run(args.run or dataset.run_ids[0])
     else:
         run = read_run(args.source)
+    if not args.fps > 0:
+        raise CollectError(None, f"--fps must be above 0, got {args.fps:g}")
+    if args.fps > SAMPLE_RATE_HZ:
+        print(f"note: --fps {args.fps:g} is above the run's {SAMPLE_RATE_HZ} samples per s: rendering every sample, "
+              f"at {SAMPLE_RATE_HZ} fps", file=sys.stderr)
     try:
         frames = render_frames(run, start_s=args.start, seconds=args.seconds, fps=args.fps, width=width,
                                height=height)

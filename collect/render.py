@@ -62,17 +62,32 @@ def _qpos(puppy, run: Run, i: int) -> np.ndarray:
     return q
 
 
-def frame_step(fps: float) -> int:
-    """Samples between two frames for about ``fps`` frames per s (frames fall on samples)."""
-    return max(1, int(round(SAMPLE_RATE_HZ / fps)))
+def frame_samples(first: int, last: int, fps: float) -> np.ndarray:
+    """The samples shown as frames from ``first`` (inclusive) to ``last`` (exclusive) at ``fps`` frames per s.
+
+    Frame k is the sample nearest to ``first + k * 50 / fps``, so the frames
+    keep the asked rate on average, each within half a sample (10 ms) of its
+    time; the rate is at most the sample rate (50 fps: every sample).
+    """
+    step = SAMPLE_RATE_HZ / min(fps, SAMPLE_RATE_HZ)
+    n = max(1, int(np.ceil((last - first) / step)))
+    return np.unique(np.minimum(first + np.round(np.arange(n) * step).astype(int), max(last - 1, first)))
+
+
+def gif_durations_ms(n_frames: int, fps: float) -> list[int]:
+    """How long each of ``n_frames`` GIF frames shows, ms: GIF counts in 10 ms, so frame k starts at k / fps s
+    rounded to 10 ms, and the animation keeps the asked rate however it divides into 10 ms."""
+    edges = np.round(np.arange(n_frames + 1) * 100 / min(fps, SAMPLE_RATE_HZ)).astype(int) * 10
+    return np.diff(edges).tolist()
 
 
 def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: float = 20.0,
                   width: int = 480, height: int = 360) -> list[np.ndarray]:
     """RGB frames (height, width, 3) of the run from ``start_s`` for ``seconds``.
 
-    One frame every :func:`frame_step` samples; the camera follows the
-    trunk from behind and to its left.
+    The frames are the samples :func:`frame_samples` picks (``fps`` is
+    capped at the 50 Hz sample rate); the camera follows the trunk from
+    behind and to its left.
     """
     import mujoco
 
@@ -80,7 +95,6 @@ def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: 
     m = puppy.model
     data = mujoco.MjData(m)
     first = int(round(start_s * SAMPLE_RATE_HZ))
-    step = frame_step(fps)
     last = min(run.n_samples, first + int(round(seconds * SAMPLE_RATE_HZ)))
     if first >= run.n_samples:
         raise RenderError(None, f"the run lasts {run.duration_s:.1f} s; nothing to show from {start_s} s on")
@@ -102,7 +116,7 @@ def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: 
     camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -20.0
     frames = []
     with renderer:
-        for i in range(first, last if last > first else first + 1, step):
+        for i in frame_samples(first, last, fps):
             data.qpos[:] = _qpos(puppy, run, i)
             mujoco.mj_forward(m, data)
             renderer.update_scene(data, camera, options)
@@ -113,7 +127,8 @@ def render_frames(run: Run, *, start_s: float = 0.0, seconds: float = 6.0, fps: 
 def save_frames(frames: list[np.ndarray], path: str | os.PathLike[str], fps: float) -> Path:
     """Write one frame as PNG, or all frames as a looping GIF, chosen by ``path``'s suffix.
 
-    The GIF plays in real time for frames made by :func:`render_frames` with the same ``fps``.
+    The GIF plays in real time for frames made by :func:`render_frames` with the same ``fps``
+    (:func:`gif_durations_ms`).
     """
     from PIL import Image
 
@@ -127,5 +142,5 @@ def save_frames(frames: list[np.ndarray], path: str | os.PathLike[str], fps: flo
             images[0].save(tmp, format="PNG")
         else:
             images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                           duration=int(round(1000 * frame_step(fps) / SAMPLE_RATE_HZ)), loop=0)
+                           duration=gif_durations_ms(len(images), fps), loop=0)
     return path

@@ -91,12 +91,22 @@ def bench_data_layer(quick: bool) -> dict[str, float]:
     }
 
 
-def run_benchmarks(quick: bool = False) -> dict[str, float]:
-    """Run every benchmark (this package's and the entry points'); merge their figures."""
+def run_benchmarks(quick: bool = False, say: Callable[[str], None] | None = None) -> dict[str, float]:
+    """Run every benchmark (this package's and the entry points'); merge their figures.
+
+    ``say`` (optional) is told of each benchmark as it starts and ends, with its time: progress.
+    """
     figures: dict[str, float] = {}
-    benchmarks = [bench_data_layer] + [ep.load() for ep in entry_points(group=ENTRY_POINT_GROUP)]
-    for bench in benchmarks:
+    benchmarks = [("data", bench_data_layer)] + [(ep.name, ep.load()) for ep in entry_points(group=ENTRY_POINT_GROUP)]
+    started = time.perf_counter()
+    for k, (name, bench) in enumerate(benchmarks, 1):
+        if say is not None:
+            say(f"bench {k}/{len(benchmarks)}: {name} ...")
+        start = time.perf_counter()
         figures.update(bench(quick))
+        if say is not None:
+            say(f"bench {k}/{len(benchmarks)}: {name} done in {time.perf_counter() - start:.0f} s "
+                f"({time.perf_counter() - started:.0f} s so far)")
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in figures.items()}
 
 

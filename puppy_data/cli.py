@@ -217,7 +217,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import format_figures, run_benchmarks
 
-    figures = run_benchmarks(quick=args.quick)
+    figures = run_benchmarks(quick=args.quick, say=lambda line: print(line, file=sys.stderr, flush=True))
     print(json.dumps(figures, indent=2) if args.json else format_figures(figures))
     return 0
 

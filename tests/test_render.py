@@ -32,6 +32,33 @@ def test_render_writes_a_gif_of_the_run_in_real_time(walked, tmp_path):
     assert all(f.std() > 10 for f in frames)
 
 
+@pytest.mark.parametrize("fps", [20, 15, 7, 50])
+def test_frames_keep_the_asked_rate_on_average_each_within_half_a_sample(fps):
+    from collect.render import frame_samples, gif_durations_ms
+
+    first, last = 50, 550  # 10 s of samples from 1 s on
+    picked = frame_samples(first, last, fps)
+    assert len(picked) == 10 * fps and picked[0] == first and picked[-1] < last
+    times = np.arange(len(picked)) / fps  # s after the first frame
+    assert np.abs((picked - first) / 50 - times).max() <= 0.01 + 1e-12
+    durations = gif_durations_ms(len(picked), fps)
+    assert all(d % 10 == 0 and d > 0 for d in durations)  # GIF's 10-ms grid
+    assert sum(durations) == 10_000  # 10 s of frames play for 10 s
+    assert np.abs(np.cumsum(durations) - 1000 * (times + 1 / fps)).max() <= 5
+
+
+def test_the_default_20_fps_gives_20_frames_a_second_and_more_than_50_is_capped(walked, tmp_path):
+    gif = tmp_path / "walk.gif"
+    result = puppy("render", walked, "--start", "1", "--seconds", "0.5", "--size", "80x60", "--out", gif)
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    with Image.open(gif) as image:
+        assert image.n_frames == 10 and image.info["duration"] == 50
+    result = puppy("render", walked, "--seconds", "0.2", "--fps", "60", "--size", "80x60", "--out", gif)
+    assert result.returncode == 0 and "rendering every sample, at 50 fps" in result.stderr
+    with Image.open(gif) as image:
+        assert image.n_frames == 10
+
+
 def test_a_still_png_shows_the_robot_in_the_middle(walked, tmp_path):
     png = tmp_path / "still.png"
     assert puppy("render", walked, "--seconds", "0", "--size", "200x150", "--out", png).returncode == 0
