@@ -35,13 +35,13 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.schema import EventKind
+from puppy_data.schema import EventKind, layout_tile
 from puppy_models.esmc.learner import DEFAULT_SELECTION
 from puppy_models.value import EPOCH_VALUES
 
 from .adaptation import PAPER_SPAN, agent_choices, block_bootstrap_means, loess, percentile_interval, run_arm, \
     scaled_block
-from .recognition import is_mixed
+from .recognition import epoch_positions, is_mixed
 
 BLIND_ARM = f"esmc:{DEFAULT_SELECTION}"
 AWARE_ARM = "esmc-aware"
@@ -80,26 +80,15 @@ def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
             for key, pairs in sorted(comparisons.items(), key=lambda item: str(item[0]))}
 
 
-def tile_of(layout: dict[str, Any], x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, column) of the tile under each point (m) of a layout as runs record it (``parameters.ground``:
-    rows north to south, each west to east); points beyond the floor take the nearest tile."""
-    tiles, size = layout["tiles"], float(layout["tile_m"])
-    half_x, half_y = len(tiles[0]) * size / 2, len(tiles) * size / 2
-    col = np.clip(np.floor((np.asarray(x, dtype=float) + half_x) / size), 0, len(tiles[0]) - 1).astype(int)
-    row = np.clip(np.floor((half_y - np.asarray(y, dtype=float)) / size), 0, len(tiles) - 1).astype(int)
-    return row, col
-
-
 def _run_table(dataset: Dataset, run_id: str) -> pd.DataFrame:
     """One run's epochs: value (NaN when discarded), the chosen gait, the ground under the robot, the belief,
     and the tile of the trunk's mean position."""
     epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).sort_values("epoch").reset_index(drop=True)
     events = dataset.read_run(run_id).events
     belief = {e.epoch: e.info.get("belief") for e in events if e.kind is EventKind.DECISION}
-    centre = dataset.samples(run=run_id, columns=["epoch", "pos_x", "pos_y"]).groupby("epoch")[["pos_x", "pos_y"]].mean()
-    centre = centre.reindex(epochs["epoch"])
-    row, col = tile_of(dataset.run_meta(run_id).parameters["ground"], centre["pos_x"].to_numpy(),
-                       centre["pos_y"].to_numpy())
+    centre = epoch_positions(dataset, [run_id]).set_index("epoch").reindex(epochs["epoch"])
+    row, col = layout_tile(dataset.run_meta(run_id).parameters["ground"], centre["x_m"].to_numpy(),
+                           centre["y_m"].to_numpy())
     return pd.DataFrame({
         "tile_row": row, "tile_col": col,
         "epoch": epochs["epoch"].to_numpy(),
@@ -160,17 +149,18 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
         tables[arena] = runs
         n = matched[0]["n_epochs"]  # every pair of a comparison has the same length
         w_last = min(last, n // 2)
+        tails = {agent: [t.iloc[n - w_last:] for t in tabs] for agent, tabs in runs.items()}  # the last windows
         entry: dict[str, Any] = {"pairs": matched, "n_epochs": n, "windows": {}, "last": {}, "by_ground": {}}
         for agent, tabs in runs.items():
             entry["windows"][agent] = [
                 {"start_epoch": start, **_seed_average([t["value"].to_numpy()[start:start + window] for t in tabs],
                                                        block=block, n_boot=n_boot, rng=rng)}
                 for start in range(0, n - window + 1, window)]
-            entry["last"][agent] = _seed_average([t["value"].to_numpy()[n - w_last:] for t in tabs], block=block,
+            entry["last"][agent] = _seed_average([t["value"].to_numpy() for t in tails[agent]], block=block,
                                                  n_boot=n_boot, rng=rng)
         per_seed = []
-        for p, blind, aware in zip(matched, runs["blind"], runs["aware"]):
-            b, a = (t["value"].to_numpy()[n - w_last:] for t in (blind, aware))
+        for p, blind, aware in zip(matched, tails["blind"], tails["aware"]):
+            b, a = (t["value"].to_numpy() for t in (blind, aware))
             b, a = b[np.isfinite(b)], a[np.isfinite(a)]
             draws = (block_bootstrap_means(a, block=scaled_block(block, a.size), n_boot=n_boot, rng=rng)
                      - block_bootstrap_means(b, block=scaled_block(block, b.size), n_boot=n_boot, rng=rng))
@@ -182,8 +172,7 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
         grounds = sorted({g for tabs in runs.values() for t in tabs for g in t["ground_under"].unique()})
         for ground in grounds:
             row: dict[str, Any] = {}
-            for agent, tabs in runs.items():
-                parts = [t.iloc[n - w_last:] for t in tabs]
+            for agent, parts in tails.items():
                 here = [p[p["ground_under"] == ground] for p in parts]
                 row[agent] = _seed_average([h["value"].to_numpy() for h in here], block=block, n_boot=n_boot, rng=rng)
                 row[agent]["share_of_epochs"] = float(sum(len(h) for h in here) / sum(len(p) for p in parts))
@@ -196,10 +185,10 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
         layout = dataset.run_meta(matched[0]["blind"]).parameters["ground"]
         entry["tiles"] = layout["tiles"]
         entry["by_tile"] = []
+        pooled = {agent: pd.concat(parts) for agent, parts in tails.items()}
         for (r, c), ground in np.ndenumerate(np.array(layout["tiles"], dtype=object)):
             cell: dict[str, Any] = {"row": r, "col": c, "ground": ground}
-            for agent, tabs in runs.items():
-                here = pd.concat([t.iloc[n - w_last:] for t in tabs])
+            for agent, here in pooled.items():
                 here = here[(here["tile_row"] == r) & (here["tile_col"] == c)]["value"].dropna()
                 cell[agent] = {"mean": float(here.mean()) if len(here) else None, "n_epochs": int(len(here))}
             entry["by_tile"].append(cell)
@@ -211,4 +200,4 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
     return summary, tables
 
 
-__all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study", "tile_of"]
+__all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study"]

@@ -74,10 +74,7 @@ def recognize(dataset: Dataset, recognizer: GroundRecognizer, *, runs: list[str]
     out["recognised"] = np.asarray(recognizer.grounds_, dtype=object)[proba.argmax(axis=1)]
     for k, g in enumerate(recognizer.grounds_):
         out[f"p_{g}"] = proba[:, k]
-    positions = dataset.samples(run=runs, columns=["run_id", "epoch", "pos_x", "pos_y"])
-    centre = positions.groupby(["run_id", "epoch"], observed=True)[["pos_x", "pos_y"]].mean()
-    centre = centre.rename(columns={"pos_x": "x_m", "pos_y": "y_m"}).reset_index()
-    out = out.merge(centre, on=["run_id", "epoch"], how="left", validate="one_to_one")
+    out = out.merge(epoch_positions(dataset, runs), on=["run_id", "epoch"], how="left", validate="one_to_one")
     crossings = crossing_latencies(out)
     scored = out[out["usable"]]
     truth, guess = scored["ground_under"].astype(str), scored["recognised"].astype(str)
@@ -106,6 +103,13 @@ def recognize(dataset: Dataset, recognizer: GroundRecognizer, *, runs: list[str]
     return {"epochs": out, "crossings": crossings, "confusion": confusion, "summary": summary}
 
 
+def epoch_positions(dataset: Dataset, runs: list[str]) -> pd.DataFrame:
+    """The trunk's mean position in each epoch of ``runs``: ``run_id``, ``epoch``, ``x_m``, ``y_m`` (m)."""
+    positions = dataset.samples(run=runs, columns=["run_id", "epoch", "pos_x", "pos_y"])
+    centre = positions.groupby(["run_id", "epoch"], observed=True)[["pos_x", "pos_y"]].mean()
+    return centre.rename(columns={"pos_x": "x_m", "pos_y": "y_m"}).reset_index()
+
+
 def crossing_latencies(epochs: pd.DataFrame) -> pd.DataFrame:
     """Every boundary crossing of the runs and the epochs until the recognised ground was right.
 
@@ -130,4 +134,4 @@ def crossing_latencies(epochs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["run_id", "epoch", "from", "to", "latency_epochs", "stay_epochs"])
 
 
-__all__ = ["RecognitionError", "crossing_latencies", "is_mixed", "recognize", "train_recognizer"]
+__all__ = ["RecognitionError", "crossing_latencies", "epoch_positions", "is_mixed", "recognize", "train_recognizer"]

@@ -285,9 +285,9 @@ def _mixed_arena(s: dict, data: Path, out: Path, figures: Path, random_feats: pd
             _puppy("collect", "sim", *common, "--agent", *agent, "--epochs", s["arena_esmc_epochs"],
                    "--calibration-epochs", s["calibration_epochs"], "--seed", seed, progress=progress)
     dataset = Dataset(data)
-    mixed_random = [r for r in dataset.run_ids if is_mixed(dataset.run_meta(r)) and dataset.run_meta(r).ground == ARENA
-                    and dataset.run_meta(r).agent == RANDOM_AGENT and dataset.run_meta(r).seed in seeds
-                    and dataset.run_meta(r).parameters.get("n_epochs") == s["arena_random_epochs"]]
+    metas = {r: dataset.run_meta(r) for r in dataset.run_ids}
+    mixed_random = [r for r, m in metas.items() if is_mixed(m) and m.ground == ARENA and m.agent == RANDOM_AGENT
+                    and m.seed in seeds and m.parameters.get("n_epochs") == s["arena_random_epochs"]]
     result = recognize(dataset, recognizer, runs=sorted(mixed_random))
     rec = result["summary"]
     write_json(out / "recognition.json", rec)

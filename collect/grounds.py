@@ -18,7 +18,7 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 
 from puppy_data.errors import PuppyError
-from puppy_data.schema import check_name
+from puppy_data.schema import check_name, layout_tile
 
 from collect.gaits import is_number
 
@@ -149,12 +149,8 @@ class ArenaLayout(NamedTuple):
         return list({g.name: g for row in self.tiles for g in row}.values())
 
     def tile_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(row, column) of the tile under each point (x, y) in m; points beyond the floor take the nearest tile."""
-        n_rows, n_cols = len(self.tiles), len(self.tiles[0])
-        half_x, half_y = n_cols * self.tile_m / 2, n_rows * self.tile_m / 2
-        col = np.clip(np.floor((np.asarray(x, dtype=float) + half_x) / self.tile_m), 0, n_cols - 1).astype(int)
-        row = np.clip(np.floor((half_y - np.asarray(y, dtype=float)) / self.tile_m), 0, n_rows - 1).astype(int)
-        return row, col
+        """(row, column) of the tile under each point (x, y) in m (:func:`puppy_data.schema.layout_tile`)."""
+        return layout_tile(self._asdict(), x, y)
 
     def grounds_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The name of the ground under each point (x, y) in m, an array of str."""

@@ -16,6 +16,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, NamedTuple
 
+import numpy as np
+
 #: Version of the run files (MCAP schemas and metadata); the dataset's tables
 #: and manifest have their own, ``puppy_data.dataset.DATASET_VERSION``.
 #: Readers refuse files of another version instead of guessing. 1: until
@@ -138,6 +140,21 @@ def check_name(kind: str, value: str) -> str:
             "starting with a letter or digit (at most 128 characters)"
         )
     return value
+
+
+def layout_tile(layout: Mapping[str, Any], x, y) -> tuple[np.ndarray, np.ndarray]:
+    """(row, column) of the tile of a mixed arena under each point (x, y), m.
+
+    ``layout`` as a run records it (``parameters.ground``): ``tile_m`` and
+    ``tiles``, rows north to south, each west to east, centred on the
+    origin. Points beyond the floor take the nearest tile. The simulator's
+    GROUND events and the analyses both place points with this rule.
+    """
+    tiles, size = layout["tiles"], float(layout["tile_m"])
+    n_rows, n_cols = len(tiles), len(tiles[0])
+    col = np.clip(np.floor((np.asarray(x, dtype=float) + n_cols * size / 2) / size), 0, n_cols - 1).astype(int)
+    row = np.clip(np.floor((n_rows * size / 2 - np.asarray(y, dtype=float)) / size), 0, n_rows - 1).astype(int)
+    return row, col
 
 
 def run_agent(parameters: Mapping[str, Any]) -> str:

@@ -24,8 +24,9 @@ own action-observation pairs.
   break the history: no emission is conditioned across a tumble.
 
 The emission conditions on the recent pairs whatever ground they were
-walked on, so just after an edge the history mixes two grounds; the
-persistence prior is what lets the belief change at all.
+walked on, so just after an edge the history mixes two grounds. With a
+switch rate of 0 the belief would be the product of every likelihood since
+the start, slow to follow an edge; the switch rate is what lets it move on.
 
 The file format (JSON, gzip-compressed when the name ends in ``.gz``)::
 

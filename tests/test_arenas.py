@@ -168,7 +168,7 @@ def test_a_mixed_arena_run_is_replayed_on_its_own_floor(tmp_path):
 
 
 def test_the_analyses_find_the_same_tile_as_the_simulator():
-    from analyses.ground_aware import tile_of
+    from puppy_data.schema import layout_tile as tile_of  # what the analyses call on a run's recorded layout
 
     rng = np.random.default_rng(0)
     x, y = rng.uniform(-13, 13, 500), rng.uniform(-13, 13, 500)  # some beyond the walls
