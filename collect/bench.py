@@ -28,6 +28,7 @@ import numpy as np
 import orjson
 from mcap.reader import make_reader
 
+from puppy_data.bench import bench_repeats, bench_size
 from puppy_data.runfile import CHECKPOINT_TOPIC
 from puppy_data.schema import EPOCH_DURATION_NS, EventKind
 
@@ -85,7 +86,7 @@ def bench_speedup(quick: bool) -> dict[str, float]:
 
     from collect.collector import collect_sim
 
-    n = SPEEDUP_EPOCHS // 2 if quick else SPEEDUP_EPOCHS
+    n = bench_size(SPEEDUP_EPOCHS, quick)
     specs = [SimRunSpec(BENCH_GROUND, n, seed=seed) for seed in (0, 1)]
     elapsed = {}
     for jobs in (1, 2):
@@ -101,9 +102,9 @@ def bench_collect(quick: bool) -> dict[str, float]:
     """Collection against raw rollout on flat ground; medians over 1 or 3 repetitions."""
     from puppy_data.dataset import Dataset
 
-    spec = SimRunSpec(BENCH_GROUND, BENCH_EPOCHS, seed=0)
+    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, quick), seed=0)
     ratios, realtime = [], []
-    for _ in range(1 if quick else 3):
+    for _ in range(bench_repeats(quick)):
         with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
             dataset = Dataset(Path(tmp) / "ds", create=True)
             start = time.perf_counter()
@@ -131,10 +132,10 @@ def bench_gym(quick: bool) -> dict[str, float]:
     from collect.envs.puppy import GaitSelection
     from collect.runner import run_epochs
 
-    spec = SimRunSpec(BENCH_GROUND, BENCH_EPOCHS, seed=0)
+    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, quick), seed=0)
     sim_seed, agent_seed = spec.seeds()
     ratios = []
-    for _ in range(1 if quick else 3):
+    for _ in range(bench_repeats(quick)):
         sim = PuppySim(BENCH_GROUND, seed=sim_seed)
         agent = RandomAgent(list(sim.gaits), seed=agent_seed)
         start = time.perf_counter()

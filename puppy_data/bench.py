@@ -1,9 +1,11 @@
 """Throughput benchmarks behind ``puppy bench``.
 
 Each benchmark returns named figures; ``puppy bench --json`` prints them as
-one JSON object. Figures are medians over repetitions (three, or one with
-``--quick``): the machines are shared and noisy, so compare ratios measured
-in one run rather than absolute numbers across runs.
+one JSON object. Figures are medians over three repetitions: the machines are
+shared and noisy, so compare ratios measured in one run rather than absolute
+numbers across runs. ``--quick`` does each benchmark once, on a quarter of
+its work (:func:`bench_size`): the same rates and ratios, rougher, in about a
+minute on a 2-core machine.
 
 Other packages add benchmarks through the ``puppy.benchmarks`` entry-point
 group: each names a function ``(quick: bool) -> dict[str, float]``.
@@ -36,6 +38,18 @@ ENTRY_POINT_GROUP = "puppy.benchmarks"
 
 #: The benchmark run's size: one paper-scale ground (7,200 epochs = 4 h).
 BENCH_EPOCHS = 7200
+#: The share of each benchmark's work that ``--quick`` does.
+QUICK_SHARE = 0.25
+
+
+def bench_size(n: int, quick: bool) -> int:
+    """``n`` units of a benchmark's work (epochs, runs' epochs), or :data:`QUICK_SHARE` of them."""
+    return max(1, round(n * QUICK_SHARE)) if quick else n
+
+
+def bench_repeats(quick: bool) -> int:
+    """Repetitions whose median a figure is: three, or one with ``--quick``."""
+    return 1 if quick else 3
 
 
 def _median_time(fn: Callable[[int], object], repeats: int) -> float:
@@ -72,8 +86,8 @@ def bench_data_layer(quick: bool) -> dict[str, float]:
     from .dataset import Dataset
     from .runfile import write_run
 
-    repeats = 1 if quick else 3
-    run = benchmark_run()
+    repeats = bench_repeats(quick)
+    run = benchmark_run(bench_size(BENCH_EPOCHS, quick))
     with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
         tmp = Path(tmp)
         write_s = _median_time(lambda i: write_run(run, tmp / f"run{i}.mcap"), repeats)

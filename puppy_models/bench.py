@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 
+from puppy_data.bench import bench_repeats
+
 from .esmc.learner import EsmcLearner
 from .features import FEATURE_NAMES
 
@@ -32,7 +34,7 @@ def bench_models(quick: bool) -> dict[str, float]:
     values = rng.uniform(-0.6, 0.0, size=n)
     names = [gaits[i] for i in which]
     steps = []
-    for _ in range(1 if quick else 3):
+    for _ in range(bench_repeats(quick)):
         learner = EsmcLearner(gaits, seed=0)
         for i in range(ESMC_HISTORY_EPOCHS):
             learner.observe(names[i], features[i], values[i])

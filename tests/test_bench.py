@@ -13,7 +13,8 @@ def test_bench_quick_json_prints_the_named_figures():
                  "collect_realtime_factor", "gym_vs_collect_ratio"):
         assert figures[name] > 0
     assert figures["esmc_contexts"] > 100_000  # the model holds a paper-scale history
-    assert figures["bench_run_samples"] == 720_000
+    assert figures["bench_run_samples"] == 180_000  # --quick: a quarter of a paper-scale run
+    assert figures["classify_study_epochs"] == 4 * 1800
     # progress on stderr, one line as each benchmark starts and ends (stdout is the JSON alone)
     lines = [line for line in result.stderr.splitlines() if line.startswith("bench ")]
     assert lines[0] == "bench 1/6: data ..." and lines[-1].startswith("bench 6/6: ") and " done in " in lines[-1]
