@@ -200,22 +200,12 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    from puppy_data.schema import Source
+    from collect.importers import import_files
 
-    from collect.importers import LabelOptions, add_runs
-
-    importer = IMPORTERS[args.format]
-    options = LabelOptions(ground=args.ground, gait=args.gait, labels=args.labels, source=Source(args.source))
-    runs = []
-    # Every file is read and checked before anything is added: a bad file leaves the dataset as it was.
-    for path in args.files:
-        runs += [(path, run) for run in importer.read(path, options, getattr(args, "map", None))]
-    ids = [run.meta.run_id for _, run in runs]
-    twice = sorted({i for i in ids if ids.count(i) > 1})
-    if twice:
-        raise CollectError(args.files[0], f"two logs give the same run id {twice[0]}: rename one of the files")
-    for path, run_id, added in add_runs(args.into, runs):
-        print(f"{path}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
+    for imported in import_files(args.format, args.files, args.into, ground=args.ground, gait=args.gait,
+                                 labels=args.labels, source=args.source, mapping=getattr(args, "map", None)):
+        print(f"{imported.path}: {'added' if imported.added else 'already in the dataset, unchanged:'} "
+              f"run {imported.run_id}")
     return 0
 
 

@@ -9,7 +9,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from analyses.classification import classification_study
 from collect.exporters import EXPORTERS
-from collect.importers import IMPORTERS, ImportLogError, LabelOptions, read_csv_log, read_pupy, read_ros2_bag
+from collect.importers import (IMPORTERS, ImportLogError, LabelOptions, import_files, read_csv_log, read_logs, read_pupy,
+                               read_ros2_bag)
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
@@ -365,6 +366,37 @@ def test_every_importer_gives_runs_that_keep_the_data_contract(tmp_path, name):
     with pytest.raises(PuppyError) as err:
         importer.read(junk, options, mapping)
     assert str(junk) in str(err.value)
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTERS))
+def test_import_files_from_python_does_what_puppy_import_does(tmp_path, name):
+    log, mapping = SAMPLE_LOGS[name](tmp_path)
+    options = {"ground": "rubber", "gait": "walk", **({"mapping": mapping} if mapping else {})}
+    done = import_files(name, [log], tmp_path / "api", **options)
+    assert [i.added for i in done] == [True] * len(done) and all(i.path == log for i in done)
+    args = ["--map", mapping] if mapping else []
+    assert puppy("import", name, log, "--into", tmp_path / "cli", "--ground", "rubber", "--gait", "walk",
+                 *args).returncode == 0
+    api, cli = Dataset(tmp_path / "api"), Dataset(tmp_path / "cli")
+    assert api.run_ids == cli.run_ids == [i.run_id for i in done]
+    pd.testing.assert_frame_equal(api.samples(), cli.samples())
+    # again: the runs are there already and stay as they were
+    assert [i.added for i in import_files(name, [log], tmp_path / "api", **options)] == [False] * len(done)
+
+
+def test_import_files_checks_every_log_before_adding_any(tmp_path):
+    good, bad = tmp_path / "good.h5", tmp_path / "bad.h5"
+    pupy_file(good)
+    pupy_file(bad, drop=("knee2",))
+    with pytest.raises(ImportLogError, match="bad.h5.*knee2"):
+        import_files("pupy", [good, bad], tmp_path / "ds", ground="foil", gait="walk")
+    assert not (tmp_path / "ds").exists() or not Dataset(tmp_path / "ds").run_ids
+    with pytest.raises(ImportLogError, match="same run id good-0"):
+        read_logs("pupy", [good, good], ground="foil", gait="walk")
+    with pytest.raises(ImportLogError, match="need a mapping file"):
+        read_logs("csv", [good])
+    with pytest.raises(ValueError, match="no importer 'hdf5'; there are pupy"):
+        read_logs("hdf5", [good])
 
 
 def test_export_takes_a_dataset_or_one_run_file_and_names_what_is_wrong(tmp_path):

@@ -9,7 +9,23 @@ one signature for every reader, and :data:`IMPORTERS` builds ``puppy import``
 from them. A new format is a module with its ``IMPORTER`` and one line below;
 ``tests/test_import.py`` checks every registered importer against the same
 contract. ``docs/importing.md`` walks through importing a robot's own logs.
+
+From Python, :func:`import_files` does what ``puppy import`` does, and
+:func:`read_logs` reads logs into runs without a dataset::
+
+    from collect.importers import import_files
+    import_files("pupy", ["robot.h5"], into="data/real", ground="foil")
 """
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import NamedTuple
+
+from puppy_data.run import Run
+from puppy_data.schema import Source
 
 from . import pupy, ros2, tabular
 from .common import Importer, ImportLogError, LabelOptions, add_runs
@@ -20,5 +36,72 @@ from .tabular import read_csv_log
 #: Every format ``puppy import`` reads, by its command-line name.
 IMPORTERS: dict[str, Importer] = {i.name: i for i in (pupy.IMPORTER, tabular.IMPORTER, ros2.IMPORTER)}
 
-__all__ = ["IMPORTERS", "ImportLogError", "Importer", "LabelOptions", "add_runs", "read_csv_log", "read_pupy",
-           "read_ros2_bag"]
+PathLike = str | os.PathLike[str]
+
+
+class Imported(NamedTuple):
+    """One run of an import: the log it came from, its run id, and whether it was added
+    (False: the dataset held that run already, unchanged)."""
+
+    path: Path
+    run_id: str
+    added: bool
+
+
+def read_logs(format: str, files: Iterable[PathLike], *, ground: str | None = None, gait: str | None = None,
+              labels: PathLike | None = None, source: Source | str = Source.REAL,
+              mapping: PathLike | None = None) -> list[tuple[Path, Run]]:
+    """Read logs of one format into checked runs, (log, run) per run, writing nothing.
+
+    Parameters
+    ----------
+    format : str
+        A name in :data:`IMPORTERS` (``pupy``, ``csv``, ``ros2``).
+    files : iterable of path
+        The logs (files, or bag folders for ``ros2``).
+    ground, gait : str, optional
+        The ground and gait of every epoch, for logs that do not record them.
+    labels : path, optional
+        A CSV file of per-epoch labels (:class:`LabelOptions`).
+    source : {"real", "sim"}
+        What made the logs.
+    mapping : path, optional
+        The mapping file of ``csv`` and ``ros2`` logs (docs/importing.md).
+
+    Raises
+    ------
+    ImportLogError
+        A log cannot be read or breaks the data contract, or two logs give
+        the same run id; the message names the file.
+    """
+    if format not in IMPORTERS:
+        raise ValueError(f"no importer {format!r}; there are {', '.join(IMPORTERS)}")
+    importer = IMPORTERS[format]
+    files = [Path(f) for f in files]
+    if not files:
+        raise ValueError("no logs to read")
+    if importer.needs_map and mapping is None:
+        raise ImportLogError(files[0], f"{format} logs need a mapping file (docs/importing.md)")
+    options = LabelOptions(ground=ground, gait=gait, labels=None if labels is None else Path(labels),
+                           source=Source(source))
+    mapping = None if mapping is None else Path(mapping)
+    runs = [(path, run) for path in files for run in importer.read(path, options, mapping)]
+    ids = [run.meta.run_id for _, run in runs]
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise ImportLogError(files[0], f"two logs give the same run id {twice[0]}: rename one of the files")
+    return runs
+
+
+def import_files(format: str, files: Iterable[PathLike], into: PathLike, **options) -> list[Imported]:
+    """``puppy import FORMAT FILES --into DATASET``: read the logs (:func:`read_logs`, which takes
+    the same keyword ``options``) and add their runs to the dataset ``into`` (created if needed).
+
+    Every log is read and checked before anything is added, so a bad log leaves the dataset as
+    it was. A run the dataset holds already is left unchanged (``added`` False).
+    """
+    return [Imported(*row) for row in add_runs(Path(into), read_logs(format, files, **options))]
+
+
+__all__ = ["IMPORTERS", "ImportLogError", "Imported", "Importer", "LabelOptions", "add_runs", "import_files",
+           "read_csv_log", "read_logs", "read_pupy", "read_ros2_bag"]
