@@ -19,7 +19,11 @@ stored here.
 Everything but ``raw/`` and the manifest can be rebuilt from ``raw/``. The
 tables are plain Parquet with Hive-style ``ground=`` partitions, so pandas,
 pyarrow, DuckDB and Polars read them without this package; reading one
-ground opens only that ground's files.
+ground opens only that ground's files. Each file also stands alone (for tools
+that read files, not Hive folders): it holds ``ground`` as a column, and its
+key-value metadata give the dataset version and the channels' units
+(:func:`table_file_metadata`). ``run_id``, ``gait``, ``ground`` and
+``ground_under`` are dictionary-encoded strings in every table.
 
 Writes are atomic: every file is written under ``.tmp/`` and renamed into
 place, and a run becomes part of the dataset only when the manifest that
@@ -76,24 +80,65 @@ FORMAT = "puppy-smc dataset"
 #: the features were cached under features/ (such a dataset reads: those columns and that folder are
 #: ignored, the value is derived afresh); 2: every derived quantity under derived/; 3: the epochs tables'
 #: ``ground_under`` and ``ground_changed`` (mixed arenas; tables of 1 and 2 read them as the run's ground
-#: and False). Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
-DATASET_VERSION = 3
+#: and False); 4: every table file holds ``ground`` and its metadata, its labels dictionary-encoded, the
+#: samples' floats byte-stream-split (files of 1 to 3 read, their ground from the folder name). Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
+DATASET_VERSION = 4
 
 #: Seconds to wait for another process's ingest before giving up.
 LOCK_TIMEOUT_S = 600
 
 _GROUND = pa.schema([("ground", pa.string())])
+#: The one type of the label columns (run_id, gait, ground, ground_under) in every table file.
+LABEL = pa.dictionary(pa.int32(), pa.string())
+#: Key-value metadata keys of every table file.
+VERSION_KEY, UNITS_KEY = b"puppy.dataset_version", b"puppy.units"
+
+
+def _channel_field(channel) -> pa.Field:
+    return pa.field(channel.name, pa.float64(), metadata={"unit": channel.unit, "description": channel.description})
+
 
 SAMPLES_SCHEMA = pa.schema(
-    [("run_id", pa.dictionary(pa.int32(), pa.string())), ("epoch", pa.int32()), ("t_ns", pa.int64()),
-     ("gait", pa.dictionary(pa.int32(), pa.string()))]
-    + [(n, pa.float64()) for n in SENSOR_NAMES + TRUTH_NAMES]
+    [("run_id", LABEL), ("epoch", pa.int32()), ("t_ns", pa.int64()), ("gait", LABEL)]
+    + [_channel_field(c) for c in SENSOR_CHANNELS + TRUTH_CHANNELS]
+    + [("ground", LABEL)]
 )
 EPOCHS_SCHEMA = pa.schema(
-    [("run_id", pa.string()), ("epoch", pa.int32()), ("t_start_ns", pa.int64()), ("n_samples", pa.int32()),
-     ("gait", pa.string()), ("tumbled", pa.bool_()), ("reset", pa.bool_()), ("reflex", pa.bool_()),
-     ("discarded", pa.bool_()), ("ground_under", pa.string()), ("ground_changed", pa.bool_())]
+    [("run_id", LABEL), ("epoch", pa.int32()), pa.field("t_start_ns", pa.int64(), metadata={"unit": "ns"}),
+     ("n_samples", pa.int32()), ("gait", LABEL), ("tumbled", pa.bool_()), ("reset", pa.bool_()),
+     ("reflex", pa.bool_()), ("discarded", pa.bool_()), ("ground_under", LABEL), ("ground_changed", pa.bool_()),
+     ("ground", LABEL)]
 )
+#: Float channels stored byte-stream-split (Parquet's BYTE_STREAM_SPLIT): it pays for signals that vary
+#: continuously, whose mantissas are full of entropy (8-19% smaller each with zstd, measured on a
+#: 3,000,000-sample simulated run), not for the foot forces (exactly 0 through every swing) or the hip
+#: targets (a gait's sine, repeated every period), whose repeats zstd finds better in plain encoding
+#: (split, they came out 25-90% larger). t_ns and epoch step evenly: delta encoding stores them in bits.
+SPLIT_CHANNELS = tuple(n for n in SENSOR_NAMES + TRUTH_NAMES if not n.startswith(("foot_", "hip_target_")))
+SAMPLES_ENCODING = {**{n: "BYTE_STREAM_SPLIT" for n in SPLIT_CHANNELS},
+                    "t_ns": "DELTA_BINARY_PACKED", "epoch": "DELTA_BINARY_PACKED"}
+
+
+def table_file_metadata(schema: pa.Schema) -> dict[bytes, bytes]:
+    """The key-value metadata of a table file of ``schema``: the dataset version
+    (``puppy.dataset_version``) and, as JSON, the unit of each column that has one
+    (``puppy.units``; the fields' own metadata say it too, with a description)."""
+    units = {f.name: f.metadata[b"unit"].decode() for f in schema if f.metadata and b"unit" in f.metadata}
+    return {VERSION_KEY: str(DATASET_VERSION).encode(), UNITS_KEY: orjson.dumps(units)}
+
+
+def _read_schema(schema: pa.Schema, plain: Sequence[str]) -> pa.Schema:
+    """``schema`` as the reader returns it: the ``plain`` label columns as strings (pandas ``str``), the
+    others categorical; and ``ground`` as a string, which the folder names also give for files before
+    version 4."""
+    for name in (*plain, "ground"):
+        i = schema.get_field_index(name)
+        schema = schema.set(i, schema.field(i).with_type(pa.string()))
+    return schema
+
+
+_SAMPLES_READ = _read_schema(SAMPLES_SCHEMA, plain=())
+_EPOCHS_READ = _read_schema(EPOCHS_SCHEMA, plain=("run_id", "gait", "ground_under"))
 
 
 def _local_path(path: str | os.PathLike[str]) -> Path:
@@ -364,6 +409,7 @@ class Dataset:
         samples_rel, epochs_rel = f"{SAMPLES_DIR}/{part}", f"{EPOCHS_DIR}/{part}"
 
         epochs = run.epochs()
+        epochs["ground"] = meta.ground
         # The tables go in place first and the raw file last; the manifest, written after all three, is what
         # makes them a run of the dataset.
         with self._staged(self.path / samples_rel) as samples_tmp, \
@@ -371,8 +417,9 @@ class Dataset:
             # Dictionary encoding only pays for the label columns; trying it on
             # float channels costs time and saves nothing.
             pq.write_table(samples_table(run), samples_tmp, compression="zstd", row_group_size=250_000,
-                           use_dictionary=["run_id", "gait"])
-            pq.write_table(pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False), epochs_tmp,
+                           use_dictionary=["run_id", "gait", "ground"], column_encoding=SAMPLES_ENCODING)
+            table = pa.Table.from_pandas(epochs, schema=EPOCHS_SCHEMA, preserve_index=False)
+            pq.write_table(table.replace_schema_metadata(table_file_metadata(EPOCHS_SCHEMA)), epochs_tmp,
                            compression="zstd")
         (self.path / raw_rel).parent.mkdir(parents=True, exist_ok=True)
         commit(raw_tmp, self.path / raw_rel)
@@ -445,14 +492,14 @@ class Dataset:
 
     def _gait_names(self) -> set[str]:
         """Every gait any epoch of the dataset ran (from the epochs tables)."""
-        table = self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, None, None, None, None, ["gait"], None)
+        table = self._read_table(EPOCHS_DIR, _EPOCHS_READ, None, None, None, None, ["gait"], None)
         return set(table["gait"].astype(str).unique())
 
     def _read_table(self, table: str, schema: pa.Schema, ground, source, run, gait, columns,
                     agent) -> pd.DataFrame:
         run_ids = self._select(ground, source, run, agent, gait)
         files = [self._inside(self._manifest["runs"][r][table], f"run {r}") for r in run_ids]
-        full_schema = schema.append(pa.field("ground", pa.string()))
+        full_schema = schema
         if not files:
             return full_schema.empty_table().to_pandas() if columns is None else \
                 full_schema.empty_table().select(columns).to_pandas()
@@ -480,7 +527,7 @@ class Dataset:
         Columns: run_id, epoch, t_ns, gait, the sensor channels, the truth
         channels (null for runs without truth) and ground; or ``columns``.
         """
-        return self._read_table(SAMPLES_DIR, SAMPLES_SCHEMA, ground, source, run, gait,
+        return self._read_table(SAMPLES_DIR, _SAMPLES_READ, ground, source, run, gait,
                                 None if columns is None else list(columns), agent)
 
     def epochs(self, *, ground=None, gait=None, source=None, run=None, agent=None,
@@ -490,7 +537,7 @@ class Dataset:
         mixed arena; filters as :meth:`samples`); then the columns of each quantity in ``derived`` (e.g.
         ``puppy_models.value.EPOCH_VALUES``), computed once per run and cached (:class:`Derivation`).
         A dataset that cannot be written to gets them computed in memory, with a warning."""
-        epochs = self._read_table(EPOCHS_DIR, EPOCHS_SCHEMA, ground, source, run, gait, None, agent)
+        epochs = self._read_table(EPOCHS_DIR, _EPOCHS_READ, ground, source, run, gait, None, agent)
         # Tables written before schema version 3 lack the columns: all their runs walked on one ground.
         epochs["ground_under"] = epochs["ground_under"].fillna(epochs["ground"])
         epochs["ground_changed"] = epochs["ground_changed"].fillna(False).astype(bool)
@@ -525,7 +572,7 @@ class Dataset:
             table = pq.read_table(path)
             metadata = table.schema.metadata or {}
             if all(metadata.get(k) == v for k, v in key.items()):
-                return table.to_pandas()
+                return _derived_frame(table, quantity)
         except (OSError, pa.ArrowInvalid):
             pass  # no cache yet, or an unreadable one: rebuild it
         frame = quantity.compute(self, run_id)
@@ -533,15 +580,19 @@ class Dataset:
         if missing:
             raise DatasetError(self.path, f"{quantity.name} of run {run_id}: computed without the columns "
                                           f"{', '.join(missing)}")
-        table = pa.Table.from_pandas(frame[["run_id", "epoch", *quantity.columns]], preserve_index=False)
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **key})
+        table = pa.Table.from_pandas(frame[["run_id", "epoch", *quantity.columns]].assign(ground=ground),
+                                     preserve_index=False)
+        for name in ("run_id", "ground"):
+            table = table.set_column(table.schema.get_field_index(name), name, table[name].cast(LABEL))
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **table_file_metadata(table.schema),
+                                               **key})
         try:
             with self._lock(), self._staged(path) as tmp:
                 pq.write_table(table, tmp, compression="zstd")
         except (OSError, filelock.Timeout) as err:
             warnings.warn(f"{path}: cannot cache the {quantity.name} ({err}); computed it in memory",
                           stacklevel=3)
-        return table.to_pandas()
+        return _derived_frame(table, quantity)
 
     def cached_record(self, name: str, key: Mapping[str, Any], make: Callable[[], dict[str, Any]],
                       valid: Callable[[dict[str, Any]], bool] = lambda record: True) -> dict[str, Any]:
@@ -639,6 +690,13 @@ class Dataset:
         return [{"versions": orjson.loads(key), "n_runs": n} for key, n in sorted(counts.items())]
 
 
+def _derived_frame(table: pa.Table, quantity: Derivation) -> pd.DataFrame:
+    """A derived table's run_id, epoch and quantity columns, run_id as a string (as in the epochs frame
+    they are merged into)."""
+    table = table.select(["run_id", "epoch", *quantity.columns])
+    return table.set_column(0, "run_id", table["run_id"].cast(pa.string())).to_pandas()
+
+
 def samples_table(run: Run) -> pa.Table:
     """The run's samples as an Arrow table with :data:`SAMPLES_SCHEMA` (truth null if absent).
 
@@ -652,11 +710,12 @@ def samples_table(run: Run) -> pa.Table:
         "epoch": pa.array(epoch),
         "t_ns": pa.array(run.t_ns),
         "gait": pa.DictionaryArray.from_arrays(pa.array(codes, mask=codes < 0), pa.array(gaits, pa.string())),
+        "ground": pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([run.meta.ground])),
     }
     arrays = [columns[f.name] if f.name in columns
               else pa.array(run.channels[f.name]) if f.name in run.channels
               else pa.nulls(n, type=f.type) for f in SAMPLES_SCHEMA]
-    return pa.Table.from_arrays(arrays, schema=SAMPLES_SCHEMA)
+    return pa.Table.from_arrays(arrays, schema=SAMPLES_SCHEMA.with_metadata(table_file_metadata(SAMPLES_SCHEMA)))
 
 
 def _empty_manifest() -> dict[str, Any]:

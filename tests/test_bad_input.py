@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from puppy_data import runfile
-from puppy_data.dataset import MANIFEST, Dataset
+from puppy_data.dataset import DATASET_VERSION, MANIFEST, Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.run import Run
 from puppy_data.runfile import write_run
@@ -117,8 +117,11 @@ def test_a_folder_that_is_not_a_dataset_is_refused(tmp_path, run_file):
 
 def test_a_dataset_of_another_schema_version_is_refused(dataset):
     manifest = dataset.path / MANIFEST
-    manifest.write_bytes(manifest.read_bytes().replace(b'"schema_version": 3', b'"schema_version": "3"'))
-    assert_one_line_error(puppy("info", dataset.path), manifest, "unknown schema version '3'")
+    text = manifest.read_bytes()
+    version = f'"schema_version": {DATASET_VERSION}'.encode()
+    assert version in text
+    manifest.write_bytes(text.replace(version, f'"schema_version": "{DATASET_VERSION}"'.encode()))
+    assert_one_line_error(puppy("info", dataset.path), manifest, f"unknown schema version '{DATASET_VERSION}'")
 
 
 def test_a_missing_file_is_one_line(tmp_path):

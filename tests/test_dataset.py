@@ -6,6 +6,8 @@ import subprocess
 import sys
 
 import numpy as np
+import pandas as pd
+import pyarrow as pa
 import pytest
 
 from puppy_data.dataset import MANIFEST, Dataset
@@ -120,6 +122,51 @@ def test_the_tables_are_plain_parquet_that_duckdb_reads(mixed):
     assert epochs == len(mixed.epochs())
 
 
+def test_each_table_file_read_alone_says_its_ground_units_and_version(mixed, tmp_path, monkeypatch):
+    import duckdb
+    import pyarrow.parquet as pq
+
+    from puppy_data.dataset import DATASET_VERSION
+    from puppy_data.schema import SENSOR_CHANNELS, TRUTH_CHANNELS
+    from puppy_models.features import EPOCH_FEATURES
+
+    mixed.epochs(derived=[EPOCH_FEATURES])  # makes the derived files too
+    entry = json.loads((mixed.path / MANIFEST).read_text())["runs"]["rubber-a"]
+    alone = tmp_path / "alone"  # out of their ground= folders: nothing but the file can tell the ground
+    alone.mkdir()
+    files = {kind: alone / f"{kind}.parquet" for kind in ("samples", "epochs", "features")}
+    for kind, f in files.items():
+        f.write_bytes((mixed.path / (entry[kind] if kind != "features" else
+                                     "derived/features/ground=rubber/rubber-a.parquet")).read_bytes())
+    units = {c.name: c.unit for c in SENSOR_CHANNELS + TRUTH_CHANNELS}
+    for kind, f in files.items():
+        table = pq.read_table(f)
+        assert table["ground"].to_pylist() == ["rubber"] * len(table)
+        assert table.schema.field("run_id").type == pa.dictionary(pa.int32(), pa.string()), kind
+        meta = table.schema.metadata
+        assert meta[b"puppy.dataset_version"] == str(DATASET_VERSION).encode()
+        if kind == "samples":
+            assert json.loads(meta[b"puppy.units"]) == units
+            assert table.schema.field("acc_z").metadata[b"unit"] == b"m/s^2"
+    # DuckDB reads the same key-value metadata
+    kv = dict(duckdb.sql(f"select decode(key), decode(value) from parquet_kv_metadata('{files['samples']}')")
+              .fetchall())
+    assert json.loads(kv["puppy.units"])["knee_fl"] == "rad" and kv["puppy.dataset_version"] == str(DATASET_VERSION)
+    # Hugging Face datasets reads the file as a table with its ground (its loader keeps no file metadata)
+    monkeypatch.setenv("HF_DATASETS_OFFLINE", "1")
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    from datasets import load_dataset
+
+    hf = load_dataset("parquet", data_files=str(files["samples"]), split="train")
+    assert set(hf["ground"]) == {"rubber"} and len(hf) == entry["n_samples"]
+    np.testing.assert_array_equal(np.asarray(hf["knee_fl"]), mixed.samples(run="rubber-a")["knee_fl"].to_numpy())
+    # the samples' floats are byte-stream-split, their clock delta-encoded
+    group = pq.ParquetFile(files["samples"]).metadata.row_group(0)
+    column = {group.column(i).path_in_schema: group.column(i) for i in range(group.num_columns)}
+    assert "BYTE_STREAM_SPLIT" in column["knee_fl"].encodings and "DELTA_BINARY_PACKED" in column["t_ns"].encodings
+    assert "BYTE_STREAM_SPLIT" not in column["foot_fl"].encodings
+
+
 def test_a_crash_mid_ingest_leaves_no_half_written_table(tmp_path, monkeypatch, run_file):
     ds = Dataset(tmp_path / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept"))
@@ -210,7 +257,21 @@ def test_datasets_of_earlier_versions_read_and_a_newer_one_is_refused(mixed):
     from puppy_models.value import EPOCH_VALUES, epoch_values
 
     manifest = json.loads((mixed.path / MANIFEST).read_text())
-    assert manifest["schema_version"] == 3
+    assert manifest["schema_version"] == 4
+    # version 3: no ground column in the files (the folder names give it), the epochs' labels plain strings
+    now = Dataset(mixed.path).samples(), Dataset(mixed.path).epochs()
+    manifest["schema_version"] = 3
+    (mixed.path / MANIFEST).write_text(json.dumps(manifest))
+    for entry in manifest["runs"].values():
+        for kind in ("samples", "epochs"):
+            table = pq.read_table(mixed.path / entry[kind], partitioning=None).drop_columns(["ground"])
+            if kind == "epochs":
+                table = table.cast(pa.schema([f.with_type(pa.string()) if pa.types.is_dictionary(f.type) else f
+                                              for f in table.schema]))
+            pq.write_table(table.replace_schema_metadata(None), mixed.path / entry[kind])
+    then = Dataset(mixed.path).samples(), Dataset(mixed.path).epochs()
+    for a, b in zip(now, then):
+        pd.testing.assert_frame_equal(a, b)
     # version 2: no ground_under, ground_changed in the epochs tables
     manifest["schema_version"] = 2
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
@@ -230,9 +291,9 @@ def test_datasets_of_earlier_versions_read_and_a_newer_one_is_refused(mixed):
     got = Dataset(mixed.path).epochs(run="foil-a", derived=[EPOCH_VALUES])  # the stale columns are not read
     np.testing.assert_array_equal(got["value"].to_numpy(), epoch_values(mixed.read_run("foil-a"))["value"].to_numpy())
 
-    manifest["schema_version"] = 4
+    manifest["schema_version"] = 5
     (mixed.path / MANIFEST).write_text(json.dumps(manifest))
-    with pytest.raises(DatasetError, match="schema version 4 is newer than this puppy-smc reads .up to 3.: upgrade"):
+    with pytest.raises(DatasetError, match="schema version 5 is newer than this puppy-smc reads .up to 4.: upgrade"):
         Dataset(mixed.path)
 
 
