@@ -1,21 +1,43 @@
-"""A run as a Foxglove-friendly MCAP file: one JSON message per 50 Hz sample, the trunk as a pose.
+"""A run as a Foxglove-friendly MCAP file: one JSON message per 50 Hz sample, the robot in 3D, the events as logs.
 
 The canonical run file packs 100 samples into one CDR message per epoch
 (fast to write and read, see ``runfile.py``); Foxglove's Plot panel plots one
-value per message, so for viewing, :func:`write_foxglove` writes
+value per message, so for viewing, :func:`write_foxglove` writes (all JSON,
+each with its JSON schema):
 
-- ``/puppy/sensors``: per sample, the 11 sensor channels (JSON, with a JSON schema);
-- ``/puppy/trunk``: per sample, a ``foxglove.PoseInFrame`` in frame ``world``
-  (runs with truth channels), which the 3D panel draws with its trail;
-- ``/puppy/events``: the run's epoch events.
+- ``/puppy/sensors`` (``puppy_msgs/Sensors``): per sample, the 11 sensor
+  channels, the epoch and its gait;
+- ``/puppy/events`` (``puppy_msgs/EpochEvent``, the run file's own schema):
+  the epoch events but the agents' decisions;
+- ``/puppy/log`` (``foxglove.Log``): the same events as log lines, for the Log
+  panel (warnings: tumbles, resets, reflexes);
+- runs with truth channels: ``/puppy/trunk`` (``foxglove.PoseInFrame``, the
+  trunk's truth pose in frame ``world``, which the 3D panel draws with its
+  trail) and, given the robot's geometry (:class:`RobotModel`), ``/tf``
+  (``foxglove.FrameTransforms``: world -> trunk -> femur -> tibia per leg,
+  from the truth pose and the hip and knee angles), ``/puppy/robot``
+  (``foxglove.SceneUpdate``: the robot's boxes and cylinders, each locked to
+  its frame) and ``/puppy/gait`` (``foxglove.SceneUpdate``: the epoch's gait
+  as a label above the trunk, one per epoch).
+
+**Time.** A message's time is the run's start plus its sample time: the real
+start where the run knows one (``parameters.start_time_ns``, which importers
+set from the log), else :data:`FIXED_ORIGIN_NS`, 2000-01-01 00:00:00 UTC. A
+simulated run holds no wall-clock time (a run's file is the same bytes each
+time it is collected), and on that origin Foxglove's clock reads the time
+since the start of the run directly.
 
 ``docs/foxglove.md`` and ``docs/foxglove-layout.json`` (the panels) go with it.
 """
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import orjson
@@ -23,38 +45,218 @@ from mcap.writer import CompressionType, Writer
 
 from . import __version__
 from .run import Run
-from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind
+from .runfile import EVENT_JSON_SCHEMA
+from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind, RunMeta
 from .tempfiles import atomic_write
 
 SENSORS_TOPIC = "/puppy/sensors"
 TRUNK_TOPIC = "/puppy/trunk"
 EVENTS_TOPIC = "/puppy/events"
+LOG_TOPIC = "/puppy/log"
+TF_TOPIC = "/tf"
+ROBOT_TOPIC = "/puppy/robot"
+GAIT_TOPIC = "/puppy/gait"
+WORLD_FRAME = "world"
 
+#: Where a run without a known start is placed: 2000-01-01 00:00:00 UTC, in Unix ns.
+FIXED_ORIGIN_NS = 946_684_800 * 1_000_000_000
+
+#: foxglove.Log levels (Foxglove's LogLevel enum) of the events: what needs a look is a warning.
+_LOG_LEVELS = {EventKind.TUMBLE: 3, EventKind.RESET: 3, EventKind.REFLEX: 3, EventKind.DISCARDED: 2,
+               EventKind.EPOCH_START: 2, EventKind.GROUND: 2}
+_INFO = 2
+
+# JSON schemas of the messages, by Foxglove's field names and types (its schema documentation):
+# Foxglove recognises a well-known schema by its name, the fields must be as it defines them.
+_NUM = {"type": "number"}
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
+_VEC = {"type": "object", "properties": {a: _NUM for a in "xyz"}}
+_QUAT = {"type": "object", "properties": {a: _NUM for a in "xyzw"}}
+_POSE = {"type": "object", "properties": {"position": _VEC, "orientation": _QUAT}}
+_COLOR = {"type": "object", "properties": {a: _NUM for a in "rgba"}}
 _SENSORS_SCHEMA = {
-    "title": "puppy_smc.Sensors", "type": "object",
+    "title": "puppy_msgs/Sensors", "type": "object",
+    "description": "One 50 Hz sample of a Puppy run's sensors",
     "properties": {"timestamp": _TIME, "epoch": {"type": "integer"}, "gait": {"type": "string"},
                    **{c.name: {"type": "number", "description": f"{c.description} ({c.unit})"}
                       for c in SENSOR_CHANNELS}},
 }
-_VEC = {"type": "object", "properties": {a: {"type": "number"} for a in "xyz"}}
-_POSE_SCHEMA = {
-    "title": "foxglove.PoseInFrame", "type": "object",
-    "properties": {"timestamp": _TIME, "frame_id": {"type": "string"},
-                   "pose": {"type": "object", "properties": {
-                       "position": _VEC,
-                       "orientation": {"type": "object", "properties": {a: {"type": "number"} for a in "xyzw"}}}}},
-}
-_EVENT_SCHEMA = {"title": "puppy_smc.EpochEvent", "type": "object",
-                 "properties": {"kind": {"type": "string"}, "epoch": {"type": "integer"}, "gait": {"type": "string"},
-                                "info": {"type": "object"}}}
+_POSE_SCHEMA = {"title": "foxglove.PoseInFrame", "type": "object",
+                "properties": {"timestamp": _TIME, "frame_id": {"type": "string"}, "pose": _POSE}}
+_LOG_SCHEMA = {"title": "foxglove.Log", "type": "object",
+               "properties": {"timestamp": _TIME, "level": {"type": "integer", "enum": [0, 1, 2, 3, 4, 5]},
+                              "message": {"type": "string"}, "name": {"type": "string"},
+                              "file": {"type": "string"}, "line": {"type": "integer"}}}
+_TRANSFORM = {"type": "object",
+              "properties": {"timestamp": _TIME, "parent_frame_id": {"type": "string"},
+                             "child_frame_id": {"type": "string"}, "translation": _VEC, "rotation": _QUAT}}
+_TF_SCHEMA = {"title": "foxglove.FrameTransforms", "type": "object",
+              "properties": {"transforms": {"type": "array", "items": _TRANSFORM}}}
+_PRIMITIVE = {"type": "object", "properties": {"pose": _POSE, "size": _VEC, "color": _COLOR}}
+_PRIMITIVES = {"type": "array", "items": _PRIMITIVE}
+_TEXT = {"type": "object", "properties": {"pose": _POSE, "billboard": {"type": "boolean"}, "font_size": _NUM,
+                                          "scale_invariant": {"type": "boolean"}, "color": _COLOR,
+                                          "text": {"type": "string"}}}
+_ENTITY = {"type": "object",
+           "properties": {"timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                          "lifetime": _TIME, "frame_locked": {"type": "boolean"},
+                          "metadata": {"type": "array"}, "arrows": {"type": "array"}, "cubes": _PRIMITIVES,
+                          "spheres": _PRIMITIVES,
+                          "cylinders": {"type": "array", "items": {"type": "object", "properties": {
+                              **_PRIMITIVE["properties"], "bottom_scale": _NUM, "top_scale": _NUM}}},
+                          "lines": {"type": "array"}, "triangles": {"type": "array"},
+                          "texts": {"type": "array", "items": _TEXT}, "models": {"type": "array"}}}
+_SCENE_SCHEMA = {"title": "foxglove.SceneUpdate", "type": "object",
+                 "properties": {"deletions": {"type": "array"}, "entities": {"type": "array", "items": _ENTITY}}}
 
 
-def write_foxglove(run: Run, path: str | os.PathLike[str]) -> Path:
-    """Write ``run`` for Foxglove to ``path`` (via a temporary name); return the path."""
+@dataclass(frozen=True)
+class RobotLink:
+    """A frame of the robot below the trunk, turned by one joint angle.
+
+    ``frame`` is at ``translation`` (m) in ``parent``, rotated about ``axis``
+    (a unit vector in ``parent``) by the run's channel ``channel`` (rad).
+    """
+
+    frame: str
+    parent: str
+    translation: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    channel: str
+
+
+@dataclass(frozen=True)
+class RobotShape:
+    """One solid of the robot, fixed in its frame: a ``box`` (``size``: full extents, m) or a ``cylinder``
+    (``size``: diameter, diameter, height along its z, m), at ``translation`` (m) and ``rotation``
+    (quaternion x, y, z, w) in ``frame``, coloured ``color`` (r, g, b, a, 0..1)."""
+
+    frame: str
+    kind: str
+    size: tuple[float, float, float]
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+    color: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """The robot as the 3D panel draws it: ``trunk`` is the root frame, at ``truth_offset`` (m) from the
+    point whose pose the truth channels give (same axes); ``links`` follow in parent-first order."""
+
+    trunk: str
+    truth_offset: tuple[float, float, float]
+    links: tuple[RobotLink, ...]
+    shapes: tuple[RobotShape, ...]
+
+
+def run_start_ns(meta: RunMeta) -> int | None:
+    """The run's real start (Unix ns) where it records one (``parameters.start_time_ns``), else None."""
+    # ROS 2 bags imported before the key had its name recorded it as bag_start_ns.
+    start = meta.parameters.get("start_time_ns", meta.parameters.get("bag_start_ns"))
+    return start if isinstance(start, int) and not isinstance(start, bool) else None
+
+
+def _stamp(t: int) -> dict[str, int]:
+    return {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000}
+
+
+def _vec(v: Sequence[float]) -> dict[str, float]:
+    return {"x": v[0], "y": v[1], "z": v[2]}
+
+
+def _quat(q: Sequence[float]) -> dict[str, float]:
+    return {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (n, 3) turned by unit quaternions ``q`` (n, 4; x, y, z, w)."""
+    u, w = q[:, :3], q[:, 3:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def _log_line(kind: EventKind, epoch: int, gait: str, info: Mapping[str, Any]) -> str:
+    if kind is EventKind.EPOCH_START:
+        return f"epoch {epoch}: {gait}"
+    if kind is EventKind.GROUND:
+        return f"epoch {epoch}: on {info.get('ground')}" + (" (changed)" if info.get("changed") else "")
+    return f"epoch {epoch}: {kind.value}"
+
+
+def _robot_scene(robot: RobotModel, stamp: dict[str, int]) -> dict[str, Any]:
+    """One SceneUpdate with an entity per frame holding its solids, locked to the frame."""
+    entities = []
+    for frame in dict.fromkeys(s.frame for s in robot.shapes):
+        cubes, cylinders = [], []
+        for s in (s for s in robot.shapes if s.frame == frame):
+            primitive = {"pose": {"position": _vec(s.translation), "orientation": _quat(s.rotation)},
+                         "size": _vec(s.size), "color": dict(zip("rgba", s.color))}
+            if s.kind == "cylinder":
+                cylinders.append({**primitive, "bottom_scale": 1.0, "top_scale": 1.0})
+            else:
+                cubes.append(primitive)
+        entities.append({"timestamp": stamp, "frame_id": frame, "id": f"robot/{frame}",
+                         "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": True, "metadata": [], "arrows": [],
+                         "cubes": cubes, "spheres": [], "cylinders": cylinders, "lines": [], "triangles": [],
+                         "texts": [], "models": []})
+    return {"deletions": [], "entities": entities}
+
+
+def _gait_label(robot: RobotModel, stamp: dict[str, int], gait: str) -> dict[str, Any]:
+    """The epoch's gait as a text above the trunk, shown for the 2-s epoch (replaced by the next)."""
+    text = {"pose": {"position": _vec((0.0, 0.0, 0.15)), "orientation": _quat((0.0, 0.0, 0.0, 1.0))},
+            "billboard": True, "font_size": 14.0, "scale_invariant": True,
+            "color": dict(zip("rgba", (1.0, 1.0, 1.0, 1.0))), "text": gait}
+    return {"deletions": [], "entities": [{
+        "timestamp": stamp, "frame_id": robot.trunk, "id": "gait", "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": True, "metadata": [], "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
+        "lines": [], "triangles": [], "texts": [text], "models": []}]}
+
+
+def _transforms(run: Run, robot: RobotModel) -> list[list[tuple[str, str, list[float], list[float]]]]:
+    """Per sample, the (parent, child, translation, rotation) of every frame whose pose is known.
+
+    The trunk's pose comes from the truth position and orientation; an orientation that is not
+    known (NaN, e.g. a PuPy log's, which has GPS but no orientation) is taken as level, a position
+    that is not known gives no trunk transform. A link whose angle is NaN gets none either.
+    """
+    ch = run.channels
+    pos = np.column_stack([ch["pos_x"], ch["pos_y"], ch["pos_z"]])
+    quat = np.column_stack([ch["quat_x"], ch["quat_y"], ch["quat_z"], ch["quat_w"]])
+    level = ~np.isfinite(quat).all(axis=1)
+    quat[level] = (0.0, 0.0, 0.0, 1.0)
+    # The truth channels give the pose of a point at -truth_offset from the trunk frame, same axes.
+    origin = pos + _rotate(quat, np.broadcast_to(np.asarray(robot.truth_offset), pos.shape))
+    known = np.isfinite(origin).all(axis=1)
+    trunk = np.column_stack([origin, quat]).tolist()
+    links = []
+    for link in robot.links:
+        angle = ch[link.channel] if link.channel in ch else np.full(run.n_samples, np.nan)
+        half = 0.5 * angle
+        q = np.column_stack([np.outer(np.sin(half), link.axis), np.cos(half)])
+        links.append((link, np.isfinite(angle).tolist(), q.tolist()))
+    rows = []
+    translation = {link.frame: list(link.translation) for link in robot.links}
+    for i in range(run.n_samples):
+        row = [(WORLD_FRAME, robot.trunk, trunk[i][:3], trunk[i][3:])] if known[i] else []
+        row += [(link.parent, link.frame, translation[link.frame], q[i]) for link, ok, q in links if ok[i]]
+        rows.append(row)
+    return rows
+
+
+def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | None = None) -> Path:
+    """Write ``run`` for Foxglove to ``path`` (via a temporary name); return the path.
+
+    ``robot`` (optional) is the robot's geometry: with it, a run with truth
+    channels also gets ``/tf``, ``/puppy/robot`` and ``/puppy/gait``.
+    """
     path = Path(path)
+    start = run_start_ns(run.meta)
+    origin = FIXED_ORIGIN_NS if start is None else start
     epoch = run.sample_epochs()
     gaits = {e.epoch: e.gait for e in run.epoch_starts()}
+    draw = robot is not None and run.has_truth
     with atomic_write(path) as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile="", library=f"puppy-smc {__version__}")
@@ -63,33 +265,51 @@ def write_foxglove(run: Run, path: str | os.PathLike[str]) -> Path:
             sid = writer.register_schema(schema["title"], "jsonschema", orjson.dumps(schema))
             return writer.register_channel(topic, "json", sid)
 
+        def add(channel_id: int, t: int, message: dict) -> None:
+            writer.add_message(channel_id, t, orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY), t)
+
         sensors = channel(SENSORS_TOPIC, _SENSORS_SCHEMA)
+        events = channel(EVENTS_TOPIC, EVENT_JSON_SCHEMA)
+        log = channel(LOG_TOPIC, _LOG_SCHEMA)
         trunk = channel(TRUNK_TOPIC, _POSE_SCHEMA) if run.has_truth else None
-        events = channel(EVENTS_TOPIC, _EVENT_SCHEMA)
+        if draw:
+            tf, scene, gait_labels = channel(TF_TOPIC, _TF_SCHEMA), channel(ROBOT_TOPIC, _SCENE_SCHEMA), \
+                channel(GAIT_TOPIC, _SCENE_SCHEMA)
+            add(scene, origin, _robot_scene(robot, _stamp(origin)))
+            transforms = _transforms(run, robot)
         columns = np.column_stack([run.channels[n] for n in SENSOR_NAMES]).tolist()
         pose = (np.column_stack([run.channels[n] for n in ("pos_x", "pos_y", "pos_z", "quat_x", "quat_y",
                                                            "quat_z", "quat_w")]).tolist()
                 if run.has_truth else None)
         for i, t in enumerate(run.t_ns.tolist()):
-            stamp = {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000}
+            t = origin + t
+            stamp = _stamp(t)
             k = int(epoch[i])
-            record = {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
-                      **dict(zip(SENSOR_NAMES, columns[i]))}
-            writer.add_message(sensors, t, orjson.dumps(record), t)
-            if pose is not None:
+            add(sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
+                             **dict(zip(SENSOR_NAMES, columns[i]))})
+            if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
                 x, y, z, qx, qy, qz, qw = pose[i]
-                message = {"timestamp": stamp, "frame_id": "world",
-                           "pose": {"position": {"x": x, "y": y, "z": z},
-                                    "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}}
-                writer.add_message(trunk, t, orjson.dumps(message), t)
+                add(trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
+                               "pose": {"position": {"x": x, "y": y, "z": z},
+                                        "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
+            if draw:
+                add(tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
+                                            "translation": _vec(v), "rotation": _quat(q)}
+                                           for parent, child, v, q in transforms[i]]})
         for e in run.events:
             if e.kind is EventKind.DECISION:
                 continue  # bulky; the canonical file keeps them
-            writer.add_message(events, e.t_ns, orjson.dumps({"kind": e.kind.value, "epoch": e.epoch,
-                                                             "gait": e.gait, "info": dict(e.info)},
-                                                            option=orjson.OPT_SERIALIZE_NUMPY), e.t_ns)
+            t = origin + e.t_ns
+            add(events, t, {"t_ns": e.t_ns, "kind": e.kind.value, "epoch": e.epoch, "gait": e.gait,
+                            "info": dict(e.info)})
+            add(log, t, {"timestamp": _stamp(t), "level": _LOG_LEVELS.get(e.kind, _INFO),
+                         "message": _log_line(e.kind, e.epoch, e.gait, e.info), "name": run.meta.run_id,
+                         "file": "", "line": 0})
+            if draw and e.kind is EventKind.EPOCH_START:
+                add(gait_labels, t, _gait_label(robot, _stamp(t), e.gait))
         writer.finish()
     return path
 
 
-__all__ = ["EVENTS_TOPIC", "SENSORS_TOPIC", "TRUNK_TOPIC", "write_foxglove"]
+__all__ = ["EVENTS_TOPIC", "FIXED_ORIGIN_NS", "GAIT_TOPIC", "LOG_TOPIC", "ROBOT_TOPIC", "SENSORS_TOPIC", "TF_TOPIC",
+           "TRUNK_TOPIC", "RobotLink", "RobotModel", "RobotShape", "run_start_ns", "write_foxglove"]

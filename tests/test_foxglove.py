@@ -1,43 +1,178 @@
-"""``puppy export foxglove``: one JSON message per sample and the trunk pose, for Foxglove's panels."""
+"""``puppy export foxglove``: a JSON message per sample, the robot's frames and solids, the events as logs.
 
+The export is read back with the MCAP library's reader, and every Foxglove message is checked against
+Foxglove's own definitions (the foxglove-schemas-protobuf package), which our writer does not use.
+"""
+
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
+import pytest
+from google.protobuf import json_format
 from mcap.reader import make_reader
 
 from conftest import puppy
 from puppy_data.dataset import Dataset
-from puppy_data.schema import SENSOR_NAMES
+from puppy_data.foxglove import FIXED_ORIGIN_NS, write_foxglove
+from puppy_data.runfile import EVENT_JSON_SCHEMA, EVENT_SCHEMA_NAME
+from puppy_data.schema import SENSOR_NAMES, EventKind
 from signals import make_run
 
 LAYOUT = Path(__file__).parent.parent / "docs" / "foxglove-layout.json"
 
 
-def test_the_export_holds_every_sample_and_pose_and_the_layout_names_its_topics(tmp_path):
+def read_export(path):
+    """topic -> schema name, and topic -> [(log time, message)], by the MCAP library's reader."""
+    messages, schemas = {}, {}
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            schemas[channel.topic] = schema.name
+            messages.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+    return schemas, messages
+
+
+def foxglove_class(name):
+    """Foxglove's protobuf message class of a schema name (``foxglove.Log`` -> foxglove.Log_pb2.Log)."""
+    import importlib
+
+    short = name.removeprefix("foxglove.")
+    return getattr(importlib.import_module(f"foxglove_schemas_protobuf.{short}_pb2"), short)
+
+
+def as_protobuf_json(value, key=None):
+    """Our JSON with Foxglove's times and durations ({sec, nsec}; a duration is an entity's ``lifetime``)
+    as protobuf's JSON writes them."""
+    if isinstance(value, dict) and set(value) == {"sec", "nsec"}:
+        if key == "lifetime":
+            return f"{value['sec']}.{value['nsec']:09d}s"
+        return np.datetime_as_string(np.datetime64(value["sec"] * 10**9 + value["nsec"], "ns")) + "Z"
+    if isinstance(value, dict):
+        return {k: as_protobuf_json(v, k) for k, v in value.items()}
+    if isinstance(value, list):
+        return [as_protobuf_json(v, key) for v in value]
+    return value
+
+
+def check_against_foxglove(schemas, messages):
+    """Every message of a foxglove.* schema parses into Foxglove's definition, no field unknown."""
+    checked = set()
+    for topic, name in schemas.items():
+        if name.startswith("foxglove."):
+            cls = foxglove_class(name)
+            for t, m in messages[topic][:50]:
+                json_format.ParseDict(as_protobuf_json(m), cls())  # raises on an unknown field or a wrong type
+            checked.add(name)
+    return checked
+
+
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory):
+    from collect.collector import SimRunSpec, collect_run
+
+    root = tmp_path_factory.mktemp("sim")
+    dataset = Dataset(root / "ds", create=True)
+    collect_run(SimRunSpec("foil", 4, seed=3), dataset.path)
+    dataset.reload()
+    return dataset, dataset.read_run(dataset.run_ids[0])
+
+
+def test_the_export_holds_every_sample_pose_and_event_and_the_layout_names_its_topics(tmp_path):
     run = make_run(3, tumble_every=2)
     dataset = Dataset(tmp_path / "ds", create=True)
     dataset.add_run(run)
     out = tmp_path / "view.mcap"
     result = puppy("export", "foxglove", dataset.path, "--out", out)
     assert result.returncode == 0, result.stderr
-    messages = {}
-    with open(out, "rb") as f:
-        reader = make_reader(f)
-        schemas = {c.topic: reader.get_summary().schemas[c.schema_id].name
-                   for c in reader.get_summary().channels.values()}
-        for _, channel, message in reader.iter_messages():
-            messages.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
-    assert schemas["/puppy/trunk"] == "foxglove.PoseInFrame"
+    schemas, messages = read_export(out)
+    # one name per schema: the events keep the run file's own
+    assert schemas["/puppy/events"] == EVENT_SCHEMA_NAME and schemas["/puppy/sensors"] == "puppy_msgs/Sensors"
+    assert schemas["/puppy/trunk"] == "foxglove.PoseInFrame" and schemas["/puppy/log"] == "foxglove.Log"
+    # a run without a real start is placed at the documented origin
     sensors = messages["/puppy/sensors"]
-    assert [t for t, _ in sensors] == run.t_ns.tolist()
+    assert [t for t, _ in sensors] == (FIXED_ORIGIN_NS + run.t_ns).tolist()
     for name in SENSOR_NAMES:
         assert np.array_equal([m[name] for _, m in sensors], run.channels[name])
     poses = [m["pose"]["position"]["x"] for _, m in messages["/puppy/trunk"]]
     assert np.array_equal(poses, run.channels["pos_x"])
-    assert {m["kind"] for _, m in messages["/puppy/events"]} >= {"epoch_start", "tumble"}
+    events = [e for e in run.events if e.kind is not EventKind.DECISION]
+    assert [m["kind"] for _, m in messages["/puppy/events"]] == [e.kind.value for e in events]
+    assert [m["t_ns"] for _, m in messages["/puppy/events"]] == [e.t_ns for e in events]
+    # the events again as log lines: a tumble is a warning, an epoch start says its gait
+    logs = [m for _, m in messages["/puppy/log"]]
+    assert len(logs) == len(events)
+    tumble = next(m for m in logs if "tumble" in m["message"])
+    assert tumble["level"] == 3 and tumble["name"] == run.meta.run_id
+    assert logs[0] == {**logs[0], "level": 2, "message": f"epoch 0: {run.epoch_starts()[0].gait}"}
     layout = json.loads(LAYOUT.read_text())
     paths = [p["value"] for c in layout["configById"].values() for p in c.get("paths", [])]
     assert sorted(p.split(".")[1] for p in paths) == sorted(SENSOR_NAMES)  # the 11 channels are plotted
     assert all(p.startswith("/puppy/sensors.") for p in paths)
-    assert "/puppy/trunk" in layout["configById"]["3D!trunk"]["topics"]
+    shown = {t for c in layout["configById"].values() for t in c.get("topics", {})}
+    shown |= {c.get("topicPath", c.get("topicToRender")) for c in layout["configById"].values()}
+    assert shown >= {"/puppy/trunk", "/puppy/robot", "/puppy/gait", "/puppy/log", "/puppy/events"}
+    assert EVENT_JSON_SCHEMA["title"] == EVENT_SCHEMA_NAME
+
+
+def test_an_imported_run_keeps_its_real_start_time(tmp_path):
+    run = make_run(2, truth=False)
+    start = 1_363_256_467_000_000_000  # 2013-03-14 10:21:07 UTC
+    run = type(run)(dataclasses.replace(run.meta, parameters={**run.meta.parameters, "start_time_ns": start}),
+                    run.t_ns, run.channels, run.events)
+    out = write_foxglove(run, tmp_path / "real.mcap")
+    schemas, messages = read_export(out)
+    assert [t for t, _ in messages["/puppy/sensors"]] == (start + run.t_ns).tolist()
+    assert messages["/puppy/sensors"][0][1]["timestamp"] == {"sec": 1_363_256_467, "nsec": 0}
+    assert "/puppy/trunk" not in schemas and "/tf" not in schemas  # no truth: no pose, no robot
+
+
+def test_the_robot_frames_put_each_body_where_mujoco_puts_it(sim_run, tmp_path):
+    import mujoco
+
+    from collect.exporters.foxglove import robot_model
+    from collect.model import ROBOT_FILE
+
+    dataset, run = sim_run
+    out = tmp_path / "sim.mcap"
+    assert puppy("export", "foxglove", dataset.path, "--out", out).returncode == 0
+    schemas, messages = read_export(out)
+    assert schemas["/tf"] == "foxglove.FrameTransforms" and schemas["/puppy/robot"] == "foxglove.SceneUpdate"
+    assert check_against_foxglove(schemas, messages) == {"foxglove.FrameTransforms", "foxglove.SceneUpdate",
+                                                         "foxglove.Log", "foxglove.PoseInFrame"}
+    robot = robot_model()
+    # the solids: one entity per moving frame, locked to it
+    (scene,) = [m for _, m in messages["/puppy/robot"]]
+    assert {e["frame_id"] for e in scene["entities"]} == {"trunk", *(link.frame for link in robot.links)}
+    assert all(e["frame_locked"] for e in scene["entities"])
+    # one gait label per epoch, saying the epoch's gait
+    assert [m["entities"][0]["texts"][0]["text"] for _, m in messages["/puppy/gait"]] == \
+        [e.gait for e in run.epoch_starts()]
+    m = mujoco.MjModel.from_xml_path(str(ROBOT_FILE))
+    d = mujoco.MjData(m)
+    tf = messages["/tf"]
+    assert len(tf) == run.n_samples
+    for i in np.linspace(0, run.n_samples - 1, 7).astype(int):
+        pose = {}
+        for t in tf[i][1]["transforms"]:  # parents come first: compose down the tree
+            v, q = t["translation"], t["rotation"]
+            v, q = np.array([v["x"], v["y"], v["z"]]), np.array([q["w"], q["x"], q["y"], q["z"]])
+            if t["parent_frame_id"] != "world":
+                pv, pq = pose[t["parent_frame_id"]]
+                rotated, composed = np.zeros(3), np.zeros(4)
+                mujoco.mju_rotVecQuat(rotated, v, pq)
+                mujoco.mju_mulQuat(composed, pq, q)
+                v, q = pv + rotated, composed
+            pose[t["child_frame_id"]] = v, q
+        # MuJoCo's forward kinematics of the same state: the root from the trunk frame, the joints'
+        # angles from the run's channels
+        d.qpos[:7] = np.concatenate(pose["trunk"])
+        for link in robot.links:
+            d.qpos[m.jnt_qposadr[m.joint(link.channel).id]] = run.channels[link.channel][i]
+        mujoco.mj_kinematics(m, d)
+        imu = d.site("imu").xpos
+        assert np.allclose(imu, [run.channels[c][i] for c in ("pos_x", "pos_y", "pos_z")], atol=1e-9)
+        for link in robot.links:
+            assert np.allclose(pose[link.frame][0], d.body(link.frame).xpos, atol=1e-9), link.frame
+            assert np.allclose(np.abs(pose[link.frame][1] @ d.body(link.frame).xquat), 1, atol=1e-9)

@@ -48,9 +48,13 @@ def _pupy(runs: Sequence[Run], path: Path) -> str:
 
 def _foxglove(runs: Sequence[Run], path: Path) -> str:
     from puppy_data.foxglove import write_foxglove
+    from puppy_data.schema import DEFAULT_ROBOT
+
+    from .foxglove import robot_model
 
     (run,) = runs
-    write_foxglove(run, path)
+    # The 3D robot is this toolkit's Puppy; a run of another robot gets its trunk pose only.
+    write_foxglove(run, path, robot_model() if run.meta.robot == DEFAULT_ROBOT else None)
     return (f"{path}: run {run.meta.run_id} for Foxglove ({run.n_samples} samples); "
             "open it with the layout docs/foxglove-layout.json")
 
@@ -58,8 +62,8 @@ def _foxglove(runs: Sequence[Run], path: Path) -> str:
 #: Every format ``puppy export`` writes, by its command-line name.
 EXPORTERS: dict[str, Exporter] = {e.name: e for e in (
     Exporter("pupy", _pupy, "the PuPy HDF5 layout, one experiment group per run", "FILE.h5"),
-    Exporter("foxglove", _foxglove, "one run as an MCAP file for Foxglove: a JSON message per sample, the trunk "
-                                    "pose (see docs/foxglove.md)", "FILE.mcap", one_run=True),
+    Exporter("foxglove", _foxglove, "one run as an MCAP file for Foxglove: a JSON message per sample, the robot "
+                                    "in 3D, the events as logs (see docs/foxglove.md)", "FILE.mcap", one_run=True),
 )}
 
 __all__ = ["EXPORTERS", "Exporter", "export_pupy"]

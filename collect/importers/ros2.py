@@ -91,7 +91,7 @@ def read_ros2_bag(path: str | Path, mapping_path: str | Path, options: LabelOpti
     if gait_changes and options.labels is None and options.gait is None:
         gaits = _epoch_gaits(path, grid, gait_changes, topics.gait_topic)
     labels = resolve_labels(path, path.stem, len(grid), options, gait=gaits)
-    parameters = {"mapping_file": str(mapping_path), "mapping": topics.mapping, "bag_start_ns": int(grid[0]),
+    parameters = {"mapping_file": str(mapping_path), "mapping": topics.mapping, "start_time_ns": int(grid[0]),
                   "resampling": "linear interpolation onto the 50 Hz grid within the span of every stream"}
     sha = file_sha256(path) if path.is_file() else _folder_sha(path)
     return build_run(path, run_id_for(path.stem), channels, labels, importer="ros2", sha256=sha,
