@@ -82,7 +82,8 @@ def register(subparsers) -> None:
                            help="which columns/topics hold which channels (see docs/importing.md)")
         p.add_argument("--into", required=True, type=Path, metavar="DATASET")
         p.add_argument("--ground", metavar="NAME", help="the ground, for logs without ground labels")
-        p.add_argument("--gait", metavar="NAME", help="the gait of every epoch, for logs without gait labels")
+        p.add_argument("--gait", metavar="NAME", help="the gait of every epoch, for logs without gait labels "
+                                                      "(replaces a PuPy log's or a bag's own)")
         p.add_argument("--labels", type=Path, metavar="FILE.csv",
                        help="labels, one row per epoch: gait[,ground,tumble,reset,run]")
         p.add_argument("--source", choices=("real", "sim"), default="real",

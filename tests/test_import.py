@@ -1,5 +1,7 @@
 """Importing real-robot logs: PuPy HDF5, CSV and ROS 2 bags end in the same canonical run."""
 
+from dataclasses import replace
+
 import h5py
 import numpy as np
 import pandas as pd
@@ -8,11 +10,15 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from analyses.classification import classification_study
-from collect.exporters import EXPORTERS
+from collect.exporters import EXPORTERS, export_pupy
+from collect.gaits import GAITS_FILE, load_gaits, read_gait_file
 from collect.importers import IMPORTERS, ImportLogError, LabelOptions, read_csv_log, read_pupy, read_ros2_bag
+from collect.importers import pupy as pupy_importer
+from collect.importers.pupy import GAIT_PARAMETERS
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
+from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES
 from signals import make_run
 
@@ -21,16 +27,21 @@ N = N_EPOCHS * EPOCH_SAMPLES
 
 
 # -- PuPy HDF5 -----------------------------------------------------------------------------------------------------
+#: PuPy's channels as its Webots robot reads them out, one 1-D dataset each.
+PUPY_CHANNELS = ([f"{p}{i}" for p in ("trg", "hip", "knee", "touch") for i in range(4)]
+                 + [f"{p}_{a}" for p in ("accelerometer", "gyro", "compass", "puppyGPS") for a in "xyz"])
+
+
 def pupy_file(path, *, drop=(), lengths=None, labels=True, gait_changes_mid_epoch=False):
-    """A PuPy-layout log with two experiments, written with h5py; returns the per-channel source arrays."""
+    """A PuPy-layout log with two experiments, written with h5py; returns the per-channel source arrays.
+
+    With ``labels``, both experiments have gaits, only /0 a ground and tumbles."""
     rng = np.random.default_rng(0)
     source = {}
     with h5py.File(path, "w") as f:
         for key in ("0", "1"):
             g = f.create_group(key)
-            names = ([f"{p}{i}" for p in ("trg", "hip", "knee", "touch") for i in range(4)]
-                     + [f"{p}_{a}" for p in ("accelerometer", "gyro", "compass", "puppyGPS") for a in "xyz"])
-            for name in names:
+            for name in PUPY_CHANNELS:
                 if name in drop:
                     continue
                 n = (lengths or {}).get(name, N)
@@ -39,11 +50,13 @@ def pupy_file(path, *, drop=(), lengths=None, labels=True, gait_changes_mid_epoc
                     data += 9.81  # PuPy's _z is the vertical
                 g.create_dataset(name, data=data)
                 source[key, name] = data
-            if labels and key == "0":
-                gaits = np.repeat(["walk", "crawl", "pace", "walk"], EPOCH_SAMPLES).astype(object)
+            if labels:
+                order = ["walk", "crawl", "pace", "walk"] if key == "0" else ["pace", "pace", "walk", "crawl"]
+                gaits = np.repeat(order, EPOCH_SAMPLES).astype(object)
                 if gait_changes_mid_epoch:
                     gaits[150] = "pace"
                 g.create_dataset("gait", data=gaits, dtype=h5py.string_dtype())
+            if labels and key == "0":
                 g.create_dataset("ground", data=np.array(["rubber"] * N, dtype=object), dtype=h5py.string_dtype())
                 g.create_dataset("tumble", data=np.array([0, 1, 0, 0], dtype=np.int8))
     return source
@@ -52,7 +65,7 @@ def pupy_file(path, *, drop=(), lengths=None, labels=True, gait_changes_mid_epoc
 def test_pupy_channels_map_to_the_canonical_ones_with_the_stated_axis_convention(tmp_path):
     path = tmp_path / "log.h5"
     src = pupy_file(path)
-    runs = read_pupy(path, LabelOptions(ground="foil", gait="trot"))
+    runs = read_pupy(path, LabelOptions(ground="foil"))
     assert [r.meta.run_id for r in runs] == ["log-0", "log-1"]
     run = runs[0]
     for i, leg in enumerate(LEGS):
@@ -66,28 +79,30 @@ def test_pupy_channels_map_to_the_canonical_ones_with_the_stated_axis_convention
     assert run.channels["acc_z"].mean() == pytest.approx(9.81, abs=0.2)
     assert np.array_equal(run.channels["pos_y"], -src["0", "puppyGPS_y"])
     assert np.isnan(run.channels["quat_w"]).all()  # PuPy has no orientation
-    # labels: the file's own for /0, the options for /1
+    # labels: the file's own; /1 has no ground, so the option's
     assert run.meta.ground == "rubber" and [e.gait for e in run.epoch_starts()] == ["walk", "crawl", "pace", "walk"]
     flags = run.epochs()
     assert flags["tumbled"].tolist() == [False, True, False, False]
     assert flags["discarded"].tolist() == [False, False, True, True]
-    assert runs[1].meta.ground == "foil" and {e.gait for e in runs[1].epoch_starts()} == {"trot"}
+    assert runs[1].meta.ground == "foil"
+    assert [e.gait for e in runs[1].epoch_starts()] == ["pace", "pace", "walk", "crawl"]
     p = run.meta.parameters
     assert run.meta.source.value == "real" and p["importer"] == "pupy" and p["experiment"] == "/0"
     assert len(p["source_sha256"]) == 64 and "y = -pupy_y" in p["axis_convention"]
     assert "gyro_x" in p["ignored_channels"] and "compass_z" in p["ignored_channels"]
+    assert p["labels_from"] == "file: gait" and "gait" not in p["ignored_channels"] and "start_time_ns" not in p
 
 
 @pytest.mark.parametrize("kwargs, words", [
     ({"drop": ("knee2",)}, ["missing channel", "knee2"]),
     ({"lengths": {"touch1": N - 3}}, ["different lengths", "touch1"]),
     ({"drop": ("accelerometer_y",)}, ["missing channel", "accelerometer_y"]),
-    ({"gait_changes_mid_epoch": True}, ["changes within epoch 1", "sample 150"]),
+    ({"gait_changes_mid_epoch": True}, ["/0/gait changes within epoch 1", "sample 150"]),
 ])
 def test_a_bad_pupy_log_gets_one_clear_line_and_nothing_is_imported(tmp_path, kwargs, words):
     path = tmp_path / "bad.h5"
     pupy_file(path, **kwargs)
-    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil", "--gait", "walk")
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil")
     assert_one_line_error(result, path, *words)
     assert not (tmp_path / "ds" / "manifest.json").exists() or not Dataset(tmp_path / "ds").run_ids
 
@@ -143,6 +158,224 @@ def test_the_classification_study_runs_unchanged_on_imported_logs(tmp_path):
     results = classification_study(Dataset(tmp_path / "imported"), "stratified", n_splits=3, esmc_lengths=())
     assert set(results["condition"]) >= {"gait|sensors", "ground|sensors", "ground|sensors+gait"}
     assert results["accuracy_mean"].notna().all()
+
+
+# -- PuPy's own gait labels and start time --------------------------------------------------------------------------
+#: PuPy's gait rows (PuPy, data/puppy_gaits.json) as collect/data/pupy_gaits.toml keeps them. bound_1Hz,
+#: crawl_1Hz_SIM and trot_back_1Hz_SIM are repertoire gaits as stored (bound_forwards, crawl, trot_backwards).
+PUPY_ROWS = read_gait_file(GAITS_FILE.parent / "pupy_gaits.toml")
+CTIME = "Thu Mar 14 10:21:07 2013"  # time.ctime()'s form of 1363256467 s after the epoch, UTC
+FOUR = ["walk_1Hz", "bound_1Hz", "walk_1Hz", "crawl_1Hz_SIM"]
+
+
+def pupy_parameters(gait, n):
+    """GaitParametersCollector's arrays for ``n`` samples of one of :data:`PUPY_ROWS` (float64, as PuPy logs
+    the floats of its table)."""
+    row = PUPY_ROWS[gait]
+    values = [row.f] * 4 + [*row.A, *row.B, *row.phi]
+    return {name: np.repeat(float(v), n) for name, v in zip(GAIT_PARAMETERS, values)}
+
+
+def pupy_collected(path, episodes, *, collectors=("name", "index", "parameters"), name_width=20, index_names=None,
+                   period_samples=EPOCH_SAMPLES, started=CTIME):
+    """A log laid out as PuPy writes it with its gait collectors in front of the h5py RobotCollector.
+
+    ``episodes`` lists each experiment group's gait per control period of ``period_samples`` samples.
+    Written after reading PuPy/control.py (not its code): _RobotCollector_h5py._create_group opens each
+    group ("0", the next number on a new episode) with the header time = time.ctime(), which Python 2's
+    h5py stores as a fixed-length string (``started``: a str is stored so, anything else as it is, None not
+    at all); its __call__ appends each period's arrays to datasets created with chunks=True and
+    maxshape=(None,). GaitNameCollector adds ``gait``, the name as an |S<name_width> string (20, or the
+    longest of the names it is given), which cuts longer names; GaitIndexCollector an int64 ``gait_idx``
+    into its list of names, which it writes as the header gait_names (an |S array) when constructed with
+    ``index_names`` and each time the list grows, to the group being written; GaitParametersCollector
+    frequency_FL .. phase_HR.
+    """
+    rng = np.random.default_rng(1)
+    known = list(index_names or [])
+    with h5py.File(path, "w") as f:
+        for e, periods in enumerate(episodes):
+            group = f.create_group(str(e))
+            if started is not None:
+                group.attrs.create("time", np.array(started.encode()) if isinstance(started, str) else started)
+            if "index" in collectors and index_names and e == 0:
+                group.attrs.create("gait_names", np.array([g.encode() for g in known]))
+            for gait in periods:
+                epoch = {name: rng.normal(size=period_samples) for name in PUPY_CHANNELS}
+                if "name" in collectors:
+                    epoch["gait"] = np.repeat(np.array(gait.encode(), dtype=f"S{name_width}"), period_samples)
+                if "index" in collectors:
+                    if gait not in known:
+                        known.append(gait)
+                        group.attrs.create("gait_names", np.array([g.encode() for g in known]))  # replaces it
+                    epoch["gait_idx"] = np.repeat(np.int64(known.index(gait)), period_samples)
+                if "parameters" in collectors:
+                    epoch.update(pupy_parameters(gait, period_samples))
+                for name, data in epoch.items():
+                    if name not in group:
+                        group.create_dataset(name, data=data, chunks=True, maxshape=(None,))
+                    else:
+                        k = group[name].shape[0]
+                        group[name].resize(k + len(data), axis=0)
+                        group[name][k:] = data
+    return path
+
+
+def test_pupy_gait_idx_is_named_by_the_gait_names_of_its_group_or_the_nearest_earlier_one(tmp_path):
+    path = pupy_collected(tmp_path / "log.h5", [FOUR, ["bound_1Hz", "walk_1Hz"], ["trot_back_1Hz_SIM", "walk_1Hz"]],
+                          collectors=("index",))
+    with h5py.File(path) as f:
+        # no new gait in the second episode: PuPy wrote no gait_names to /1, and the longer list to /2
+        assert "gait_names" not in f["1"].attrs and len(f["2"].attrs["gait_names"]) == 4
+    runs = read_pupy(path, LabelOptions(ground="foil"))
+    assert [[e.gait for e in run.epoch_starts()] for run in runs] == [
+        FOUR, ["bound_1Hz", "walk_1Hz"], ["trot_back_1Hz_SIM", "walk_1Hz"]]
+    p = runs[1].meta.parameters
+    assert p["labels_from"] == "file: gait_idx" and "gait_idx" not in p["ignored_channels"]
+
+
+def test_pupy_gait_parameters_name_the_repertoire_gait_they_match(tmp_path):
+    path = pupy_collected(tmp_path / "log.h5", [["bound_1Hz", "crawl_1Hz_SIM", "trot_back_1Hz_SIM", "bound_1Hz"]],
+                          collectors=("parameters",))
+    expected = ["bound_forwards", "crawl", "trot_backwards", "bound_forwards"]
+    (run,) = read_pupy(path, LabelOptions(ground="foil"))
+    assert [e.gait for e in run.epoch_starts()] == expected
+    p = run.meta.parameters
+    assert p["labels_from"] == "file: gait parameters" and not set(GAIT_PARAMETERS) & set(p["ignored_channels"])
+    # stored in single precision the parameters are no longer the table's floats, but within the tolerance
+    with h5py.File(path, "a") as f:
+        for name in GAIT_PARAMETERS:
+            single = f["0"][name][()].astype(np.float32)
+            del f["0"][name]
+            f["0"].create_dataset(name, data=single)
+        assert float(f["0/amplitude_FL"][0]) != PUPY_ROWS["bound_1Hz"].A[0]
+    assert [e.gait for e in read_pupy(path, LabelOptions(ground="foil"))[0].epoch_starts()] == expected
+
+
+def test_pupy_gait_sources_that_agree_give_the_gait_names(tmp_path):
+    cut = "turn_through_phase_lags_left_at_1Hz"  # 35 characters in gait_names, 20 in gait
+    path = pupy_collected(tmp_path / "log.h5", [["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]])
+    (run,) = read_pupy(path, LabelOptions(ground="foil"))
+    # names first; their parameters need not be the repertoire's (walk_1Hz and pace_1Hz are not)
+    assert [e.gait for e in run.epoch_starts()] == ["walk_1Hz", cut[:20], "walk_1Hz", "pace_1Hz"]
+    p = run.meta.parameters
+    assert p["labels_from"] == "file: gait"
+    assert not {"gait", "gait_idx", *GAIT_PARAMETERS} & set(p["ignored_channels"])
+
+
+def _names_disagree(path):
+    pupy_collected(path, [FOUR], collectors=("name", "index"))
+    with h5py.File(path, "a") as f:
+        f["0"].attrs["gait_names"] = f["0"].attrs["gait_names"][[1, 0, 2]]  # bound_1Hz first
+    return path
+
+
+def _parameters_disagree(path):
+    pupy_collected(path, [FOUR], collectors=("name", "parameters"))
+    with h5py.File(path, "a") as f:
+        for name, values in pupy_parameters("bound_1Hz", EPOCH_SAMPLES).items():
+            f["0"][name][2 * EPOCH_SAMPLES:3 * EPOCH_SAMPLES] = values  # epoch 2 is walk_1Hz, moved as bound_1Hz
+    return path
+
+
+def _edited(collectors, edit, episodes=(FOUR,), **kwargs):
+    def make(path):
+        pupy_collected(path, list(episodes), collectors=collectors, **kwargs)
+        with h5py.File(path, "a") as f:
+            edit(f["0"])
+        return path
+    return make
+
+
+def _float_index(group):
+    index = group["gait_idx"][()].astype(np.float64)
+    del group["gait_idx"]
+    group.create_dataset("gait_idx", data=index)
+
+
+@pytest.mark.parametrize("make, words", [
+    (_names_disagree, ["/0: gait and gait_idx disagree at epoch 0 ('walk_1Hz' and 'bound_1Hz')", "--labels"]),
+    (_parameters_disagree, ["/0: gait and the gait parameters disagree: epoch 2 is 'walk_1Hz' as epoch 0 is, "
+                            "with other parameters"]),
+    (_edited(("parameters",), lambda g: None, episodes=[["bound_1Hz", "walk_1Hz"]]),
+     ["/0: the gait parameters of sample 100", "frequency [1, 1, 1, 1], amplitude [0.66, 0.66, 0.56, 0.56]",
+      "match no gait of the repertoire", "--gait"]),
+    (_edited(("index",), lambda g: None, period_samples=EPOCH_SAMPLES // 2, episodes=[FOUR]),
+     ["/0/gait_idx changes within epoch 0 (at sample 50)"]),
+    (_edited(("parameters",), lambda g: None, period_samples=EPOCH_SAMPLES // 2,
+             episodes=[["bound_1Hz", "crawl_1Hz_SIM"]]),
+     ["/0: the gait from frequency_FL .. phase_HR changes within epoch 0 (at sample 50)"]),
+    (_edited(("index",), lambda g: g.attrs.__delitem__("gait_names")), ["/0/gait_idx has no gait_names attribute"]),
+    (_edited(("index",), lambda g: g["gait_idx"].__setitem__(0, 7)),
+     ["/0/gait_idx: sample 0 is gait 7, but the gait_names of /0 has 3 names"]),
+    (_edited(("index",), _float_index), ["/0/gait_idx holds float64 values, expected integer indices"]),
+    (_edited(("parameters",), lambda g: g.__delitem__("phase_HR")), ["/0: missing channel phase_HR"]),
+], ids=["names", "parameters", "unmatched", "index-mid-epoch", "parameters-mid-epoch", "no-gait-names",
+        "index-outside", "float-index", "parameter-missing"])
+def test_pupy_gait_sources_that_disagree_or_do_not_name_a_gait_get_one_clear_line(tmp_path, make, words):
+    path = make(tmp_path / "bad.h5")
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil")
+    assert_one_line_error(result, path, *words)
+    assert not (tmp_path / "ds" / "manifest.json").exists() or not Dataset(tmp_path / "ds").run_ids
+
+
+def test_pupy_gait_parameters_matching_two_gaits_are_refused(tmp_path, monkeypatch):
+    repertoire = load_gaits()
+    twin = repertoire["bound_forwards"]._replace(name="bound_twin")
+    monkeypatch.setattr(pupy_importer, "load_gaits", lambda: {**repertoire, "bound_twin": twin})
+    path = pupy_collected(tmp_path / "log.h5", [["crawl_1Hz_SIM", "bound_1Hz"]], collectors=("parameters",))
+    with pytest.raises(ImportLogError) as err:
+        read_pupy(path, LabelOptions(ground="foil"))
+    assert str(err.value).startswith(f"{path}: /0: the gait parameters of sample 100 ")
+    assert "match several gaits (bound_forwards, bound_twin)" in str(err.value)
+
+
+def test_an_explicit_gait_or_label_file_replaces_the_files_own_gaits(tmp_path):
+    path = _names_disagree(tmp_path / "log.h5")  # its own gaits would be refused
+    (run,) = read_pupy(path, LabelOptions(ground="foil", gait="trot"))
+    assert {e.gait for e in run.epoch_starts()} == {"trot"}
+    p = run.meta.parameters
+    assert p["labels_from"] == "options" and {"gait", "gait_idx"} <= set(p["ignored_channels"])
+    labels = tmp_path / "labels.csv"
+    pd.DataFrame({"gait": ["walk", "pace", "walk", "crawl"]}).to_csv(labels, index=False)
+    (run,) = read_pupy(path, LabelOptions(ground="foil", labels=labels))
+    assert [e.gait for e in run.epoch_starts()] == ["walk", "pace", "walk", "crawl"]
+    assert run.meta.parameters["labels_from"] == "labels file"
+
+
+@pytest.mark.parametrize("stored, start_ns", [
+    (CTIME, 1363256467 * 10**9),
+    ("Tue Mar  5 09:02:03 2013", 1362474123 * 10**9),  # ctime pads a one-digit day with a space
+    (np.float64(1363256467.25), 1363256467_250000000),  # PuPy's PyTables collector: time.time()
+])
+def test_the_time_attribute_is_the_runs_start_read_as_utc(tmp_path, stored, start_ns):
+    path = pupy_collected(tmp_path / "log.h5", [FOUR], collectors=("name",), started=stored)
+    p = read_pupy(path, LabelOptions(ground="foil"))[0].meta.parameters
+    assert p["start_time_ns"] == start_ns and p["pupy_time"] == stored and "ignored_attributes" not in p
+
+
+def test_a_time_attribute_that_is_no_date_is_kept_and_noted_but_gives_no_start(tmp_path):
+    path = pupy_collected(tmp_path / "log.h5", [FOUR], collectors=("name",), started="yesterday at noon")
+    (run,) = read_pupy(path, LabelOptions(ground="foil"))
+    p = run.meta.parameters
+    assert "start_time_ns" not in p and p["pupy_time"] == "yesterday at noon" and p["ignored_attributes"] == ["time"]
+    assert [e.gait for e in run.epoch_starts()] == FOUR
+
+
+def test_export_writes_the_start_time_as_pupy_does_and_import_reads_it_back_exactly(tmp_path):
+    (imported,) = read_pupy(pupy_collected(tmp_path / "log.h5", [FOUR], collectors=("name",)),
+                            LabelOptions(ground="foil"))
+    later = make_run(2, run_id="sim-b")
+    later = Run(replace(later.meta, parameters={**later.meta.parameters, "start_time_ns": 1362474123_456789012}),
+                later.t_ns, later.channels, later.events)
+    out = export_pupy([imported, make_run(2, run_id="sim-a"), later], tmp_path / "out.h5")
+    with h5py.File(out) as f:
+        assert f["0"].attrs["time"] == CTIME.encode() and f["2"].attrs["time"] == b"Tue Mar  5 09:02:03 2013"
+        assert f["0"].attrs.get_id("time").dtype == np.dtype("S24")  # fixed-length, as PuPy's
+        assert "time" not in f["1"].attrs
+    back = read_pupy(out, LabelOptions())
+    assert [r.meta.parameters.get("start_time_ns") for r in back] == [1363256467 * 10**9, None, 1362474123_456789012]
+    assert back[0].meta.parameters["pupy_time"] == CTIME
 
 
 # -- CSV -------------------------------------------------------------------------------------------------------------

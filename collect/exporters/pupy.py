@@ -3,6 +3,7 @@ channels and axis convention it inverts)."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Sequence
 
@@ -21,7 +22,9 @@ def export_pupy(runs: Sequence[Run], path: str | Path) -> Path:
     Each group holds the PuPy channels (axis convention inverted), ``gait``,
     ``tumble`` and ``reset`` per epoch, ``ground`` per epoch, the run id as an
     attribute, and under ``puppy_smc/`` the truth channels PuPy has no name
-    for. Written to a temporary name and renamed.
+    for. A run with a ``start_time_ns`` parameter gets PuPy's ``time``
+    attribute (``time.ctime()``'s form, UTC, to the second) and the exact
+    value as ``start_time_ns``. Written to a temporary name and renamed.
     """
     h5py = load_h5py()
     path = Path(path)
@@ -56,6 +59,11 @@ def _write_experiment(group, run: Run) -> None:
     group.create_dataset("reset", data=epochs["reset"].to_numpy(np.int8))
     group.attrs["run_id"] = run.meta.run_id
     group.attrs["epoch_samples"] = EPOCH_SAMPLES
+    start_ns = run.meta.parameters.get("start_time_ns")
+    if start_ns is not None:
+        # a fixed-length string, as PuPy's collector stores time.ctime(); the importer reads it as UTC
+        group.attrs["time"] = np.bytes_(time.asctime(time.gmtime(start_ns // 10**9)))
+        group.attrs["start_time_ns"] = np.int64(start_ns)
 
 
 __all__ = ["export_pupy"]

@@ -2,23 +2,62 @@
 
 Layout: one group per experiment (``/0``, ``/1``, ...), one 1-D dataset per
 channel, 50 Hz, 2-s epochs from the first sample. Legs 0..3 are FL, FR, HL,
-HR.
+HR. PuPy's collectors (``PuPy/control.py``) grow every dataset by one
+control period at a time (chunked, ``maxshape=(None,)``); the importer reads
+them whole.
 
-=====================================  ============================  ==========
-PuPy dataset                           canonical channel             needed
-=====================================  ============================  ==========
-``knee0`` .. ``knee3``                 ``knee_fl`` .. ``knee_hr``    yes
-``touch0`` .. ``touch3``               ``foot_fl`` .. ``foot_hr``    yes
-``accelerometer_x/_y/_z``              ``acc_x``, ``acc_y``, ``acc_z``  yes
-``trg0`` .. ``trg3``                   ``hip_target_fl`` ..          no
-``hip0`` .. ``hip3``                   ``hip_fl`` .. ``hip_hr``      no
-``puppyGPS_x/_y/_z``                   ``pos_x``, ``pos_y``, ``pos_z``  no
-``gait``, ``ground``, ``tumble``,      the epochs' labels and flags  no
-``reset`` (per sample or per epoch)
-=====================================  ============================  ==========
+======================================  ================================  ======
+PuPy dataset or group attribute         canonical channel or parameter    needed
+======================================  ================================  ======
+``knee0`` .. ``knee3``                  ``knee_fl`` .. ``knee_hr``        yes
+``touch0`` .. ``touch3``                ``foot_fl`` .. ``foot_hr``        yes
+``accelerometer_x/_y/_z``               ``acc_x``, ``acc_y``, ``acc_z``   yes
+``trg0`` .. ``trg3``                    ``hip_target_fl`` ..              no
+``hip0`` .. ``hip3``                    ``hip_fl`` .. ``hip_hr``          no
+``puppyGPS_x/_y/_z``                    ``pos_x``, ``pos_y``, ``pos_z``   no
+``gait`` (per sample or per epoch)      the epochs' gaits                 no
+``gait_idx``, attribute ``gait_names``  the epochs' gaits                 no
+``frequency_FL`` .. ``phase_HR``        the epochs' gaits (matched)       no
+``ground``, ``tumble``, ``reset``       the epochs' labels and flags      no
+attribute ``time`` (``time.ctime()``)   ``start_time_ns``, ``pupy_time``  no
+======================================  ================================  ======
 
 ``gyro_*`` and ``compass_*`` have no canonical channel and are left out (the
 run's provenance lists what was left out).
+
+**Gaits.** PuPy records the gait three ways, one actor each:
+``GaitNameCollector`` a ``gait`` dataset of fixed-length byte strings
+(``|S<width>``, names longer than the width cut); ``GaitIndexCollector`` an
+integer ``gait_idx`` with the names in the group's attribute ``gait_names``
+(an ``|S`` array, written only when the list grows, so the group of a later
+episode may have none: it takes the nearest earlier group's);
+``GaitParametersCollector`` the gait's parameters per sample,
+``<parameter>_<leg>`` for ``frequency``, ``amplitude``, ``offset``, ``phase``
+and the legs ``FL``, ``FR``, ``HL``, ``HR``. PuPy's motor law
+``amplitude * sin(2 pi (frequency t - phase)) + offset`` is the
+repertoire's (:mod:`collect.gaits`), so ``amplitude``, ``offset`` and
+``phase`` are a gait's ``A``, ``B`` and ``phi`` per leg, and all four
+``frequency`` columns its one ``f``.
+
+An explicit ``--gait`` or ``--labels`` replaces all of these. Otherwise the
+epochs' gaits are the ``gait`` names, else ``gait_idx`` named by
+``gait_names``, else the parameters matched to the repertoire
+(``collect/data/gaits.toml``; each sample's parameters must match exactly
+one gait within :data:`PARAMETER_TOLERANCE`). Every other source present
+must agree with the one used: ``gait`` and ``gait_idx`` name the same gait
+in every epoch (a ``gait`` name may be the other cut to the dataset's
+width), and each name comes with one set of parameters. Labels that change
+within an epoch are refused, as for every importer.
+
+**Start time.** ``time`` is the local time of the recording machine as
+``time.ctime()`` wrote it, which names no time zone: ``start_time_ns``
+(Unix ns) reads it as UTC, so it is off by that machine's UTC offset. The
+string is kept as ``pupy_time``; one that is not a ``time.ctime()`` date is
+kept too, listed under ``ignored_attributes`` and gives no
+``start_time_ns``. PuPy's PyTables collector writes ``time.time()``, Unix
+seconds, taken as they are. A group written by
+:func:`collect.exporters.export_pupy` carries the exact ``start_time_ns``
+as an attribute, which is read instead.
 
 **Axis convention.** PuPy's Webots readout turns the simulator's Y-up
 triples (X, Y, Z) into the order (X, Z, Y): its ``_z`` columns are the
@@ -42,7 +81,10 @@ export gives back the same samples.
 
 from __future__ import annotations
 
+import calendar
+import time
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -50,7 +92,9 @@ from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
 from puppy_data.schema import LEGS, SENSOR_NAMES, TRUTH_NAMES
 
-from .common import Importer, ImportLogError, LabelOptions, build_run, resolve_labels, run_id_for
+from collect.gaits import load_gaits
+
+from .common import Importer, ImportLogError, LabelOptions, _text, build_run, per_epoch, resolve_labels, run_id_for
 
 #: PuPy dataset name -> canonical channel, for the channels taken over as they are.
 DIRECT = {
@@ -64,6 +108,22 @@ TRIPLES = {"accelerometer": "acc", "puppyGPS": "pos"}
 #: Canonical axis <- (PuPy axis, sign).
 AXES = {"x": ("x", 1.0), "y": ("y", -1.0), "z": ("z", 1.0)}
 LABELS = ("gait", "ground", "tumble", "reset")
+GAIT_INDEX = "gait_idx"
+#: PuPy's gait parameters, the repertoire's f (Hz), A (rad), B (rad) and phi (cycles).
+PUPY_PARAMETERS = ("frequency", "amplitude", "offset", "phase")
+#: GaitParametersCollector's datasets, ``<parameter>_<leg>``: each parameter for FL, FR, HL, HR
+#: (the order of :data:`LEGS`), in the order of :func:`_gait_vector`.
+GAIT_PARAMETERS = tuple(f"{p}_{leg.upper()}" for p in PUPY_PARAMETERS for leg in LEGS)
+#: How far (Hz, rad, cycles) a logged parameter may be from the repertoire's to match. PuPy logs
+#: the floats of its table, which equal the repertoire's for a row kept as stored; the margin
+#: takes a log stored in single precision (1e-7 off at these magnitudes) and is far below the
+#: smallest difference between two gaits of the repertoire (0.18).
+PARAMETER_TOLERANCE = 1e-6
+#: The file's gait sources in their order of precedence (as ``labels_from`` names them), and their datasets.
+GAIT_SOURCES = {"gait": ("gait",), GAIT_INDEX: (GAIT_INDEX,), "gait parameters": GAIT_PARAMETERS}
+#: The ``time.ctime()`` form of PuPy's ``time`` attribute. Its day and month names are English, which
+#: ``time.strptime`` reads in the C time locale Python starts in.
+CTIME_FORMAT = "%a %b %d %H:%M:%S %Y"
 IGNORED_PREFIXES = ("gyro_", "compass_")
 EXTRAS_GROUP = "puppy_smc"
 AXIS_CONVENTION = "x = pupy_x, y = -pupy_y, z = pupy_z (PuPy's _z is up; Webots' Y-up frame rotated to Z-up)"
@@ -96,8 +156,13 @@ def read_pupy(path: str | Path, options: LabelOptions) -> list[Run]:
     runs = []
     with f:
         try:
+            # (group, names): GaitIndexCollector writes gait_names to the group it is writing only when
+            # its list grows, so a later episode's group names its indices by an earlier group's list.
+            gait_names = None
             for key in _experiments(f, path):
-                runs.append(_read_experiment(f[key], key, path, sha, options))
+                if "gait_names" in f[key].attrs:
+                    gait_names = (key, f[key].attrs["gait_names"])
+                runs.append(_read_experiment(f[key], key, path, sha, options, gait_names))
         except ImportLogError:
             raise
         except (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError) as err:
@@ -117,7 +182,8 @@ def _dataset(group, name: str, path: Path, key: str) -> np.ndarray:
     return data
 
 
-def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOptions) -> Run:
+def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOptions,
+                     gait_names: tuple[str, Any] | None) -> Run:
     h5py = load_h5py()
     names = [n for n in group.keys() if isinstance(group[n], h5py.Dataset)]
     channels: dict[str, np.ndarray] = {}
@@ -154,14 +220,150 @@ def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOption
         counts = ", ".join(f"{n}: {k}" for n, k in sorted(lengths.items()))
         raise ImportLogError(path, f"/{key}: channels of different lengths ({counts})")
     n = next(iter(lengths.values()))
-    own = {name: _dataset(group, name, path, key) for name in LABELS if name in names}
-    labels = resolve_labels(path, key, n, options, **own)
-    used = set(DIRECT) | {f"{p}_{a}" for p in TRIPLES for a in "xyz"} | set(LABELS)
+    own = {name: _dataset(group, name, path, key) for name in LABELS if name in names and name != "gait"}
+    given = options.labels is not None or options.gait is not None
+    gaits, read = (None, []) if given else _own_gaits(group, key, path, n, names, numeric, gait_names)
+    labels = resolve_labels(path, key, n, options, gait=gaits, **own)
+    used = (set(DIRECT) | {f"{p}_{a}" for p in TRIPLES for a in "xyz"} | set(own)
+            | {name for source in read for name in GAIT_SOURCES[source]})
     ignored = sorted(n for n in names if n not in used)
+    labels_from = ("labels file" if options.labels else "options") if given else f"file: {read[0]}"
     parameters = {"experiment": f"/{key}", "axis_convention": AXIS_CONVENTION, "ignored_channels": ignored,
-                  "labels_from": "file" if "gait" in own else ("labels file" if options.labels else "options")}
+                  "labels_from": labels_from, **_start_time(group)}
     return build_run(path, run_id_for(path.stem, key), channels, labels, importer="pupy", sha256=sha,
                      options=options, parameters=parameters)
+
+
+def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: Mapping[str, np.ndarray],
+               gait_names: tuple[str, Any] | None) -> tuple[list[str] | None, list[str]]:
+    """The experiment's gait per epoch from its own datasets (None without any), and the sources read.
+
+    The first of :data:`GAIT_SOURCES` present gives the gaits; the others present are checked
+    against it.
+    """
+    gaits: list[str] | None = None
+    read: list[str] = []
+    width = None
+    if "gait" in names:
+        stored = _dataset(group, "gait", path, key)
+        # GaitNameCollector cuts names to the width of its |S strings
+        width = stored.dtype.itemsize if stored.dtype.kind == "S" else None
+        gaits = [_text(g) for g in per_epoch(stored, n, f"/{key}/gait", path)]
+        read.append("gait")
+    if GAIT_INDEX in names:
+        indexed = per_epoch(_indexed_gaits(group, key, path, gait_names), n, f"/{key}/{GAIT_INDEX}", path)
+        if gaits is None:
+            gaits = indexed
+        else:
+            _check_names(path, key, gaits, indexed, width)
+        read.append(GAIT_INDEX)
+    absent = [p for p in GAIT_PARAMETERS if p not in numeric]
+    if 0 < len(absent) < len(GAIT_PARAMETERS):
+        raise ImportLogError(path, f"/{key}: missing channel {', '.join(absent)}")
+    if not absent:
+        # One row per distinct parameter set: a gait logs the same floats in every sample.
+        rows, row_of = np.unique(np.column_stack([numeric[p] for p in GAIT_PARAMETERS]), axis=0,
+                                 return_inverse=True)
+        what = f"/{key}: the gait from {GAIT_PARAMETERS[0]} .. {GAIT_PARAMETERS[-1]}"
+        if gaits is None:
+            gaits = per_epoch(_matched_gaits(path, key, rows, row_of), n, what, path)
+        else:
+            _check_parameters(path, key, read[0], gaits, per_epoch(row_of, n, what, path))
+        read.append("gait parameters")
+    return gaits, read
+
+
+def _indexed_gaits(group, key: str, path: Path, gait_names: tuple[str, Any] | None) -> np.ndarray:
+    """Each sample's gait name from ``gait_idx`` and the ``gait_names`` it indexes."""
+    index = _dataset(group, GAIT_INDEX, path, key)
+    if not np.issubdtype(index.dtype, np.integer):
+        raise ImportLogError(path, f"/{key}/{GAIT_INDEX} holds {index.dtype} values, expected integer indices")
+    if gait_names is None:
+        raise ImportLogError(path, f"/{key}/{GAIT_INDEX} has no gait_names attribute to name its indices "
+                                   f"(on /{key} or an earlier group)")
+    at, stored = gait_names
+    table = np.asarray(stored)
+    if table.ndim != 1 or table.dtype.kind not in "SUO":
+        raise ImportLogError(path, f"/{at}: the gait_names attribute holds {table.dtype} values of shape "
+                                   f"{table.shape}, expected a list of names")
+    outside = np.flatnonzero((index < 0) | (index >= len(table)))
+    if outside.size:
+        i = int(outside[0])
+        raise ImportLogError(path, f"/{key}/{GAIT_INDEX}: sample {i} is gait {index[i]}, but the gait_names "
+                                   f"of /{at} has {len(table)} names")
+    return np.array([_text(g) for g in table], dtype=object)[index]
+
+
+def _check_names(path: Path, key: str, named: list[str], indexed: list[str], width: int | None) -> None:
+    """``gait`` and ``gait_idx`` name the same gait in every epoch (``gait`` maybe cut to its width)."""
+    for k, (name, full) in enumerate(zip(named, indexed)):
+        if name != full and not (width and len(full.encode()) > width and full.encode()[:width] == name.encode()):
+            raise ImportLogError(path, f"/{key}: gait and {GAIT_INDEX} disagree at epoch {k} ({name!r} and "
+                                       f"{full!r}); give --gait NAME or --labels FILE.csv")
+
+
+def _check_parameters(path: Path, key: str, source: str, names: list[str], rows: list[int]) -> None:
+    """Each gait name of ``source`` comes with one set of gait parameters in every epoch."""
+    first: dict[str, int] = {}
+    for k, (name, row) in enumerate(zip(names, rows)):
+        j = first.setdefault(name, k)
+        if rows[j] != row:
+            raise ImportLogError(path, f"/{key}: {source} and the gait parameters disagree: epoch {k} is "
+                                       f"{name!r} as epoch {j} is, with other parameters; "
+                                       "give --gait NAME or --labels FILE.csv")
+
+
+def _gait_vector(gait) -> list[float]:
+    """A repertoire gait's parameters in the order of :data:`GAIT_PARAMETERS`."""
+    return [gait.f] * len(LEGS) + [*gait.A, *gait.B, *gait.phi]
+
+
+def _matched_gaits(path: Path, key: str, rows: np.ndarray, row_of: np.ndarray) -> np.ndarray:
+    """Each sample's gait: the one repertoire gait whose parameters its row matches."""
+    repertoire = load_gaits()
+    table = np.array([_gait_vector(g) for g in repertoire.values()])
+    matches = np.abs(rows[:, None, :] - table[None, :, :]).max(axis=2) <= PARAMETER_TOLERANCE
+    count = matches.sum(axis=1)
+    bad = np.flatnonzero(count[row_of] != 1)
+    if bad.size:
+        i = int(bad[0])
+        row = row_of[i]
+        per_leg = rows[row].reshape(len(PUPY_PARAMETERS), len(LEGS))
+        values = ", ".join(f"{p} [{', '.join(f'{v:g}' for v in legs)}]" for p, legs in zip(PUPY_PARAMETERS, per_leg))
+        found = ("no gait" if not count[row] else
+                 "several gaits (" + ", ".join(np.array(list(repertoire))[matches[row]]) + ")")
+        raise ImportLogError(path, f"/{key}: the gait parameters of sample {i} ({values}) match {found} of the "
+                                   "repertoire (collect/data/gaits.toml); give --gait NAME or --labels FILE.csv")
+    return np.array(list(repertoire), dtype=object)[matches.argmax(axis=1)][row_of]
+
+
+def _start_time(group) -> dict[str, Any]:
+    """``start_time_ns`` and ``pupy_time`` from the group's ``time`` (see the module docstring), and
+    ``ignored_attributes`` naming a time attribute that could not be read."""
+    found: dict[str, Any] = {}
+    ignored = []
+    if "time" in group.attrs:
+        stored = group.attrs["time"]
+        if isinstance(stored, (bytes, str)):
+            found["pupy_time"] = _text(stored)
+            try:
+                found["start_time_ns"] = calendar.timegm(time.strptime(found["pupy_time"], CTIME_FORMAT)) * 10**9
+            except ValueError:
+                ignored.append("time")
+        elif isinstance(stored, (float, np.floating)):  # the PyTables collector's time.time()
+            found["pupy_time"] = float(stored)
+            # whole seconds apart: the product with 1e9 would round to 256 ns at today's dates
+            seconds, fraction = divmod(float(stored), 1.0)
+            found["start_time_ns"] = int(seconds) * 10**9 + round(fraction * 1e9)
+        else:
+            ignored.append("time")
+    if "start_time_ns" in group.attrs:
+        exact = group.attrs["start_time_ns"]
+        if isinstance(exact, np.integer):
+            found["start_time_ns"] = int(exact)
+        else:
+            ignored.append("start_time_ns")
+    return {**found, "ignored_attributes": ignored} if ignored else found
 
 
 def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
@@ -171,4 +373,4 @@ def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
 IMPORTER = Importer("pupy", _read, "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5")
 
 
-__all__ = ["AXIS_CONVENTION", "IMPORTER", "read_pupy"]
+__all__ = ["AXIS_CONVENTION", "GAIT_PARAMETERS", "IMPORTER", "PARAMETER_TOLERANCE", "read_pupy"]
