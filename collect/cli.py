@@ -7,8 +7,9 @@ import itertools
 import json
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from puppy_data.errors import PuppyError
 from puppy_models.esmc.model import SELECTIONS
@@ -16,6 +17,9 @@ from puppy_models.esmc.model import SELECTIONS
 from collect.agents import AGENTS
 from collect.exporters import EXPORTERS
 from collect.importers import IMPORTERS
+
+if TYPE_CHECKING:
+    from puppy_data.dataset import Dataset
 
 
 class CollectError(PuppyError):
@@ -94,12 +98,14 @@ def register(subparsers) -> None:
     for exporter in EXPORTERS.values():
         p = formats.add_parser(exporter.name, help=exporter.help)
         p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap", help="a dataset, or one run's file")
-        p.add_argument("--out", required=True, type=Path, metavar=exporter.out)
+        p.add_argument("--out", required=True, type=exporter.out_type, metavar=exporter.out)
         if exporter.one_run:
             p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
         else:
             p.add_argument("--run", action="append", metavar="RUN_ID",
                            help="only these runs (repeatable; default all)")
+        for option in exporter.options:
+            p.add_argument(option.flag, type=option.type, metavar=option.metavar, help=option.help)
         p.set_defaults(func=cmd_export, format=exporter.name)
 
     p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
@@ -225,6 +231,9 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     exporter = EXPORTERS[args.format]
     wanted = [args.run] if isinstance(args.run, str) else args.run
+    options = {option.keyword: getattr(args, option.keyword) for option in exporter.options}
+    if exporter.check is not None:
+        exporter.check(args.out, **options)
     if not args.source.exists():
         raise CollectError(args.source, "no such dataset or run file")
     if not args.source.is_dir():
@@ -240,12 +249,32 @@ def cmd_export(args: argparse.Namespace) -> int:
         if unknown:
             raise CollectError(args.source, f"no run {unknown[0]} in the dataset")
         run_ids = wanted or (dataset.run_ids[:1] if exporter.one_run else dataset.run_ids)
-        runs = [dataset.read_run(r) for r in run_ids]
+        runs = DatasetRuns(dataset, run_ids)
     try:
-        print(exporter.write(runs, args.out))
+        print(exporter.write(runs, args.out, **options))
     except OSError as err:
         raise CollectError(args.out, f"cannot write: {err.strerror or err}") from err
+    except PuppyError as err:
+        if err.path is not None:
+            raise
+        raise CollectError(args.source, err.problem) from err  # about the runs: name where they came from
     return 0
+
+
+class DatasetRuns(Sequence):
+    """Runs of a dataset, each read from its raw file when reached: an export of long runs holds one
+    run's samples at a time rather than all of them."""
+
+    def __init__(self, dataset: Dataset, run_ids: Sequence[str]):
+        self.dataset, self.run_ids = dataset, list(run_ids)
+
+    def __len__(self) -> int:
+        return len(self.run_ids)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return DatasetRuns(self.dataset, self.run_ids[index])
+        return self.dataset.read_run(self.run_ids[index])
 
 
 def parse_option_value(text: str) -> Any:

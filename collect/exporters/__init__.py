@@ -9,10 +9,25 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, NamedTuple
 
 from puppy_data.run import Run
 
 from .pupy import export_pupy
+
+
+class ExportOption(NamedTuple):
+    """A command-line option of one format: ``flag`` (``--root``) reaches its ``write`` as the keyword of
+    its name (``root``), None when not given."""
+
+    flag: str
+    metavar: str
+    help: str
+    type: Callable[[str], Any] = str
+
+    @property
+    def keyword(self) -> str:
+        return self.flag.lstrip("-").replace("-", "_")
 
 
 @dataclass(frozen=True)
@@ -23,22 +38,35 @@ class Exporter:
     ----------
     name : str
         ``puppy export <name>``.
-    write : callable (runs, path) -> str
-        Writes the runs to ``path`` atomically (nothing is left of a failed
-        write); returns the line the command prints.
+    write : callable (runs, out, **options) -> str
+        Writes the runs (a sequence that may read each run when reached) to
+        ``out`` atomically (nothing is left of a failed write); returns the
+        line the command prints.
     help : str
         One line for ``puppy export --help``.
     out : str
-        What the command line calls the file written.
+        What the command line calls what ``--out`` names.
     one_run : bool
         Whether the format holds one run (the dataset's first by default) rather than all.
+    out_type : callable str -> object
+        What ``--out`` is made into for ``write``: a path (the default), or
+        the text itself where it names no file (a Minari dataset id).
+    options : tuple of ExportOption
+        The format's own options, handed to ``write`` as keywords.
+    check : callable (out, **options) -> None, optional
+        Refuses a bad ``--out`` or option (a PuppyError) before any run is
+        read, so that such a mistake costs nothing. Errors ``write`` raises
+        without a path are then about the runs, and name what they came from.
     """
 
     name: str
-    write: Callable[[Sequence[Run], Path], str]
+    write: Callable[..., str]
     help: str
     out: str
     one_run: bool = False
+    out_type: Callable[[str], Any] = Path
+    options: tuple[ExportOption, ...] = ()
+    check: Callable[..., None] | None = None
 
 
 def _pupy(runs: Sequence[Run], path: Path) -> str:
@@ -55,11 +83,39 @@ def _foxglove(runs: Sequence[Run], path: Path) -> str:
             "open it with the layout docs/foxglove-layout.json")
 
 
+def _minari_check(dataset_id: str, *, root: Path | None, **_) -> None:
+    from .minari import destination
+
+    destination(dataset_id, root)
+
+
+def _minari(runs: Sequence[Run], dataset_id: str, *, root: Path | None, author: str | None) -> str:
+    from .minari import PROVENANCE_KEY, export_minari
+
+    dataset = export_minari(runs, dataset_id, root=root, author=author)
+    spec = dataset.spec.env_spec
+    if spec is None:
+        environment = f"no environment to recover: {dataset.storage.metadata[PROVENANCE_KEY]['why_not']}"
+    elif "ground" in spec.kwargs:
+        environment = f"recover_environment() makes {spec.id} on {spec.kwargs['ground']}"
+    else:  # the runs walked several grounds
+        environment = f"recover_environment(ground=...) makes {spec.id} on the ground asked for"
+    return (f"{Path(dataset.spec.data_path).parent}: Minari dataset {dataset_id}, {dataset.total_episodes} "
+            f"episode(s) of {dataset.total_steps} steps in all; {environment}")
+
+
 #: Every format ``puppy export`` writes, by its command-line name.
 EXPORTERS: dict[str, Exporter] = {e.name: e for e in (
     Exporter("pupy", _pupy, "the PuPy HDF5 layout, one experiment group per run", "FILE.h5"),
     Exporter("foxglove", _foxglove, "one run as an MCAP file for Foxglove: a JSON message per sample, the trunk "
                                     "pose (see docs/foxglove.md)", "FILE.mcap", one_run=True),
+    Exporter("minari", _minari, "an offline-RL dataset (Farama's Minari), one episode per run as steps of "
+                                "puppy_smc/GaitSelection-v0; --out is a dataset id, [NAMESPACE/]NAME-vN "
+                                "(docs/offline-rl.md; needs the extra minari)", "NAME-vN", out_type=str,
+             options=(ExportOption("--root", "DIR", "the Minari datasets' folder (default $MINARI_DATASETS_PATH, "
+                                                    "else ~/.minari/datasets)", Path),
+                      ExportOption("--author", "NAME", "recorded as the dataset's author")),
+             check=_minari_check),
 )}
 
-__all__ = ["EXPORTERS", "Exporter", "export_pupy"]
+__all__ = ["EXPORTERS", "ExportOption", "Exporter", "export_pupy"]
