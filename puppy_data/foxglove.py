@@ -58,6 +58,8 @@ ROBOT_TOPIC = "/puppy/robot"
 GAIT_TOPIC = "/puppy/gait"
 WORLD_FRAME = "world"
 
+#: Samples converted to messages at a time.
+_BLOCK = 10_000
 #: Where a run without a known start is placed: 2000-01-01 00:00:00 UTC, in Unix ns.
 FIXED_ORIGIN_NS = 946_684_800 * 1_000_000_000
 
@@ -214,14 +216,14 @@ def _gait_label(robot: RobotModel, stamp: dict[str, int], gait: str) -> dict[str
         "lines": [], "triangles": [], "texts": [text], "models": []}]}
 
 
-def _transforms(run: Run, robot: RobotModel) -> list[list[tuple[str, str, list[float], list[float]]]]:
-    """Per sample, the (parent, child, translation, rotation) of every frame whose pose is known.
+def _transforms(run: Run, robot: RobotModel, rows: slice) -> list[list[tuple[str, str, list[float], list[float]]]]:
+    """Per sample of ``rows``, the (parent, child, translation, rotation) of every frame whose pose is known.
 
     The trunk's pose comes from the truth position and orientation; an orientation that is not
     known (NaN, e.g. a PuPy log's, which has GPS but no orientation) is taken as level, a position
     that is not known gives no trunk transform. A link whose angle is NaN gets none either.
     """
-    ch = run.channels
+    ch = {name: values[rows] for name, values in run.channels.items()}
     pos = np.column_stack([ch["pos_x"], ch["pos_y"], ch["pos_z"]])
     quat = np.column_stack([ch["quat_x"], ch["quat_y"], ch["quat_z"], ch["quat_w"]])
     level = ~np.isfinite(quat).all(axis=1)
@@ -232,17 +234,17 @@ def _transforms(run: Run, robot: RobotModel) -> list[list[tuple[str, str, list[f
     trunk = np.column_stack([origin, quat]).tolist()
     links = []
     for link in robot.links:
-        angle = ch[link.channel] if link.channel in ch else np.full(run.n_samples, np.nan)
+        angle = ch[link.channel] if link.channel in ch else np.full(len(pos), np.nan)
         half = 0.5 * angle
         q = np.column_stack([np.outer(np.sin(half), link.axis), np.cos(half)])
         links.append((link, np.isfinite(angle).tolist(), q.tolist()))
-    rows = []
+    out = []
     translation = {link.frame: list(link.translation) for link in robot.links}
-    for i in range(run.n_samples):
+    for i in range(len(pos)):
         row = [(WORLD_FRAME, robot.trunk, trunk[i][:3], trunk[i][3:])] if known[i] else []
         row += [(link.parent, link.frame, translation[link.frame], q[i]) for link, ok, q in links if ok[i]]
-        rows.append(row)
-    return rows
+        out.append(row)
+    return out
 
 
 def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | None = None) -> Path:
@@ -276,26 +278,28 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
             tf, scene, gait_labels = channel(TF_TOPIC, _TF_SCHEMA), channel(ROBOT_TOPIC, _SCENE_SCHEMA), \
                 channel(GAIT_TOPIC, _SCENE_SCHEMA)
             add(scene, origin, _robot_scene(robot, _stamp(origin)))
-            transforms = _transforms(run, robot)
-        columns = np.column_stack([run.channels[n] for n in SENSOR_NAMES]).tolist()
-        pose = (np.column_stack([run.channels[n] for n in ("pos_x", "pos_y", "pos_z", "quat_x", "quat_y",
-                                                           "quat_z", "quat_w")]).tolist()
-                if run.has_truth else None)
-        for i, t in enumerate(run.t_ns.tolist()):
-            t = origin + t
-            stamp = _stamp(t)
-            k = int(epoch[i])
-            add(sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
-                             **dict(zip(SENSOR_NAMES, columns[i]))})
-            if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
-                x, y, z, qx, qy, qz, qw = pose[i]
-                add(trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
-                               "pose": {"position": {"x": x, "y": y, "z": z},
-                                        "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
-            if draw:
-                add(tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
-                                            "translation": _vec(v), "rotation": _quat(q)}
-                                           for parent, child, v, q in transforms[i]]})
+        # In blocks: a paper-scale run's samples as Python objects all at once would take gigabytes.
+        for first in range(0, run.n_samples, _BLOCK):
+            rows = slice(first, first + _BLOCK)
+            columns = np.column_stack([run.channels[n][rows] for n in SENSOR_NAMES]).tolist()
+            pose = (np.column_stack([run.channels[n][rows] for n in ("pos_x", "pos_y", "pos_z", "quat_x", "quat_y",
+                                                                     "quat_z", "quat_w")]).tolist()
+                    if run.has_truth else None)
+            transforms = _transforms(run, robot, rows) if draw else None
+            for i, (t, k) in enumerate(zip(run.t_ns[rows].tolist(), epoch[rows].tolist())):
+                t = origin + t
+                stamp = _stamp(t)
+                add(sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
+                                 **dict(zip(SENSOR_NAMES, columns[i]))})
+                if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
+                    x, y, z, qx, qy, qz, qw = pose[i]
+                    add(trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
+                                   "pose": {"position": {"x": x, "y": y, "z": z},
+                                            "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
+                if transforms is not None:
+                    add(tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent,
+                                                "child_frame_id": child, "translation": _vec(v), "rotation": _quat(q)}
+                                               for parent, child, v, q in transforms[i]]})
         for e in run.events:
             if e.kind is EventKind.DECISION:
                 continue  # bulky; the canonical file keeps them

@@ -116,7 +116,10 @@ def test_the_export_holds_every_sample_pose_and_event_and_the_layout_names_its_t
     assert EVENT_JSON_SCHEMA["title"] == EVENT_SCHEMA_NAME
 
 
-def test_an_imported_run_keeps_its_real_start_time(tmp_path):
+def test_an_imported_run_keeps_its_real_start_time(tmp_path, monkeypatch):
+    import puppy_data.foxglove
+
+    monkeypatch.setattr(puppy_data.foxglove, "_BLOCK", 33)  # samples are written in blocks: cross a few
     run = make_run(2, truth=False)
     start = 1_363_256_467_000_000_000  # 2013-03-14 10:21:07 UTC
     run = type(run)(dataclasses.replace(run.meta, parameters={**run.meta.parameters, "start_time_ns": start}),
@@ -124,6 +127,7 @@ def test_an_imported_run_keeps_its_real_start_time(tmp_path):
     out = write_foxglove(run, tmp_path / "real.mcap")
     schemas, messages = read_export(out)
     assert [t for t, _ in messages["/puppy/sensors"]] == (start + run.t_ns).tolist()
+    assert np.array_equal([m["knee_hl"] for _, m in messages["/puppy/sensors"]], run.channels["knee_hl"])
     assert messages["/puppy/sensors"][0][1]["timestamp"] == {"sec": 1_363_256_467, "nsec": 0}
     assert "/puppy/trunk" not in schemas and "/tf" not in schemas  # no truth: no pose, no robot
 
