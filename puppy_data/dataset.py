@@ -81,7 +81,8 @@ FORMAT = "puppy-smc dataset"
 #: ignored, the value is derived afresh); 2: every derived quantity under derived/; 3: the epochs tables'
 #: ``ground_under`` and ``ground_changed`` (mixed arenas; tables of 1 and 2 read them as the run's ground
 #: and False); 4: every table file holds ``ground`` and its metadata, its labels dictionary-encoded, the
-#: samples' floats byte-stream-split (files of 1 to 3 read, their ground from the folder name). Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
+#: samples' floats byte-stream-split (files of 1 to 3 read, their ground from the folder name).
+#: Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
 DATASET_VERSION = 4
 
 #: Seconds to wait for another process's ingest before giving up.

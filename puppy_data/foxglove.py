@@ -45,8 +45,8 @@ from mcap.writer import CompressionType, Writer
 
 from . import __version__
 from .run import Run
-from .runfile import EVENT_JSON_SCHEMA
-from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind, RunMeta
+from .runfile import EVENT_JSON_SCHEMA, event_message
+from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind
 from .tempfiles import atomic_write
 
 SENSORS_TOPIC = "/puppy/sensors"
@@ -152,13 +152,6 @@ class RobotModel:
     shapes: tuple[RobotShape, ...]
 
 
-def run_start_ns(meta: RunMeta) -> int | None:
-    """The run's real start (Unix ns) where it records one (``parameters.start_time_ns``), else None."""
-    # ROS 2 bags imported before the key had its name recorded it as bag_start_ns.
-    start = meta.parameters.get("start_time_ns", meta.parameters.get("bag_start_ns"))
-    return start if isinstance(start, int) and not isinstance(start, bool) else None
-
-
 def _stamp(t: int) -> dict[str, int]:
     return {"sec": t // 1_000_000_000, "nsec": t % 1_000_000_000}
 
@@ -216,18 +209,23 @@ def _gait_label(robot: RobotModel, stamp: dict[str, int], gait: str) -> dict[str
         "lines": [], "triangles": [], "texts": [text], "models": []}]}
 
 
+def _truth_pose(run: Run, rows: slice) -> np.ndarray:
+    """The truth pose of the samples ``rows``: (n, 7) position and orientation (x, y, z, w), an
+    orientation that is not known (NaN: a PuPy log has GPS but no orientation) taken as level."""
+    pose = np.column_stack([run.channels[n][rows] for n in ("pos_x", "pos_y", "pos_z", "quat_x", "quat_y",
+                                                            "quat_z", "quat_w")])
+    pose[~np.isfinite(pose[:, 3:]).all(axis=1), 3:] = (0.0, 0.0, 0.0, 1.0)
+    return pose
+
+
 def _transforms(run: Run, robot: RobotModel, rows: slice) -> list[list[tuple[str, str, list[float], list[float]]]]:
     """Per sample of ``rows``, the (parent, child, translation, rotation) of every frame whose pose is known.
 
-    The trunk's pose comes from the truth position and orientation; an orientation that is not
-    known (NaN, e.g. a PuPy log's, which has GPS but no orientation) is taken as level, a position
-    that is not known gives no trunk transform. A link whose angle is NaN gets none either.
+    The trunk's pose comes from the truth pose (:func:`_truth_pose`); a position that is not known
+    gives no trunk transform, and a link whose angle is NaN gets none either.
     """
     ch = {name: values[rows] for name, values in run.channels.items()}
-    pos = np.column_stack([ch["pos_x"], ch["pos_y"], ch["pos_z"]])
-    quat = np.column_stack([ch["quat_x"], ch["quat_y"], ch["quat_z"], ch["quat_w"]])
-    level = ~np.isfinite(quat).all(axis=1)
-    quat[level] = (0.0, 0.0, 0.0, 1.0)
+    pos, quat = np.hsplit(_truth_pose(run, rows), [3])
     # The truth channels give the pose of a point at -truth_offset from the trunk frame, same axes.
     origin = pos + _rotate(quat, np.broadcast_to(np.asarray(robot.truth_offset), pos.shape))
     known = np.isfinite(origin).all(axis=1)
@@ -254,7 +252,7 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
     channels also gets ``/tf``, ``/puppy/robot`` and ``/puppy/gait``.
     """
     path = Path(path)
-    start = run_start_ns(run.meta)
+    start = run.meta.start_time_ns
     origin = FIXED_ORIGIN_NS if start is None else start
     epoch = run.sample_epochs()
     gaits = {e.epoch: e.gait for e in run.epoch_starts()}
@@ -282,9 +280,7 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
         for first in range(0, run.n_samples, _BLOCK):
             rows = slice(first, first + _BLOCK)
             columns = np.column_stack([run.channels[n][rows] for n in SENSOR_NAMES]).tolist()
-            pose = (np.column_stack([run.channels[n][rows] for n in ("pos_x", "pos_y", "pos_z", "quat_x", "quat_y",
-                                                                     "quat_z", "quat_w")]).tolist()
-                    if run.has_truth else None)
+            pose = _truth_pose(run, rows).tolist() if run.has_truth else None
             transforms = _transforms(run, robot, rows) if draw else None
             for i, (t, k) in enumerate(zip(run.t_ns[rows].tolist(), epoch[rows].tolist())):
                 t = origin + t
@@ -304,8 +300,7 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
             if e.kind is EventKind.DECISION:
                 continue  # bulky; the canonical file keeps them
             t = origin + e.t_ns
-            add(events, t, {"t_ns": e.t_ns, "kind": e.kind.value, "epoch": e.epoch, "gait": e.gait,
-                            "info": dict(e.info)})
+            writer.add_message(events, t, event_message(e), t)
             add(log, t, {"timestamp": _stamp(t), "level": _LOG_LEVELS.get(e.kind, _INFO),
                          "message": _log_line(e.kind, e.epoch, e.gait, e.info), "name": run.meta.run_id,
                          "file": "", "line": 0})
@@ -316,4 +311,4 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
 
 
 __all__ = ["EVENTS_TOPIC", "FIXED_ORIGIN_NS", "GAIT_TOPIC", "LOG_TOPIC", "ROBOT_TOPIC", "SENSORS_TOPIC", "TF_TOPIC",
-           "TRUNK_TOPIC", "RobotLink", "RobotModel", "RobotShape", "run_start_ns", "write_foxglove"]
+           "TRUNK_TOPIC", "RobotLink", "RobotModel", "RobotShape", "write_foxglove"]

@@ -102,6 +102,13 @@ EVENT_JSON_SCHEMA = {
 }
 
 
+def event_message(event: Event) -> bytes:
+    """An event as the JSON message of :data:`EVENT_JSON_SCHEMA`."""
+    record = {"t_ns": int(event.t_ns), "kind": EventKind(event.kind).value, "epoch": int(event.epoch),
+              "gait": event.gait, "info": dict(event.info)}
+    return orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
 class RunWriter:
     """Write a run to a canonical MCAP file as it happens.
 
@@ -161,9 +168,7 @@ class RunWriter:
         self._add(self._samples, t_ns[0], encode_block(self._fields, columns))
 
     def write_event(self, event: Event) -> None:
-        record = {"t_ns": int(event.t_ns), "kind": EventKind(event.kind).value,
-                  "epoch": int(event.epoch), "gait": event.gait, "info": dict(event.info)}
-        self._add(self._events, event.t_ns, orjson.dumps(record, option=orjson.OPT_SERIALIZE_NUMPY))
+        self._add(self._events, event.t_ns, event_message(event))
 
     def write_checkpoint(self, t_ns: int, state: Mapping[str, Any]) -> None:
         """Log the producer's state after an epoch (JSON), in the epoch's chunk: a cut-off file

@@ -214,6 +214,14 @@ class RunMeta:
         """Who chose the run's gaits (:func:`run_agent` of its parameters)."""
         return run_agent(self.parameters)
 
+    @property
+    def start_time_ns(self) -> int | None:
+        """The run's real start (Unix ns) where it records one (``parameters.start_time_ns``, which the
+        importers set from the log), else None (a simulated run)."""
+        # ROS 2 bags imported before the key had its name recorded it as bag_start_ns.
+        start = self.parameters.get("start_time_ns", self.parameters.get("bag_start_ns"))
+        return start if isinstance(start, int) and not isinstance(start, bool) else None
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "run_id": self.run_id,

@@ -132,6 +132,20 @@ def test_an_imported_run_keeps_its_real_start_time(tmp_path, monkeypatch):
     assert "/puppy/trunk" not in schemas and "/tf" not in schemas  # no truth: no pose, no robot
 
 
+def test_a_log_with_gps_but_no_orientation_is_drawn_level(tmp_path):
+    from collect.exporters.foxglove import robot_model
+
+    run = make_run(2)
+    channels = {**run.channels, **{f"quat_{a}": np.full(run.n_samples, np.nan) for a in "wxyz"}}
+    out = write_foxglove(type(run)(run.meta, run.t_ns, channels, run.events), tmp_path / "gps.mcap", robot_model())
+    schemas, messages = read_export(out)
+    assert "foxglove.PoseInFrame" in check_against_foxglove(schemas, messages)  # no null orientation
+    level = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    assert all(m["pose"]["orientation"] == level for _, m in messages["/puppy/trunk"])
+    trunk = [t for _, m in messages["/tf"] for t in m["transforms"] if t["child_frame_id"] == "trunk"]
+    assert len(trunk) == run.n_samples and all(t["rotation"] == level for t in trunk)
+
+
 def test_the_robot_frames_put_each_body_where_mujoco_puts_it(sim_run, tmp_path):
     import mujoco
 
@@ -171,6 +185,8 @@ def test_the_robot_frames_put_each_body_where_mujoco_puts_it(sim_run, tmp_path):
             pose[t["child_frame_id"]] = v, q
         # MuJoCo's forward kinematics of the same state: the root from the trunk frame, the joints'
         # angles from the run's channels
+        quat = [run.channels[c][i] for c in ("quat_w", "quat_x", "quat_y", "quat_z")]
+        assert np.allclose(np.abs(pose["trunk"][1] @ quat), 1, atol=1e-9)  # the trunk turned as the truth says
         d.qpos[:7] = np.concatenate(pose["trunk"])
         for link in robot.links:
             d.qpos[m.jnt_qposadr[m.joint(link.channel).id]] = run.channels[link.channel][i]

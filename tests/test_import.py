@@ -253,14 +253,15 @@ def test_pupy_gait_parameters_name_the_repertoire_gait_they_match(tmp_path):
     assert [e.gait for e in read_pupy(path, LabelOptions(ground="foil"))[0].epoch_starts()] == expected
 
 
-def test_pupy_gait_sources_that_agree_give_the_gait_names(tmp_path):
+def test_pupy_gait_sources_that_agree_give_the_names_in_full(tmp_path):
     cut = "turn_through_phase_lags_left_at_1Hz"  # 35 characters in gait_names, 20 in gait
     path = pupy_collected(tmp_path / "log.h5", [["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]])
     (run,) = read_pupy(path, LabelOptions(ground="foil"))
-    # names first; their parameters need not be the repertoire's (walk_1Hz and pace_1Hz are not)
-    assert [e.gait for e in run.epoch_starts()] == ["walk_1Hz", cut[:20], "walk_1Hz", "pace_1Hz"]
+    # the indexed names, which PuPy does not cut; the parameters need not be the repertoire's (walk_1Hz and
+    # pace_1Hz are not)
+    assert [e.gait for e in run.epoch_starts()] == ["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]
     p = run.meta.parameters
-    assert p["labels_from"] == "file: gait"
+    assert p["labels_from"] == "file: gait_idx"
     assert not {"gait", "gait_idx", *GAIT_PARAMETERS} & set(p["ignored_channels"])
 
 
@@ -428,6 +429,18 @@ def test_csv_columns_become_channels_in_canonical_units(tmp_path):
     assert run.t_ns[0] == 0 and run.t_ns[1] == SAMPLE_PERIOD_NS
     assert [e.gait for e in run.epoch_starts()] == ["walk", "crawl", "walk", "pace"]
     assert run.meta.ground == "cardboard" and run.meta.parameters["mapping"]["time"]["unit"] == "ms"
+    assert run.meta.start_time_ns is None  # the time column counts from the log's own start
+
+
+def test_a_csv_time_column_in_unix_time_gives_the_runs_start(tmp_path):
+    start_ms = 1_700_000_000_123.0  # 2023-11-14 22:13:20.123 UTC
+    path, mapping, _ = csv_log(tmp_path, t_ms=np.arange(N) * 20.0 + start_ms)
+    mapping.write_text(MAPPING.replace('unit = "ms"', 'unit = "ms"\nunix = true'))
+    run = read_csv_log(path, mapping, LabelOptions())
+    assert run.meta.start_time_ns == 1_700_000_000_123_000_000 and run.t_ns[1] == SAMPLE_PERIOD_NS
+    mapping.write_text(MAPPING.replace('unit = "ms"', 'unit = "ms"\nunix = "yes"'))
+    with pytest.raises(ImportLogError, match="unix must be true or false"):
+        read_csv_log(path, mapping, LabelOptions())
 
 
 @pytest.mark.parametrize("t_ms, words", [

@@ -64,9 +64,13 @@ def robot_model(robot_file: Path = ROBOT_FILE) -> RobotModel:
             frame_of[i] = (frame, pos, quat)
             continue
         (j,) = hinges
-        if not np.allclose(quat, (1, 0, 0, 0)):
-            raise ValueError(f"{robot_file}: body {body(i)!r} is turned in its parent; the export draws "
-                             "only bodies aligned with their parent at a joint angle of 0")
+        # A link turns about its own origin by the channel's angle: a body turned in its parent, a
+        # joint off the body's origin or with a reference angle would be drawn wrong, so they are refused.
+        if not (np.allclose(quat, (1, 0, 0, 0)) and np.allclose(m.jnt_pos[j], 0)
+                and m.qpos0[m.jnt_qposadr[j]] == 0):
+            raise ValueError(f"{robot_file}: body {body(i)!r} is turned in its parent or its joint lies off its "
+                             "origin or has a reference angle; the export draws only links that turn about their "
+                             "origin from their parent's axes")
         links.append(RobotLink(body(i), frame, tuple(pos.tolist()), tuple(m.jnt_axis[j].tolist()),
                                m.joint(j).name))
         frame_of[i] = (body(i), np.zeros(3), np.array([1.0, 0, 0, 0]))

@@ -15,7 +15,7 @@ the environment's ``Discrete`` actions) and ``n`` the run's epochs:
 ``actions``        ``n`` entries: the index of the gait chosen for epoch ``t`` (before the
                    reflex: its REFLEX event's ``agent_gait``), the action that made epoch ``t``
 ``rewards``        ``n`` entries: the value v of epoch ``t`` by the run's value function
-                   (:func:`puppy_models.value.epoch_values`), in [-1.5, 0] with the paper's
+                   (:func:`puppy_models.value.epoch_values`); in [-1.5, 0] by the paper's function
 ``terminations``   all False: the environment never terminates (a tumbled robot is put
                    upright and walks on; the tumble is in the reward and in ``infos``)
 ``truncations``    True at the last step only: the run ended by being stopped, not in a
@@ -313,11 +313,16 @@ def _episode(run: Run) -> dict[str, Any]:
 
 def _environment(metas: list[RunMeta], gaits: tuple[str, ...], value_function: ValueFunction):
     """(the spec of the GaitSelection environment the runs are episodes of, None), or (None, why not)."""
+    from collect.collector import SIM_REVISION  # imports MuJoCo, as making the environment does anyway
+
     shared: dict[str, Any] | None = None
     for meta in metas:
         p, where = meta.parameters, f"run {meta.run_id}"
         if meta.source is not Source.SIM or "sim_revision" not in p:
             return None, f"{where} was not simulated by puppy-smc"
+        if p["sim_revision"] != SIM_REVISION:
+            return None, (f"{where} was simulated by revision {p['sim_revision']} of the simulation, the "
+                          f"environment runs revision {SIM_REVISION}")
         kwargs = {key: p[key] for key in ("gaits_file", "grounds_file") if p.get(key)}
         if noise := (p.get("runner") or {}).get("noise_std"):
             kwargs["noise"] = dict(noise)

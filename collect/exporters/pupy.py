@@ -59,7 +59,7 @@ def _write_experiment(group, run: Run) -> None:
     group.create_dataset("reset", data=epochs["reset"].to_numpy(np.int8))
     group.attrs["run_id"] = run.meta.run_id
     group.attrs["epoch_samples"] = EPOCH_SAMPLES
-    start_ns = run.meta.parameters.get("start_time_ns")
+    start_ns = run.meta.start_time_ns
     if start_ns is not None:
         # a fixed-length string, as PuPy's collector stores time.ctime(); the importer reads it as UTC
         group.attrs["time"] = np.bytes_(time.asctime(time.gmtime(start_ns // 10**9)))

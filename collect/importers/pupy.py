@@ -40,8 +40,9 @@ repertoire's (:mod:`collect.gaits`), so ``amplitude``, ``offset`` and
 ``frequency`` columns its one ``f``.
 
 An explicit ``--gait`` or ``--labels`` replaces all of these. Otherwise the
-epochs' gaits are the ``gait`` names, else ``gait_idx`` named by
-``gait_names``, else the parameters matched to the repertoire
+epochs' gaits are those of ``gait_idx`` named by ``gait_names`` (in full,
+where ``gait`` may cut them), else the ``gait`` names, else the parameters
+matched to the repertoire
 (``collect/data/gaits.toml``; each sample's parameters must match exactly
 one gait within :data:`PARAMETER_TOLERANCE`). Every other source present
 must agree with the one used: ``gait`` and ``gait_idx`` name the same gait
@@ -120,7 +121,7 @@ GAIT_PARAMETERS = tuple(f"{p}_{leg.upper()}" for p in PUPY_PARAMETERS for leg in
 #: smallest difference between two gaits of the repertoire (0.18).
 PARAMETER_TOLERANCE = 1e-6
 #: The file's gait sources in their order of precedence (as ``labels_from`` names them), and their datasets.
-GAIT_SOURCES = {"gait": ("gait",), GAIT_INDEX: (GAIT_INDEX,), "gait parameters": GAIT_PARAMETERS}
+GAIT_SOURCES = {GAIT_INDEX: (GAIT_INDEX,), "gait": ("gait",), "gait parameters": GAIT_PARAMETERS}
 #: The ``time.ctime()`` form of PuPy's ``time`` attribute. Its day and month names are English, which
 #: ``time.strptime`` reads in the C time locale Python starts in.
 CTIME_FORMAT = "%a %b %d %H:%M:%S %Y"
@@ -238,7 +239,8 @@ def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: M
                gait_names: tuple[str, Any] | None) -> tuple[list[str] | None, list[str]]:
     """The experiment's gait per epoch from its own datasets (None without any), and the sources read.
 
-    The first of :data:`GAIT_SOURCES` present gives the gaits; the others present are checked
+    The first of :data:`GAIT_SOURCES` present gives the gaits (``gait`` is read first, to check
+    ``gait_idx`` against); the others present are checked
     against it.
     """
     gaits: list[str] | None = None
@@ -252,11 +254,10 @@ def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: M
         read.append("gait")
     if GAIT_INDEX in names:
         indexed = per_epoch(_indexed_gaits(group, key, path, gait_names), n, f"/{key}/{GAIT_INDEX}", path)
-        if gaits is None:
-            gaits = indexed
-        else:
+        if gaits is not None:
             _check_names(path, key, gaits, indexed, width)
-        read.append(GAIT_INDEX)
+        gaits = indexed  # the names in full, where the gait dataset's may be cut: the source used
+        read.insert(0, GAIT_INDEX)
     absent = [p for p in GAIT_PARAMETERS if p not in numeric]
     if 0 < len(absent) < len(GAIT_PARAMETERS):
         raise ImportLogError(path, f"/{key}: missing channel {', '.join(absent)}")

@@ -7,6 +7,7 @@ columns hold labels::
     [time]
     column = "t"          # a time column ...
     unit = "s"            # ... in s, ms, us or ns
+    # unix = true         # the column is Unix time: its first value is the run's start (start_time_ns)
     # rate_hz = 50        # or: no time column, samples at this rate
 
     [channels]            # canonical channel = column, or a table
@@ -26,6 +27,7 @@ into 2-s epochs from the first one.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +72,7 @@ def read_csv_log(path: str | Path, mapping_path: str | Path, options: LabelOptio
     for channel, (source, scale, offset) in channels_map.items():
         values = pd.to_numeric(table[source], errors="coerce").to_numpy(np.float64)
         channels[channel] = values * scale + offset
+    start = {}
     if "column" in time:
         unit = time.get("unit", "s")
         if unit not in TIME_UNITS_NS:
@@ -79,6 +82,13 @@ def read_csv_log(path: str | Path, mapping_path: str | Path, options: LabelOptio
             row = int(np.flatnonzero(~np.isfinite(raw))[0])
             raise ImportLogError(path, f"time column {time['column']!r} is not a number at row {row}")
         t_ns = np.round((raw - raw[0]) * TIME_UNITS_NS[unit]).astype(np.int64)
+        if not isinstance(time.get("unix", False), bool):
+            raise ImportLogError(mapping_path, f"[time] unix must be true or false, got {time['unix']!r}")
+        if time.get("unix"):
+            # whole units and the fraction apart: float64 ns since 1970 would lose the last digits
+            whole = math.floor(raw[0])
+            start = {"start_time_ns": whole * int(TIME_UNITS_NS[unit])
+                     + round((raw[0] - whole) * TIME_UNITS_NS[unit])}
     elif "rate_hz" in time:
         rate = time["rate_hz"]
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or rate <= 0:
@@ -91,7 +101,7 @@ def read_csv_log(path: str | Path, mapping_path: str | Path, options: LabelOptio
     check_timestamps(path, t_ns)
     own = {key: table[column].to_numpy() for key, column in labels_map.items()}
     labels = resolve_labels(path, path.stem, n, options, **own)
-    parameters = {"mapping_file": str(mapping_path), "mapping": mapping}
+    parameters = {"mapping_file": str(mapping_path), "mapping": mapping, **start}
     return build_run(path, run_id_for(path.stem), channels, labels, importer="csv", sha256=file_sha256(path),
                      options=options, parameters=parameters, t_ns=t_ns)
 
