@@ -500,10 +500,9 @@ class Dataset:
                     agent) -> pd.DataFrame:
         run_ids = self._select(ground, source, run, agent, gait)
         files = [self._inside(self._manifest["runs"][r][table], f"run {r}") for r in run_ids]
-        full_schema = schema
         if not files:
-            return full_schema.empty_table().to_pandas() if columns is None else \
-                full_schema.empty_table().select(columns).to_pandas()
+            return schema.empty_table().to_pandas() if columns is None else \
+                schema.empty_table().select(columns).to_pandas()
         missing = [r for r, f in zip(run_ids, files) if not f.is_file()]
         if missing:
             raise DatasetError(self.path, f"the {table} table of run {missing[0]} is missing "
@@ -513,7 +512,7 @@ class Dataset:
         gaits = _as_list(gait)
         filt = pads.field("gait").isin(gaits) if gaits is not None else None
         try:
-            dataset = pads.dataset([str(f) for f in files], schema=full_schema, format="parquet",
+            dataset = pads.dataset([str(f) for f in files], schema=schema, format="parquet",
                                    partitioning=pads.partitioning(_GROUND, flavor="hive"),
                                    partition_base_dir=str((self.path / table).resolve()))
             return dataset.to_table(columns=columns, filter=filt).to_pandas()
