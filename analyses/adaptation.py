@@ -48,7 +48,7 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.schema import EventKind, run_agent
+from puppy_data.schema import EventKind, reflex_overrides, run_agent
 from puppy_models.baselines import baseline_variant
 from puppy_models.esmc.learner import DEFAULT_SELECTION, SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
 from puppy_models.value import EPOCH_VALUES, ValueFunction
@@ -170,8 +170,7 @@ def agent_choices(dataset: Dataset, run_id: str, epochs: pd.DataFrame, events=No
 
     ``events``: the run's events, if already read."""
     events = dataset.read_run(run_id).events if events is None else events
-    overridden = {e.epoch: e.info.get("agent_gait") for e in events
-                  if e.kind is EventKind.REFLEX and e.info.get("agent_gait")}
+    overridden = reflex_overrides(events)
     return pd.Series([overridden.get(int(k), g) for k, g in zip(epochs["epoch"], epochs["gait"])],
                      index=epochs.index, name="chosen")
 

@@ -30,7 +30,7 @@ from mcap.reader import make_reader
 
 from puppy_data.bench import bench_repeats, bench_size
 from puppy_data.runfile import CHECKPOINT_TOPIC
-from puppy_data.schema import EPOCH_DURATION_NS, EventKind
+from puppy_data.schema import EPOCH_DURATION_NS, reflex_overrides
 
 from collect.collector import SimRunSpec, collect_run
 from collect.runner import PuppySim
@@ -141,8 +141,7 @@ def bench_gym(quick: bool) -> dict[str, float]:
         start = time.perf_counter()
         results = list(run_epochs(sim, agent, spec.n_epochs))
         loop_s = time.perf_counter() - start
-        chosen = [next((e.info["agent_gait"] for e in r.events if e.kind is EventKind.REFLEX), r.gait)
-                  for r in results]
+        chosen = [reflex_overrides(r.events).get(r.epoch, r.gait) for r in results]
         env = GaitSelection(BENCH_GROUND)
         env.reset(seed=spec.seed)
         actions = [env.gaits.index(g) for g in chosen]

@@ -14,7 +14,7 @@ from __future__ import annotations
 import enum
 import re
 from dataclasses import dataclass, field
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Iterable, Mapping, NamedTuple
 
 import numpy as np
 
@@ -125,6 +125,13 @@ class Event(NamedTuple):
     epoch: int
     gait: str = ""
     info: Mapping[str, Any] = {}
+
+
+def reflex_overrides(events: Iterable[Event]) -> dict[int, str]:
+    """Epoch -> the gait the agent chose, for the epochs whose gait the wall reflex overrode (their
+    REFLEX events' ``agent_gait``). An epoch's chosen gait is this, else the gait it ran."""
+    return {e.epoch: e.info["agent_gait"] for e in events
+            if e.kind is EventKind.REFLEX and e.info.get("agent_gait")}
 
 
 # Names that end up in file paths: keep them portable and unable to escape

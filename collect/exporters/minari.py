@@ -64,7 +64,7 @@ import numpy as np
 from puppy_data import __version__
 from puppy_data.errors import PuppyError
 from puppy_data.run import Run
-from puppy_data.schema import EPOCH_SAMPLES, EventKind, RunMeta, Source
+from puppy_data.schema import EPOCH_SAMPLES, RunMeta, Source, reflex_overrides
 from puppy_models.features import (
     FEATURE_CHANNELS,
     FEATURE_NAMES,
@@ -285,8 +285,7 @@ def _episode(run: Run) -> dict[str, Any]:
                else "its trunk position (pos_x, pos_y) is not finite")
         raise MinariExportError(None, f"{where}: epoch {int(epochs['epoch'].iat[k])} has no value ({why}): "
                                       "an offline-RL dataset needs a reward for every step")
-    overridden = {e.epoch: e.info.get("agent_gait") for e in run.events
-                  if e.kind is EventKind.REFLEX and e.info.get("agent_gait")}
+    overridden = reflex_overrides(run.events)
     ran = epochs["gait"].tolist()
     chosen = [overridden.get(int(k), g) for k, g in zip(epochs["epoch"], ran)]
     unknown = sorted(set(ran + chosen) - set(gaits))
