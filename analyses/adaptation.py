@@ -38,7 +38,6 @@ Choices the paper leaves open, as made here:
 
 from __future__ import annotations
 
-import os
 import zlib
 from collections.abc import Iterable
 from typing import Any

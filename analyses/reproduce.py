@@ -384,7 +384,6 @@ def _classification_table(results: pd.DataFrame) -> pd.DataFrame:
 def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     paper = preferences.set_index("ground")["gaits"].to_dict()
     rows = []
-    baseline = summary["parameters"]["baseline"]
     for ground, entry in summary["grounds"].items():
         above = entry.get("above_random", {})
         for arm in entry["runs"]:

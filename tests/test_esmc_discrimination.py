@@ -1,6 +1,5 @@
 """Ground discrimination by the eSMC model's own likelihood (beyond the paper)."""
 
-import itertools
 import math
 
 import numpy as np

@@ -1,6 +1,5 @@
 """Scale-out: the same seeds give the same datasets and study results on any backend and worker count."""
 
-import numpy as np
 import pandas as pd
 import pytest
 
