@@ -426,6 +426,9 @@ class Dataset:
         commit(raw_tmp, self.path / raw_rel)
         return {
             "meta": meta.to_dict(),
+            # The manifest is written with sorted keys; the repertoire's order (the order of an agent's
+            # or an environment's actions) is kept apart.
+            "gait_order": list(meta.gaits),
             "raw": raw_rel,
             "sha256": sha,
             "samples": samples_rel,
@@ -442,7 +445,14 @@ class Dataset:
         return sorted(self._manifest["runs"])
 
     def run_meta(self, run_id: str) -> RunMeta:
-        return RunMeta.from_dict(self._entry(run_id)["meta"])
+        """The run's metadata, its ``gaits`` in the repertoire's order (alphabetical for runs ingested
+        before the manifest kept the order)."""
+        entry = self._entry(run_id)
+        meta = entry["meta"]
+        order = entry.get("gait_order")
+        if isinstance(order, list) and sorted(order) == sorted(meta.get("gaits", {})):
+            meta = {**meta, "gaits": {g: meta["gaits"][g] for g in order}}
+        return RunMeta.from_dict(meta)
 
     def raw_path(self, run_id: str) -> Path:
         return self._inside(self._entry(run_id)["raw"], f"run {run_id}")

@@ -50,6 +50,19 @@ def test_a_different_run_under_a_known_id_is_refused_and_the_old_one_kept(tmp_pa
     assert stored_files(ds.path) == before
 
 
+def test_run_meta_keeps_the_repertoires_order(tmp_path):
+    import dataclasses
+
+    run = make_run(4)
+    run = type(run)(dataclasses.replace(run.meta, gaits={g: {"f": i} for i, g in enumerate(reversed(run.meta.gaits))}),
+                    run.t_ns, run.channels, run.events)
+    assert list(run.meta.gaits) != sorted(run.meta.gaits)  # the manifest sorts keys: an order to lose
+    ds = Dataset(tmp_path / "ds", create=True)
+    ds.add_run(run)
+    assert list(Dataset(ds.path).run_meta(run.meta.run_id).gaits) == list(run.meta.gaits)
+    assert Dataset(ds.path).run_meta(run.meta.run_id) == run.meta
+
+
 def test_filters_by_ground_gait_source_and_run(mixed):
     assert sorted(mixed.runs(ground="foil")["run_id"]) == ["foil-a", "foil-b", "real-a"]
     assert mixed.runs(source="real")["run_id"].tolist() == ["real-a"]
