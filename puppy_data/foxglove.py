@@ -179,6 +179,13 @@ def _log_line(kind: EventKind, epoch: int, gait: str, info: Mapping[str, Any]) -
     return f"epoch {epoch}: {kind.value}"
 
 
+def _entity(stamp: dict[str, int], frame: str, entity_id: str, **primitives: list) -> dict[str, Any]:
+    """A SceneEntity locked to ``frame``, shown until replaced, holding ``primitives`` (cubes=[...], ...)."""
+    kinds = ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models")
+    return {"timestamp": stamp, "frame_id": frame, "id": entity_id, "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": True, "metadata": [], **{k: primitives.get(k, []) for k in kinds}}
+
+
 def _robot_scene(robot: RobotModel, stamp: dict[str, int]) -> dict[str, Any]:
     """One SceneUpdate with an entity per frame holding its solids, locked to the frame."""
     entities = []
@@ -191,10 +198,7 @@ def _robot_scene(robot: RobotModel, stamp: dict[str, int]) -> dict[str, Any]:
                 cylinders.append({**primitive, "bottom_scale": 1.0, "top_scale": 1.0})
             else:
                 cubes.append(primitive)
-        entities.append({"timestamp": stamp, "frame_id": frame, "id": f"robot/{frame}",
-                         "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": True, "metadata": [], "arrows": [],
-                         "cubes": cubes, "spheres": [], "cylinders": cylinders, "lines": [], "triangles": [],
-                         "texts": [], "models": []})
+        entities.append(_entity(stamp, frame, f"robot/{frame}", cubes=cubes, cylinders=cylinders))
     return {"deletions": [], "entities": entities}
 
 
@@ -203,10 +207,7 @@ def _gait_label(robot: RobotModel, stamp: dict[str, int], gait: str) -> dict[str
     text = {"pose": {"position": _vec((0.0, 0.0, 0.15)), "orientation": _quat((0.0, 0.0, 0.0, 1.0))},
             "billboard": True, "font_size": 14.0, "scale_invariant": True,
             "color": dict(zip("rgba", (1.0, 1.0, 1.0, 1.0))), "text": gait}
-    return {"deletions": [], "entities": [{
-        "timestamp": stamp, "frame_id": robot.trunk, "id": "gait", "lifetime": {"sec": 0, "nsec": 0},
-        "frame_locked": True, "metadata": [], "arrows": [], "cubes": [], "spheres": [], "cylinders": [],
-        "lines": [], "triangles": [], "texts": [text], "models": []}]}
+    return {"deletions": [], "entities": [_entity(stamp, robot.trunk, "gait", texts=[text])]}
 
 
 def _truth_pose(run: Run, rows: slice) -> np.ndarray:
@@ -218,21 +219,21 @@ def _truth_pose(run: Run, rows: slice) -> np.ndarray:
     return pose
 
 
-def _transforms(run: Run, robot: RobotModel, rows: slice) -> list[list[tuple[str, str, list[float], list[float]]]]:
+def _transforms(run: Run, robot: RobotModel, rows: slice,
+                pose: np.ndarray) -> list[list[tuple[str, str, list[float], list[float]]]]:
     """Per sample of ``rows``, the (parent, child, translation, rotation) of every frame whose pose is known.
 
-    The trunk's pose comes from the truth pose (:func:`_truth_pose`); a position that is not known
-    gives no trunk transform, and a link whose angle is NaN gets none either.
+    The trunk's pose comes from the samples' truth ``pose`` (:func:`_truth_pose`); a position that is
+    not known gives no trunk transform, and a link whose angle is NaN gets none either.
     """
-    ch = {name: values[rows] for name, values in run.channels.items()}
-    pos, quat = np.hsplit(_truth_pose(run, rows), [3])
+    pos, quat = np.hsplit(pose, [3])
     # The truth channels give the pose of a point at -truth_offset from the trunk frame, same axes.
     origin = pos + _rotate(quat, np.broadcast_to(np.asarray(robot.truth_offset), pos.shape))
     known = np.isfinite(origin).all(axis=1)
     trunk = np.column_stack([origin, quat]).tolist()
     links = []
     for link in robot.links:
-        angle = ch[link.channel] if link.channel in ch else np.full(len(pos), np.nan)
+        angle = run.channels[link.channel][rows] if link.channel in run.channels else np.full(len(pos), np.nan)
         half = 0.5 * angle
         q = np.column_stack([np.outer(np.sin(half), link.axis), np.cos(half)])
         links.append((link, np.isfinite(angle).tolist(), q.tolist()))
@@ -280,18 +281,17 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
         for first in range(0, run.n_samples, _BLOCK):
             rows = slice(first, first + _BLOCK)
             columns = np.column_stack([run.channels[n][rows] for n in SENSOR_NAMES]).tolist()
-            pose = _truth_pose(run, rows).tolist() if run.has_truth else None
-            transforms = _transforms(run, robot, rows) if draw else None
+            pose = _truth_pose(run, rows) if run.has_truth else None
+            transforms = _transforms(run, robot, rows, pose) if draw else None
+            pose = None if pose is None else pose.tolist()
             for i, (t, k) in enumerate(zip(run.t_ns[rows].tolist(), epoch[rows].tolist())):
                 t = origin + t
                 stamp = _stamp(t)
                 add(sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
                                  **dict(zip(SENSOR_NAMES, columns[i]))})
                 if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
-                    x, y, z, qx, qy, qz, qw = pose[i]
                     add(trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
-                                   "pose": {"position": {"x": x, "y": y, "z": z},
-                                            "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}})
+                                   "pose": {"position": _vec(pose[i][:3]), "orientation": _quat(pose[i][3:])}})
                 if transforms is not None:
                     add(tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent,
                                                 "child_frame_id": child, "translation": _vec(v), "rotation": _quat(q)}
