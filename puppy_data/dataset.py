@@ -707,6 +707,11 @@ def _derived_frame(table: pa.Table, quantity: Derivation) -> pd.DataFrame:
     return table.set_column(0, "run_id", table["run_id"].cast(pa.string())).to_pandas()
 
 
+def _constant_label(value: str, n: int) -> pa.DictionaryArray:
+    """``value`` in each of ``n`` rows, as a :data:`LABEL` column."""
+    return pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([value]))
+
+
 def samples_table(run: Run) -> pa.Table:
     """The run's samples as an Arrow table with :data:`SAMPLES_SCHEMA` (truth null if absent).
 
@@ -716,11 +721,11 @@ def samples_table(run: Run) -> pa.Table:
     epoch = run.sample_epochs()
     codes, gaits = run.sample_gait_codes(epoch)
     columns = {
-        "run_id": pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([run.meta.run_id])),
+        "run_id": _constant_label(run.meta.run_id, n),
         "epoch": pa.array(epoch),
         "t_ns": pa.array(run.t_ns),
         "gait": pa.DictionaryArray.from_arrays(pa.array(codes, mask=codes < 0), pa.array(gaits, pa.string())),
-        "ground": pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array([run.meta.ground])),
+        "ground": _constant_label(run.meta.ground, n),
     }
     arrays = [columns[f.name] if f.name in columns
               else pa.array(run.channels[f.name]) if f.name in run.channels
