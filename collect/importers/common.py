@@ -146,8 +146,16 @@ def _flag(value: Any) -> bool:
     return bool(value)
 
 
-def _text(value: Any) -> str:
+def label_text(value: Any) -> str:
+    """A label as text: bytes (HDF5's fixed-length strings) decoded, anything else as ``str``."""
     return value.decode() if isinstance(value, (bytes, np.bytes_)) else str(value)
+
+
+def unix_ns(value: float, unit_ns: float) -> int:
+    """A Unix time of ``value`` units of ``unit_ns`` ns each, in integer ns: whole units and the
+    fraction apart, since float64 ns since 1970 would round the last digits (to 256 ns today)."""
+    whole = math.floor(value)
+    return whole * int(unit_ns) + round((value - whole) * unit_ns)
 
 
 @dataclass
@@ -181,7 +189,7 @@ def resolve_labels(path: Path, key: str, n_samples: int, options: LabelOptions, 
         if options.gait is None:
             raise ImportLogError(path, "no gait labels: the file has none; give --gait NAME or --labels FILE.csv")
         gaits = [options.gait] * n_epochs
-    gaits = [_text(g).strip() for g in gaits]
+    gaits = [label_text(g).strip() for g in gaits]
     empty = [i for i, g in enumerate(gaits) if not g]
     if empty:
         raise ImportLogError(path, f"epoch {empty[0]} has an empty gait label")
@@ -190,7 +198,7 @@ def resolve_labels(path: Path, key: str, n_samples: int, options: LabelOptions, 
         if options.ground is None:
             raise ImportLogError(path, "no ground label: the file has none; give --ground NAME or --labels FILE.csv")
         grounds = [options.ground]
-    names = sorted({_text(g).strip() for g in grounds})
+    names = sorted({label_text(g).strip() for g in grounds})
     if len(names) != 1:
         raise ImportLogError(path, f"run {key!r} walks on several grounds ({', '.join(names)}); a run has one "
                                    "ground: split the log")
@@ -298,4 +306,4 @@ def add_runs(dataset_path: Path, runs: Sequence[tuple[Path, Run]]) -> list[tuple
 
 
 __all__ = ["EpochLabels", "ImportLogError", "Importer", "LabelOptions", "add_runs", "build_run",
-           "check_timestamps", "per_epoch", "resolve_labels", "run_id_for"]
+           "check_timestamps", "label_text", "per_epoch", "resolve_labels", "run_id_for", "unix_ns"]

@@ -95,7 +95,8 @@ from puppy_data.schema import LEGS, SENSOR_NAMES, TRUTH_NAMES
 
 from collect.gaits import load_gaits
 
-from .common import Importer, ImportLogError, LabelOptions, _text, build_run, per_epoch, resolve_labels, run_id_for
+from .common import (Importer, ImportLogError, LabelOptions, build_run, label_text, per_epoch, resolve_labels,
+                     run_id_for, unix_ns)
 
 #: PuPy dataset name -> canonical channel, for the channels taken over as they are.
 DIRECT = {
@@ -239,9 +240,8 @@ def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: M
                gait_names: tuple[str, Any] | None) -> tuple[list[str] | None, list[str]]:
     """The experiment's gait per epoch from its own datasets (None without any), and the sources read.
 
-    The first of :data:`GAIT_SOURCES` present gives the gaits (``gait`` is read first, to check
-    ``gait_idx`` against); the others present are checked
-    against it.
+    The first of :data:`GAIT_SOURCES` present gives the gaits; the others present are checked
+    against it (``gait`` is read first, to check ``gait_idx`` against).
     """
     gaits: list[str] | None = None
     read: list[str] = []
@@ -250,7 +250,7 @@ def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: M
         stored = _dataset(group, "gait", path, key)
         # GaitNameCollector cuts names to the width of its |S strings
         width = stored.dtype.itemsize if stored.dtype.kind == "S" else None
-        gaits = [_text(g) for g in per_epoch(stored, n, f"/{key}/gait", path)]
+        gaits = [label_text(g) for g in per_epoch(stored, n, f"/{key}/gait", path)]
         read.append("gait")
     if GAIT_INDEX in names:
         indexed = per_epoch(_indexed_gaits(group, key, path, gait_names), n, f"/{key}/{GAIT_INDEX}", path)
@@ -292,7 +292,7 @@ def _indexed_gaits(group, key: str, path: Path, gait_names: tuple[str, Any] | No
         i = int(outside[0])
         raise ImportLogError(path, f"/{key}/{GAIT_INDEX}: sample {i} is gait {index[i]}, but the gait_names "
                                    f"of /{at} has {len(table)} names")
-    return np.array([_text(g) for g in table], dtype=object)[index]
+    return np.array([label_text(g) for g in table], dtype=object)[index]
 
 
 def _check_names(path: Path, key: str, named: list[str], indexed: list[str], width: int | None) -> None:
@@ -346,16 +346,14 @@ def _start_time(group) -> dict[str, Any]:
     if "time" in group.attrs:
         stored = group.attrs["time"]
         if isinstance(stored, (bytes, str)):
-            found["pupy_time"] = _text(stored)
+            found["pupy_time"] = label_text(stored)
             try:
                 found["start_time_ns"] = calendar.timegm(time.strptime(found["pupy_time"], CTIME_FORMAT)) * 10**9
             except ValueError:
                 ignored.append("time")
         elif isinstance(stored, (float, np.floating)):  # the PyTables collector's time.time()
             found["pupy_time"] = float(stored)
-            # whole seconds apart: the product with 1e9 would round to 256 ns at today's dates
-            seconds, fraction = divmod(float(stored), 1.0)
-            found["start_time_ns"] = int(seconds) * 10**9 + round(fraction * 1e9)
+            found["start_time_ns"] = unix_ns(float(stored), 1e9)
         else:
             ignored.append("time")
     if "start_time_ns" in group.attrs:

@@ -27,7 +27,6 @@ into 2-s epochs from the first one.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +36,8 @@ from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
 from puppy_data.schema import SAMPLE_RATE_HZ
 
-from .common import Importer, ImportLogError, LabelOptions, build_run, check_timestamps, resolve_labels, run_id_for
+from .common import (Importer, ImportLogError, LabelOptions, build_run, check_timestamps, resolve_labels,
+                     run_id_for, unix_ns)
 from .mapping import channel_entry, load_mapping, section
 
 TIME_UNITS_NS = {"s": 1e9, "ms": 1e6, "us": 1e3, "ns": 1.0}
@@ -85,10 +85,7 @@ def read_csv_log(path: str | Path, mapping_path: str | Path, options: LabelOptio
         if not isinstance(time.get("unix", False), bool):
             raise ImportLogError(mapping_path, f"[time] unix must be true or false, got {time['unix']!r}")
         if time.get("unix"):
-            # whole units and the fraction apart: float64 ns since 1970 would lose the last digits
-            whole = math.floor(raw[0])
-            start = {"start_time_ns": whole * int(TIME_UNITS_NS[unit])
-                     + round((raw[0] - whole) * TIME_UNITS_NS[unit])}
+            start = {"start_time_ns": unix_ns(float(raw[0]), TIME_UNITS_NS[unit])}
     elif "rate_hz" in time:
         rate = time["rate_hz"]
         if isinstance(rate, bool) or not isinstance(rate, (int, float)) or rate <= 0:
