@@ -39,6 +39,7 @@ from puppy_data.schema import EPOCH_SAMPLES, LEGS
 
 if TYPE_CHECKING:
     from puppy_data.dataset import Dataset
+    from puppy_data.run import Run
 
 #: Bump when the definition of a feature changes: cached features of an
 #: older version are recomputed.
@@ -171,6 +172,15 @@ def epoch_feature_vector(epoch: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.array([values[n][0] for n in FEATURE_NAMES])
 
 
+def run_epoch_features(run: Run) -> np.ndarray:
+    """The ten features of every epoch of ``run`` (in the order of its epoch starts), shape
+    (n_epochs, 10) in the order of :data:`FEATURE_NAMES`; NaN for an epoch without its 100 samples."""
+    windows = {c: rows[:, WINDOW_START:] for c, rows in run.epoch_arrays(FEATURE_CHANNELS).items()}
+    with np.errstate(invalid="ignore"):
+        values = features_from_windows(windows)
+    return np.column_stack([values[name] for name in FEATURE_NAMES])
+
+
 def epoch_features(samples: pd.DataFrame) -> pd.DataFrame:
     """The ten features of every epoch in ``samples``.
 
@@ -212,4 +222,5 @@ EPOCH_FEATURES = Derivation("features", FEATURES_VERSION, FEATURE_NAMES, _datase
 
 
 __all__ = ["EPOCH_FEATURES", "FEATURES", "FEATURE_NAMES", "FEATURE_CHANNELS", "FEATURES_VERSION", "Feature",
-           "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows", "usable_epochs"]
+           "epoch_feature_vector", "epoch_features", "epoch_windows", "features_from_windows", "run_epoch_features",
+           "usable_epochs"]

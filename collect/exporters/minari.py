@@ -65,14 +65,7 @@ from puppy_data import __version__
 from puppy_data.errors import PuppyError
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, RunMeta, Source, reflex_overrides
-from puppy_models.features import (
-    FEATURE_CHANNELS,
-    FEATURE_NAMES,
-    FEATURES,
-    FEATURES_VERSION,
-    WINDOW_START,
-    features_from_windows,
-)
+from puppy_models.features import FEATURE_NAMES, FEATURES, FEATURES_VERSION, WINDOW_START, run_epoch_features
 from puppy_models.spaces import gait_selection_spaces
 from puppy_models.value import VALUE_VERSION, ValueFunction, epoch_values, run_value_function
 
@@ -265,11 +258,8 @@ def _episode(run: Run) -> dict[str, Any]:
     if n == 0:
         raise MinariExportError(None, f"{where} has no complete epoch: an episode needs at least one step")
     epochs = epochs.iloc[:n]
-    # The environment's own features (collect.envs.puppy: epoch_feature_vector, this for one epoch).
-    windows = {c: rows[:n, WINDOW_START:] for c, rows in run.epoch_arrays(FEATURE_CHANNELS).items()}
-    with np.errstate(invalid="ignore"):
-        values = features_from_windows(windows)
-    features = np.column_stack([values[name] for name in FEATURE_NAMES])
+    # The environment's own features (collect.envs.puppy: epoch_feature_vector, the same for one epoch).
+    features = run_epoch_features(run)[:n]
     incomplete = np.flatnonzero(~np.isfinite(features).all(axis=1))
     if incomplete.size:
         k = int(incomplete[0])
