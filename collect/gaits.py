@@ -16,6 +16,7 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from puppy_data import libm
 from puppy_data.errors import PuppyError
 from puppy_data.schema import LEGS, check_name
 
@@ -47,7 +48,7 @@ class Gait(NamedTuple):
     def targets(self, t_s: np.ndarray) -> np.ndarray:
         """Hip targets in rad at times ``t_s`` (s from the epoch start), shape (len(t_s), 4)."""
         t = np.asarray(t_s, dtype=np.float64)[:, None]
-        return np.asarray(self.A) * np.sin(2 * np.pi * (self.f * t - np.asarray(self.phi))) + np.asarray(self.B)
+        return np.asarray(self.A) * libm.sin(2 * np.pi * (self.f * t - np.asarray(self.phi))) + np.asarray(self.B)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable parameters (for run metadata)."""

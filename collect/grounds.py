@@ -17,6 +17,7 @@ from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
+from puppy_data import libm
 from puppy_data.errors import PuppyError
 from puppy_data.schema import check_name, layout_tile
 
@@ -259,5 +260,5 @@ def bump_heights(bumps: Bumps, size_m: float, rng: np.random.Generator, margin_m
         j0, j1 = max(int(cx) - reach, 0), min(int(cx) + reach + 2, n)
         dy = (np.arange(i0, i1) - cy)[:, None]
         dx = (np.arange(j0, j1) - cx)[None, :]
-        np.maximum(heights[i0:i1, j0:j1], h * np.exp(-(dx**2 + dy**2) / (2 * r**2)), out=heights[i0:i1, j0:j1])
+        np.maximum(heights[i0:i1, j0:j1], h * libm.exp(-(dx**2 + dy**2) / (2 * r**2)), out=heights[i0:i1, j0:j1])
     return heights

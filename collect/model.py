@@ -155,7 +155,8 @@ class PuppyModel:
             up = d.geom_xmat[g].reshape(3, 3)[2]  # world z in the geom's frame
             size = m.geom_size[g]
             if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-                reach = float(np.abs(up) @ size)
+                a = np.abs(up)  # the sum written out: BLAS's dot would run the CPU's own kernel
+                reach = float(a[0] * size[0] + a[1] * size[1] + a[2] * size[2])
             elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CYLINDER:
                 reach = float(size[0] * np.sqrt(max(0.0, 1 - up[2] ** 2)) + size[1] * abs(up[2]))
             else:

@@ -16,6 +16,7 @@ its samples. Time is integer nanoseconds from the start of the run.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, NamedTuple
@@ -169,14 +170,14 @@ def heading_motion(start: tuple[float, float, float], end: tuple[float, float, f
     heading frame of ``start``, and the heading change in rad (counter-clockwise positive, within +-pi)."""
     (x0, y0, yaw0), (x1, y1, yaw1) = start, end
     dx, dy = x1 - x0, y1 - y0
-    c, s = np.cos(yaw0), np.sin(yaw0)
-    turn = (yaw1 - yaw0 + np.pi) % (2 * np.pi) - np.pi
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    turn = (yaw1 - yaw0 + math.pi) % (2 * math.pi) - math.pi
     return float(c * dx + s * dy), float(-s * dx + c * dy), float(turn)
 
 
 def _yaw(w: float, x: float, y: float, z: float) -> float:
     """Heading of the trunk's x axis in the world's xy plane, rad."""
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 class PuppySim:
@@ -394,7 +395,7 @@ class PuppySim:
         backed_up_from, self._backup_from = self._backup_from, None
         if distance >= c.reflex_wall_distance_m:
             return None
-        hx, hy = np.cos(yaw), np.sin(yaw)
+        hx, hy = math.cos(yaw), math.sin(yaw)
         towards = hx * nx + hy * ny  # cosine of the angle between heading and the wall's normal
         facing = towards > 0
         # A backup that did not get the robot away from the wall (a gait that

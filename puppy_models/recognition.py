@@ -48,6 +48,7 @@ import numpy as np
 import orjson
 import pandas as pd
 
+from puppy_data import libm
 from puppy_data.tempfiles import atomic_write
 
 from .esmc.model import AO, EsmcError, EsmcModel, bit_weights
@@ -272,7 +273,7 @@ class GroundFilter:
         self.recognizer = recognizer
         n = len(recognizer.grounds_)
         s = recognizer.switch_rate
-        self._log_transition = np.log(np.where(np.eye(n, dtype=bool), 1.0 - s, s / (n - 1)) + 1e-300)
+        self._log_transition = libm.log(np.where(np.eye(n, dtype=bool), 1.0 - s, s / (n - 1)) + 1e-300)
         self.posterior_ = np.full(n, 1.0 / n)
         self.history_: tuple[AO, ...] = ()
 
@@ -285,24 +286,24 @@ class GroundFilter:
                 discarded: bool = False) -> np.ndarray:
         """Update the belief with one finished epoch (its gait, its ten features, its flags); return it."""
         x = np.asarray(features, dtype=np.float64)
-        log_prior = _logsumexp(np.log(self.posterior_ + 1e-300)[:, None] + self._log_transition, axis=0)
+        log_prior = _logsumexp(libm.log(self.posterior_ + 1e-300)[:, None] + self._log_transition, axis=0)
         if reset:
             self.history_ = ()
         if discarded or not np.isfinite(x).all():
             self.history_ = ()
-            self.posterior_ = np.exp(log_prior - _logsumexp(log_prior))
+            self.posterior_ = libm.exp(log_prior - _logsumexp(log_prior))
             return self.posterior_.copy()
         (ao,) = self.recognizer._pairs([str(gait)], x[None])
         log_lik = np.array([m.log_prob(ao, self.history_) for m in self.recognizer.smoothed_])
         log_post = log_prior + log_lik
-        self.posterior_ = np.exp(log_post - _logsumexp(log_post))
+        self.posterior_ = libm.exp(log_post - _logsumexp(log_post))
         self.history_ = (*self.history_, ao)[-(self.recognizer.max_history + 1):]
         return self.posterior_.copy()
 
 
 def _logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray:
     top = np.max(a, axis=axis, keepdims=True)
-    out = top + np.log(np.sum(np.exp(a - top), axis=axis, keepdims=True))
+    out = top + libm.log(np.sum(libm.exp(a - top), axis=axis, keepdims=True))
     return out.squeeze() if axis is None else np.squeeze(out, axis=axis)
 
 
