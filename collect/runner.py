@@ -220,6 +220,7 @@ class PuppySim:
         self._steps_per_sample = int(round(SAMPLE_PERIOD_NS * 1e-9 / m.opt.timestep))
         self._nstep = EPOCH_SAMPLES * self._steps_per_sample
         self._target_t_s = held_target_times(self._nstep, m.opt.timestep, self.puppy.hip_target_period_s)
+        self._targets: dict[Gait, np.ndarray] = {}  # every epoch of a gait sends the same targets
         nstate = mujoco.mj_stateSize(m, _STATE)
         self._state = np.empty(nstate)
         self._ctrl = np.zeros((1, self._nstep, m.nu))
@@ -303,10 +304,15 @@ class PuppySim:
 
     def hip_targets(self, gait: str) -> np.ndarray:
         """The (1000, 4) hip targets of one epoch of ``gait`` per physics step, rad, from phase 0:
-        the gait sampled every 20 ms and held in between, as PuPy sends them."""
+        the gait sampled every 20 ms and held in between, as PuPy sends them; read-only, made once per gait."""
         if gait not in self.gaits:
             raise GaitError(None, f"unknown gait {gait!r}; the repertoire has {', '.join(self.gaits)}")
-        return self.gaits[gait].targets(self._target_t_s)
+        spec = self.gaits[gait]
+        if spec not in self._targets:
+            targets = spec.targets(self._target_t_s)
+            targets.setflags(write=False)
+            self._targets[spec] = targets
+        return self._targets[spec]
 
     def step_epoch(self, gait: str) -> tuple[np.ndarray, np.ndarray]:
         """Run one epoch of ``gait``; return the 100 sensor rows (100, nsensordata)
