@@ -1,10 +1,10 @@
-"""The C library's math functions over arrays, element by element: the same values on every CPU.
+"""The C library's math functions over arrays, element by element: values that do not depend on numpy's vector loops.
 
 numpy computes ``sin``, ``cos``, ``exp``, ``log`` and a few others over float64
 arrays with its own AVX-512 loops on a CPU that has AVX-512, and with the C
 library's functions on one that has not; the two differ in the last bit for
 some arguments (numpy issue 23523). In a simulation such a bit grows into
-another trajectory, so one seed gave other samples on another machine. The
+another trajectory, and one seed gives other samples on another machine. The
 code that decides samples (the hip targets, the bumps of a ground, the ground
 recogniser's belief) takes these functions from here: what it computes then
 depends on the C library, as MuJoCo's own sines and cosines do, and not on the
