@@ -456,12 +456,14 @@ def _diagnostics_html(diagnostics: dict) -> str:
 
 
 def _run_versions_html(dataset: Dataset) -> str:
-    """The software the runs were simulated with, as each run records it: one row per set of versions."""
+    """The software the runs were simulated with and where, as each run records it: one row per set
+    of versions and platform."""
     recorded = dataset.software_versions()
     if not recorded:
         return "<p>The runs record no software versions.</p>"
-    table = pd.DataFrame([{**entry["versions"], "runs": entry["n_runs"]} for entry in recorded])
-    return "<p>The runs were simulated with (as recorded in each run):</p>" + table_html(table)
+    table = pd.DataFrame([{**entry["versions"], **(entry["platform"] or {}), "runs": entry["n_runs"]}
+                          for entry in recorded])
+    return "<p>The runs were simulated with these releases, on these platforms (as each run records them):</p>" + table_html(table)
 
 
 def _flags_html(dataset: Dataset) -> str:

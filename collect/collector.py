@@ -164,7 +164,7 @@ def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_fun
                     "value_function": value_function.to_dict(),
                     "data_files_sha256": _data_file_checksums(gaits_file, grounds_file, sim.layout is not None),
                     "sim_revision": SIM_REVISION,
-                    "versions": _versions(),
+                    "versions": _versions(), "platform": _platform(),
                     **agent_parameters},
         software_version=__version__,
     )
@@ -174,8 +174,12 @@ def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Ag
     """Copy an interrupted attempt's complete epochs into ``writer`` and restore the simulator and the
     agent from its last checkpoint; returns that checkpoint, for the runner to go on from."""
     if earlier.run.meta.to_dict() != meta.to_dict():
-        raise RunFileError(earlier.path, f"is not an earlier attempt at run {meta.run_id} "
-                                         "with these parameters: cannot resume from it")
+        before, now = earlier.run.meta.to_dict(), meta.to_dict()
+        differ = sorted(k for k in before["parameters"].keys() | now["parameters"].keys()
+                        if before["parameters"].get(k) != now["parameters"].get(k))
+        raise RunFileError(earlier.path, f"is not an earlier attempt at run {meta.run_id} with these parameters"
+                                         + (f" (it differs in {', '.join(differ)})" if differ else "")
+                                         + ": cannot resume from it")
     logged = logged_epochs(earlier.run)
     resume = earlier.checkpoint
     for result in logged:
@@ -249,6 +253,27 @@ def _versions() -> dict[str, str]:
     """Versions of what shapes the samples: the simulator and the numerics."""
     return {"puppy-smc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
             "python": platform.python_version()}
+
+
+#: CPU features known to change the last bit of an elementary function that
+#: decides samples (README, "The same environment on every machine"): the C
+#: library picks FMA and AVX2 variants of sin, exp and the like, and NumPy has
+#: AVX-512 loops of its own (no longer used where samples are decided).
+CPU_FEATURES = ("avx2", "fma", "avx512f")
+
+
+def _platform() -> dict[str, str]:
+    """Where a run was simulated, recorded and not checked: the same lock gives the same samples on
+    two machines only as far as these agree (the features: those of :data:`CPU_FEATURES` the CPU has,
+    as Linux lists them; "unknown" elsewhere)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            flags = next((line.split(":", 1)[1].split() for line in cpuinfo if line.startswith("flags")), None)
+    except OSError:
+        flags = None
+    libc = " ".join(platform.libc_ver()).strip()
+    return {"machine": platform.machine(), "libc": libc or "unknown",
+            "cpu_features": "unknown" if flags is None else " ".join(f for f in CPU_FEATURES if f in flags) or "none"}
 
 
 def _check_same_simulator(parameters: dict, run_id: str, path: Path, stored: str, instead: str) -> None:

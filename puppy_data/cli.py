@@ -187,7 +187,10 @@ def format_dataset_info(info: dict) -> str:
             f"{'%d/%d/%d' % (f['tumbled'], f['reflex'], f['discarded']):>16}" for f in flagged.values()))
         lines.append("    (flagged: tumbled/reflex/discarded epochs)")
     for entry in info.get("software_versions", []):
+        where = entry.get("platform")
         lines.append("  simulated under " + ", ".join(f"{k} {v}" for k, v in entry["versions"].items())
+                     + (f" on {where['machine']}, {where['libc']}, CPU features {where['cpu_features']}"
+                        if where else "")
                      + f" ({entry['n_runs']} run{'s' if entry['n_runs'] != 1 else ''})")
     return "\n".join(lines)
 

@@ -689,15 +689,19 @@ class Dataset:
 
     def software_versions(self) -> list[dict[str, Any]]:
         """The software versions the runs record (``parameters.versions``, as the simulator writes
-        them: the releases that made the samples), one entry per distinct set:
-        ``{"versions": {package: version}, "n_runs": n}``. Runs that record none are not counted."""
+        them: the releases that made the samples) with the platform they were simulated on
+        (``parameters.platform``; None for runs from before it was recorded), one entry per distinct
+        pair: ``{"versions": {package: version}, "platform": {...} | None, "n_runs": n}``. Runs that
+        record no versions are not counted."""
         counts: dict[bytes, int] = {}
         for entry in self._manifest["runs"].values():
-            versions = entry["meta"].get("parameters", {}).get("versions")
+            parameters = entry["meta"].get("parameters", {})
+            versions = parameters.get("versions")
             if isinstance(versions, dict) and versions:
-                key = orjson.dumps(versions, option=orjson.OPT_SORT_KEYS)
+                key = orjson.dumps([versions, parameters.get("platform")], option=orjson.OPT_SORT_KEYS)
                 counts[key] = counts.get(key, 0) + 1
-        return [{"versions": orjson.loads(key), "n_runs": n} for key, n in sorted(counts.items())]
+        return [{"versions": versions, "platform": where, "n_runs": n}
+                for (versions, where), n in ((orjson.loads(key), n) for key, n in sorted(counts.items()))]
 
 
 def _derived_frame(table: pa.Table, quantity: Derivation) -> pd.DataFrame:

@@ -1,7 +1,10 @@
 """``puppy collect sim``: simulated runs into a dataset, reproducibly."""
 
+import platform
+
 import numpy as np
 import pandas as pd
+
 import pytest
 
 from puppy_data.dataset import Dataset
@@ -104,6 +107,26 @@ def test_a_run_records_the_checksums_of_its_world_files_and_the_versions(tmp_pat
     assert "data_files_sha256" in info.stdout and "sim_seed" in info.stdout
 
 
+def test_a_run_records_the_platform_it_was_simulated_on_and_the_dataset_groups_its_runs_by_it(tmp_path,
+                                                                                              monkeypatch):
+    import collect.collector
+    from collect.collector import CPU_FEATURES, SimRunSpec, collect_run
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    run_id, _ = collect_run(SimRunSpec("foil", 2, seed=1), dataset.path)
+    here = Dataset(dataset.path).run_meta(run_id).parameters["platform"]
+    assert here["machine"] == platform.machine() and here["libc"] == " ".join(platform.libc_ver()).strip()
+    assert here["cpu_features"] in ("unknown", "none") or set(here["cpu_features"].split()) <= set(CPU_FEATURES)
+    # a run made elsewhere (here: a CPU said to have AVX-512) is reused, and counted apart
+    monkeypatch.setattr(collect.collector, "_platform", lambda: {**here, "cpu_features": "avx2 fma avx512f"})
+    collect_run(SimRunSpec("foil", 2, seed=2), dataset.path)
+    recorded = Dataset(dataset.path).software_versions()
+    assert sorted((e["platform"]["cpu_features"], e["n_runs"]) for e in recorded) == sorted(
+        [(here["cpu_features"], 1), ("avx2 fma avx512f", 1)])
+    info = puppy("info", dataset.path).stdout
+    assert sum("CPU features avx2 fma avx512f (1 run)" in line for line in info.splitlines()) == 1, info
+
+
 def test_a_stored_run_built_from_other_world_files_is_not_passed_off_as_the_one_asked_for(tmp_path):
     out = tmp_path / "ds"
     args = ("collect", "sim", "--ground", "foil", "--epochs", "2", "--seed", "1", "--out", out, "--quiet")
@@ -179,3 +202,24 @@ def test_an_interrupted_run_of_another_mujoco_is_not_resumed(tmp_path, monkeypat
         collect_run(spec, dataset.path, resume=True)
     assert info.value.path == str(partial) and "collect without --resume" in info.value.problem
     assert dataset.partial_files(spec.run_id) == [partial] and Dataset(dataset.path).run_ids == []
+
+
+def test_an_interrupted_run_is_not_resumed_on_another_platform_and_the_error_says_so(tmp_path, monkeypatch):
+    import collect.collector
+    from collect.collector import SimRunSpec, collect_run
+    from puppy_data.errors import RunFileError
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 50, seed=1)
+
+    def interrupt(n):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        collect_run(spec, dataset.path, on_epochs=interrupt)
+    (partial,) = dataset.partial_files(spec.run_id)
+    real = collect.collector._platform
+    monkeypatch.setattr(collect.collector, "_platform", lambda: {**real(), "cpu_features": "avx512f"})
+    with pytest.raises(RunFileError, match=r"differs in platform\): cannot resume") as info:
+        collect_run(spec, dataset.path, resume=True)
+    assert info.value.path == str(partial) and dataset.partial_files(spec.run_id) == [partial]

@@ -8,6 +8,7 @@ import mujoco
 import numpy
 import pytest
 
+from collect.collector import _platform
 from conftest import puppy
 from puppy_data import __version__ as puppy_version
 from puppy_data.dataset import Dataset
@@ -55,11 +56,11 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
     assert len(sources) == 10 and all(s.startswith("data:image/png;base64,") for s in sources)
     assert "81.6" in page and "43.1" in page  # the paper's simulator accuracies beside ours
     assert "mujoco" in page and "calibration_epochs" in page
-    # the versions the runs were simulated with, as the runs record them: one set for all 23 runs
+    # the versions the runs were simulated with and where, as the runs record them: one set for all 23 runs
     recorded = page[page.index("The runs were simulated with"):]
     row = re.search(r"<tbody>\s*<tr>(.*?)</tr>\s*</tbody>", recorded, re.S).group(1)
     assert re.findall(r"<td>([^<]*)</td>", row) == [mujoco.__version__, numpy.__version__, puppy_version,
-                                                    platform.python_version(), "23"]
+                                                    platform.python_version(), *_platform().values(), "23"]
     assert "report.html" in result.stdout
     for name in ("classification.csv", "adaptation.json", "compare_agents.json", "recognition.json",
                  "ground_aware.json", "recognizer.json.gz"):
