@@ -60,7 +60,8 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
     recorded = page[page.index("The runs were simulated with"):]
     row = re.search(r"<tbody>\s*<tr>(.*?)</tr>\s*</tbody>", recorded, re.S).group(1)
     assert re.findall(r"<td>([^<]*)</td>", row) == [mujoco.__version__, numpy.__version__, puppy_version,
-                                                    platform.python_version(), *_platform().values(), "23"]
+                                                    platform.python_version(),
+                                                    *(v for _, v in sorted(_platform().items())), "23"]
     assert "report.html" in result.stdout
     for name in ("classification.csv", "adaptation.json", "compare_agents.json", "recognition.json",
                  "ground_aware.json", "recognizer.json.gz"):
