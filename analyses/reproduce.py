@@ -462,8 +462,10 @@ def _run_versions_html(dataset: Dataset) -> str:
     if not recorded:
         return "<p>The runs record no software versions.</p>"
     table = pd.DataFrame([{**entry["versions"], **(entry["platform"] or {}), "runs": entry["n_runs"]}
-                          for entry in recorded])
-    return "<p>The runs were simulated with these releases, on these platforms (as each run records them):</p>" + table_html(table)
+                          for entry in recorded]).fillna("not recorded")
+    table = table[[c for c in table.columns if c != "runs"] + ["runs"]]  # the count last, whichever row came first
+    return ("<p>The runs were simulated with these releases, on these platforms (as each run records them):</p>"
+            + table_html(table))
 
 
 def _flags_html(dataset: Dataset) -> str:

@@ -189,7 +189,7 @@ def format_dataset_info(info: dict) -> str:
     for entry in info.get("software_versions", []):
         where = entry.get("platform")
         lines.append("  simulated under " + ", ".join(f"{k} {v}" for k, v in entry["versions"].items())
-                     + (f" on {where['machine']}, {where['libc']}, CPU features {where['cpu_features']}"
+                     + (f" on {where.get('machine')}, {where.get('libc')}, CPU features {where.get('cpu_features')}"
                         if where else "")
                      + f" ({entry['n_runs']} run{'s' if entry['n_runs'] != 1 else ''})")
     return "\n".join(lines)
