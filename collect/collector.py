@@ -173,8 +173,8 @@ def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_fun
 def _continue_from(earlier: RunFile, writer: RunWriter, sim: PuppySim, agent: Agent, meta: RunMeta) -> dict:
     """Copy an interrupted attempt's complete epochs into ``writer`` and restore the simulator and the
     agent from its last checkpoint; returns that checkpoint, for the runner to go on from."""
-    if earlier.run.meta.to_dict() != meta.to_dict():
-        before, now = earlier.run.meta.to_dict(), meta.to_dict()
+    before, now = earlier.run.meta.to_dict(), meta.to_dict()
+    if before != now:
         differ = sorted(k for k in before["parameters"].keys() | now["parameters"].keys()
                         if before["parameters"].get(k) != now["parameters"].get(k))
         raise RunFileError(earlier.path, f"is not an earlier attempt at run {meta.run_id} with these parameters"
