@@ -141,6 +141,7 @@ class DqnLearner:
         sys.modules.setdefault("triton", None)
         import stable_baselines3 as sb3
         import torch
+        from stable_baselines3.common.logger import Logger
         from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
         self._index = {g: i for i, g in enumerate(self.gaits)}
@@ -158,6 +159,9 @@ class DqnLearner:
                 exploration_fraction=exploration_fraction, exploration_final_eps=exploration_final_eps,
                 buffer_size=horizon_epochs, policy_kwargs={"net_arch": [hidden_units, hidden_units]},
                 seed=seed, device="cpu", verbose=0)
+            # a logger that writes nowhere: without one, learn makes an empty directory
+            # tempdir/SB3-<date and time> for every run
+            self.model_.set_logger(Logger(folder=None, output_formats=[]))
             self._rng = _global_rng_states()
         finally:
             _set_global_rng_states(outer)

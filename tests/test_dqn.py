@@ -61,6 +61,14 @@ def test_the_same_seed_and_epochs_give_the_same_choices_whatever_else_draws_in_t
     assert np.random.rand() == expected_draw  # the caller's global generator is untouched
 
 
+def test_learning_writes_no_log_directory(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where stable-baselines3's default logger writes
+    bandit(small(1), 60)  # past learning_starts, so it trains and records
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_bad_parameters_and_a_missing_extra_are_one_clear_error(monkeypatch):
     with pytest.raises(EsmcError, match="gamma < 1"):
         DqnLearner(GAITS, gamma=1.0)
@@ -94,12 +102,13 @@ def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_pat
     assert 0 <= int(model.predict(observation, deterministic=True)[0][0]) < len(learner["gaits"])
 
 
-def test_stable_baselines3_drives_gait_selection_and_its_run_is_recorded(tmp_path):
+def test_stable_baselines3_drives_gait_selection_and_its_run_is_recorded(tmp_path, monkeypatch):
     from collect.envs import GAIT_SELECTION_ID
     from collect.envs.recording import RecordRuns
 
     env = RecordRuns(gym.make(GAIT_SELECTION_ID, ground="cardboard", max_episode_steps=12), tmp_path / "ds",
                      agent="sb3-dqn")
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))  # its default logger's directory, not the system's
     model = sb3.DQN("MultiInputPolicy", env, learning_starts=4, train_freq=2, seed=0, device="cpu")
     model.learn(12)
     env.close()
