@@ -277,18 +277,36 @@ def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
                  grounds: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
     """Per ground (of ``grounds`` if given), per arm (:func:`run_arm`), the longest run whose gaits an agent
     chose and recorded (``parameters["agent"]``, one of ``agents`` if given: not an imported log; ties: the
-    first run id)."""
+    first run id).
+
+    Raises
+    ------
+    DatasetError
+        If a ground of ``grounds`` has no run in the dataset, or an agent of ``agents`` no run on those grounds.
+    """
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
     if grounds is not None:
-        runs = runs[runs["ground"].isin(list(grounds))]
+        grounds = list(grounds)
+        absent = sorted(set(grounds) - set(runs["ground"]))
+        if absent:
+            raise DatasetError(dataset.path, f"no run on {', '.join(absent)}; its grounds: "
+                                             f"{', '.join(sorted(set(runs['ground'])))}")
+        runs = runs[runs["ground"].isin(grounds)]
     wanted = None if agents is None else set(agents)
     chosen: dict[str, dict[str, str]] = {}
+    seen: set[str] = set()
     for r in runs.itertuples():
         parameters = dataset.run_meta(r.run_id).parameters
         agent = parameters.get("agent")
-        if isinstance(agent, str) and (wanted is None or agent in wanted):
-            arm = run_arm(parameters)
-            chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
+        if not isinstance(agent, str):
+            continue  # an imported log: no agent chose its gaits
+        seen.add(agent)
+        if wanted is None or agent in wanted:
+            chosen.setdefault(r.ground, {}).setdefault(run_arm(parameters), r.run_id)
+    if wanted is not None and wanted - seen:
+        where = "" if grounds is None else f" on {', '.join(grounds)}"
+        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(wanted - seen))}{where}; its agents"
+                                         f"{where}: {', '.join(sorted(seen)) or 'none'}")
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
 

@@ -63,6 +63,7 @@ def register(subparsers) -> None:
     p = studies.add_parser("adaptation", help="value and gait selection of the eSMC agent over time (Fig. 3)")
     p.add_argument("dataset", type=Path, metavar="DATASET")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="folder for adaptation.json and fig3.png")
+    _selection_arguments(p)
     _window_arguments(p)
     p.set_defaults(func=cmd_adaptation)
 
@@ -71,6 +72,7 @@ def register(subparsers) -> None:
     p.add_argument("dataset", type=Path, metavar="DATASET")
     p.add_argument("--out", required=True, type=Path, metavar="DIR",
                    help="folder for compare_agents.json and compare_agents.png")
+    _selection_arguments(p)
     _window_arguments(p)
     p.set_defaults(func=cmd_compare_agents)
 
@@ -118,6 +120,22 @@ def _write_into(out: Path, *writers) -> None:
             write(out)
     except OSError as err:
         raise AnalysisError(out, f"cannot write: {err.strerror or err}") from err
+
+
+def _names(text: str) -> list[str]:
+    """A comma-separated list of names, as an argparse type."""
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected NAME,... (comma-separated)")
+    return names
+
+
+def _selection_arguments(p) -> None:
+    """Which runs the adaptation study and the agents' comparison take."""
+    p.add_argument("--agents", type=_names, metavar="NAME,...",
+                   help="only the runs of these agents, as recorded (puppy info lists them; e.g. random,esmc); "
+                        "default every agent")
+    p.add_argument("--grounds", type=_names, metavar="NAME,...", help="only the runs on these grounds; default all")
 
 
 def _window_arguments(p) -> None:
@@ -283,7 +301,8 @@ def cmd_adaptation(args: argparse.Namespace) -> int:
     _check_window_arguments(args)
     dataset = Dataset(args.dataset)
     summary, curves = adaptation_study(dataset, span=args.span, window=args.window, block=args.block,
-                                       n_boot=args.bootstrap, seed=args.seed)
+                                       n_boot=args.bootstrap, seed=args.seed, agents=args.agents,
+                                       grounds=args.grounds)
     _write_into(args.out, lambda out: write_json(out / "adaptation.json", summary),
                 lambda out: plot_fig3(summary, curves, out / "fig3.png"),
                 lambda out: plot_random_valued(summary, curves, out / "random_valued.png"))
@@ -325,7 +344,8 @@ def cmd_compare_agents(args: argparse.Namespace) -> int:
 
     _check_window_arguments(args)
     summary, curves = compare_agents(Dataset(args.dataset), span=args.span, window=args.window, block=args.block,
-                                     n_boot=args.bootstrap, seed=args.seed)
+                                     n_boot=args.bootstrap, seed=args.seed, agents=args.agents,
+                                     grounds=args.grounds)
     _write_into(args.out, lambda out: write_json(out / "compare_agents.json", summary),
                 lambda out: plot_agents(summary, curves, out / "compare_agents.png"))
     for ground, entry in summary["grounds"].items():

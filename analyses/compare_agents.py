@@ -46,9 +46,10 @@ def epochs_to_fraction(curve: pd.DataFrame, first: float | None, last: float | N
 
 def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
                    n_boot: int = 2000, seed: int = 0,
-                   baseline: str = "random",
+                   baseline: str = "random", agents=None,
                    grounds=None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
-    """The comparison over every ground (of ``grounds`` if given) that has a learning agent's run.
+    """The comparison over every ground (of ``grounds`` if given) that has a learning agent's run, of the
+    runs of every agent (of ``agents`` if given), as :func:`~analyses.adaptation.adaptation_study` takes them.
 
     Returns
     -------
@@ -62,7 +63,7 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
         Per ground, per arm, :func:`~analyses.adaptation.run_curves`.
     """
     summary, curves = adaptation_study(dataset, span=span, window=window, block=block, n_boot=n_boot, seed=seed,
-                                       baseline=baseline, grounds=grounds)
+                                       baseline=baseline, agents=agents, grounds=grounds)
     for ground, entry in summary["grounds"].items():
         for arm in entry["runs"]:
             entry[arm]["epochs_to_90"] = epochs_to_fraction(curves[ground][arm], entry[arm]["first_mean_value"],

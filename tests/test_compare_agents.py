@@ -58,3 +58,19 @@ def test_the_figure_takes_more_arms_than_a_palette_has_colours(tmp_path):
     summary = {"grounds": {"foil": {arm: {"last_mean_value": -0.2, "last_ci95": [-0.21, -0.19]} for arm in arms}}}
     plot_agents(summary, {"foil": dict.fromkeys(arms, curve)}, tmp_path / "many.png")
     assert (tmp_path / "many.png").stat().st_size > 10_000
+
+
+def test_the_command_takes_some_agents_and_grounds_and_names_what_is_not_there(agents, tmp_path):
+    common = ("--span", "51", "--window", "50", "--block", "5", "--bootstrap", "100")
+    result = puppy("analyze", "compare-agents", agents.path, "--out", tmp_path / "out", "--agents", "esmc,random",
+                   "--grounds", "foil", *common)
+    assert result.returncode == 0, result.stderr
+    written = json.loads((tmp_path / "out" / "compare_agents.json").read_text())
+    assert [r["arm"] for r in written["grounds"]["foil"]["ranking"]] == ["esmc:per-action", "random"]
+    for option, names, message in (("--agents", "esmc,dqn", "no run of agent dqn; its agents: esmc, qlearning, random"),
+                                   ("--grounds", "rubber", "no run on rubber; its grounds: foil")):
+        for study in ("compare-agents", "adaptation"):
+            result = puppy("analyze", study, agents.path, "--out", tmp_path / "bad", option, names, *common)
+            assert result.returncode != 0
+            assert result.stderr.strip() == f"puppy: error: {agents.path}: {message}"
+    assert not (tmp_path / "bad").exists()
