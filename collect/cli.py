@@ -113,7 +113,8 @@ def register(subparsers) -> None:
     p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
     p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")
     p.add_argument("--start", type=float, default=0.0, metavar="S", help="start time in s (default 0)")
-    p.add_argument("--seconds", type=float, default=6.0, metavar="T", help="length in s (default 6)")
+    p.add_argument("--seconds", type=float, default=6.0, metavar="T",
+                   help="length in s of a GIF (default 6); a PNG is the one frame at --start")
     p.add_argument("--fps", type=float, default=20.0,
                    help="frames per s, at most the 50 Hz sample rate (default 20)")
     p.add_argument("--size", default="480x360", metavar="WxH", help="image size in pixels (default 480x360)")
@@ -332,7 +333,9 @@ def cmd_render(args: argparse.Namespace) -> int:
         print(f"note: --fps {args.fps:g} is above the run's {SAMPLE_RATE_HZ} samples per s: rendering every sample, "
               f"at {SAMPLE_RATE_HZ} fps", file=sys.stderr)
     try:
-        frames = render_frames(run, start_s=args.start, seconds=args.seconds, fps=args.fps, width=width,
+        # a still shows one frame: rendering a GIF's worth of them only to keep the first cost a minute
+        seconds = 0.0 if args.out.suffix.lower() == ".png" else args.seconds
+        frames = render_frames(run, start_s=args.start, seconds=seconds, fps=args.fps, width=width,
                                height=height)
         save_frames(frames, args.out, args.fps)
     except RenderError as err:

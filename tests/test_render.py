@@ -61,7 +61,8 @@ def test_the_default_20_fps_gives_20_frames_a_second_and_more_than_50_is_capped(
 
 def test_a_still_png_shows_the_robot_in_the_middle(walked, tmp_path):
     png = tmp_path / "still.png"
-    assert puppy("render", walked, "--seconds", "0", "--size", "200x150", "--out", png).returncode == 0
+    result = puppy("render", walked, "--size", "200x150", "--out", png)
+    assert result.returncode == 0 and "1 frame(s)" in result.stdout  # only the frame it shows is rendered
     pixels = np.asarray(Image.open(png).convert("RGB"), dtype=float)
     centre, corner = pixels[55:95, 75:125], pixels[110:150, 0:40]
     assert np.abs(centre.mean(axis=(0, 1)) - corner.mean(axis=(0, 1))).max() > 15  # robot, not ground
