@@ -403,9 +403,11 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     ``resume`` continues interrupted runs (see :func:`collect_run`).
     """
     dataset = Dataset(dataset_path, create=True)
-    for spec in specs:  # before any run starts: a refusal then costs nothing
+    results: dict[int, tuple[str, bool]] = {}
+    for i, spec in enumerate(specs):  # before any run starts: a refusal then costs nothing
         if spec.run_id in dataset.run_ids:
             _check_same_world(spec, dataset)
+            results[i] = spec.run_id, False  # reused here: no worker is started for it
     dataset_path = dataset.path.resolve()
     total = sum(s.n_epochs for s in specs)
     # Costliest runs first, so that parallel jobs finish together. A bumpy
@@ -414,10 +416,10 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     catalogs = {s.grounds_file: load_grounds(s.grounds_file) for s in specs}
     cost = [s.n_epochs * (1 if s.ground in catalogs[s.grounds_file] and not catalogs[s.grounds_file][s.ground].bumps
                           else 2) for s in specs]
-    order = sorted(range(len(specs)), key=lambda i: -cost[i])
-    results: dict[int, tuple[str, bool]] = {}
+    order = sorted((i for i in range(len(specs)) if i not in results), key=lambda i: -cost[i])
     with progress_bar(total, desc="collect", unit="epoch", enabled=progress, smoothing=0.05) as bar:
-        if backend == "local" and (jobs <= 1 or len(specs) == 1):
+        bar.update(sum(specs[i].n_epochs for i in results))
+        if backend == "local" and (jobs <= 1 or len(order) <= 1):  # nothing, or one run: no worker to start
             for i in order:
                 results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update, resume=resume)
         elif backend == "local":
