@@ -80,20 +80,8 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
                                                          "qlearning", "ucb"}
 
 
-def test_a_second_run_reuses_the_collected_datasets(reproduced):
-    root, scales, _ = reproduced
-    dataset = Dataset(root / "out" / "dataset")
-    before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
-    # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb), and on the mixed arena
-    # random, eSMC and the ground-aware eSMC agent
-    assert len(before) == 23
-    again = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", root / "out", "--quiet")
-    assert again.returncode == 0, again.stderr
-    dataset.reload()
-    assert {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids} == before
-
-
-def test_more_seeds_add_collections_and_their_spread_and_leave_fig2_alone(reproduced, tmp_path):
+def test_a_second_run_reuses_what_it_collected_and_more_seeds_add_collections_and_their_spread(reproduced,
+                                                                                                tmp_path):
     import shutil
 
     import pandas as pd
@@ -101,11 +89,18 @@ def test_more_seeds_add_collections_and_their_spread_and_leave_fig2_alone(reprod
     root, scales, _ = reproduced
     out = tmp_path / "out"
     shutil.copytree(root / "out", out)
+    dataset = Dataset(out / "dataset")
+    before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
+    # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb), and on the mixed arena
+    # random, eSMC and the ground-aware eSMC agent
+    assert len(before) == 23
     result = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", out, "--quiet", "--seeds", "2")
     assert result.returncode == 0, result.stderr
-    runs = Dataset(out / "dataset").runs()
-    assert sorted(runs.loc[(runs["agent"] == "random") & (runs["ground"] != "checkerboard"), "seed"]) == \
-        [0] * 4 + [1] * 4
+    dataset.reload()
+    assert {r: dataset.raw_path(r).stat().st_mtime_ns for r in before} == before  # reused, not collected again
+    added = dataset.runs().set_index("run_id").drop(index=list(before))
+    assert sorted(zip(added["agent"], added["seed"], added["ground"])) == \
+        [("random", 1, g) for g in ("cardboard", "foil", "rubber", "styrofoam")]
     per_collection = pd.read_csv(out / "classification_seeds.csv")
     assert sorted(per_collection["collection_seed"].unique()) == [0, 1]
     first = per_collection[per_collection["collection_seed"] == 0].set_index("condition")["accuracy_mean"]
