@@ -25,7 +25,7 @@ def calibrated(cls, **kwargs):
 def test_q_learning_follows_watkins_update_and_learns_nothing_across_a_break():
     q = calibrated(QLearner, alpha=0.5, gamma=0.9, epsilon=0.0)
     q.observe("b", LOW, -0.2)  # from (a, HIGH) by b: Q = 0.5 * (-0.2 + 0.9 * 0)
-    s_high, s_low = next(s for s in q.q_ if s.bits == 1023), next(s for s in q.q_ if s.bits == 0)
+    s_high = next(s for s in q.q_ if s.bits == 1023)
     assert q.q_[s_high][1] == pytest.approx(-0.1) and q.q_[s_high][0] == 0.0
     q.observe("a", HIGH, -0.4)  # from (b, LOW) by a: 0.5 * (-0.4 + 0.9 * max Q(a, HIGH))
     state = next(s for s in q.q_ if s.gait == "b")
