@@ -122,9 +122,14 @@ def _write_into(out: Path, *writers) -> None:
         raise AnalysisError(out, f"cannot write: {err.strerror or err}") from err
 
 
+def _split_names(text: str) -> list[str]:
+    """The names of a comma-separated list, stripped, empty ones left out."""
+    return [name.strip() for name in text.split(",") if name.strip()]
+
+
 def _names(text: str) -> list[str]:
     """A comma-separated list of names, as an argparse type."""
-    names = [name.strip() for name in text.split(",") if name.strip()]
+    names = _split_names(text)
     if not names:
         raise argparse.ArgumentTypeError("expected NAME,... (comma-separated)")
     return names
@@ -253,7 +258,7 @@ def study_runs(dataset, agent: str | None, run_ids: str | None):
         agent = agent or "random"
         chosen = known
     else:
-        ids = [r for r in (part.strip() for part in run_ids.split(",")) if r]
+        ids = _split_names(run_ids)
         if not ids:
             raise AnalysisError(None, "--runs names no run")
         chosen = dataset.runs(run=ids)  # an unknown id is a one-line DatasetError naming the known ones
