@@ -379,7 +379,7 @@ def test_a_malformed_file_gives_an_esmc_error_never_another_traceback(tmp_path, 
     assert str(path) in str(info.value)
 
 
-@pytest.mark.parametrize("data", [b"", b"{not json", b"\x1f\x8bgarbage", gzip.compress(b"[1, 2"), b"null"])
+@pytest.mark.parametrize("data", [b"", b"{not json", b"\x1f\x8bgarbage", gzip.compress(b"[1, 2", mtime=0), b"null"])
 def test_a_file_that_is_not_a_model_gives_an_esmc_error(tmp_path, data):
     path = tmp_path / "m.json"
     path.write_bytes(data)
