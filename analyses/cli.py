@@ -91,8 +91,8 @@ def register(subparsers) -> None:
                         "with a recognizer file, its own)")
     p.add_argument("--train-agent", metavar="NAME",
                    help="learn from the one-ground runs of this agent only (e.g. random); default all")
-    p.add_argument("--runs", metavar="ID,...", help="recognise these runs (comma-separated ids); default every "
-                                                    "run on a mixed arena")
+    p.add_argument("--runs", type=_names, metavar="ID,...",
+                   help="recognise these runs (comma-separated ids); default every run on a mixed arena")
     p.set_defaults(func=cmd_recognize)
 
 
@@ -388,7 +388,7 @@ def cmd_recognize(args: argparse.Namespace) -> int:
             recognizer = GroundRecognizer.load(args.models)
             if args.switch_rate is not None:
                 recognizer.switch_rate = args.switch_rate
-        result = recognize(dataset, recognizer, runs=None if args.runs is None else args.runs.split(","))
+        result = recognize(dataset, recognizer, runs=args.runs)
     except RecognitionError as err:
         raise AnalysisError(None, str(err)) from err
     summary = result["summary"]

@@ -196,9 +196,9 @@ def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path)
     assert len(crossings) == summary["crossings"]["n"] == (posteriors["ground_under"].ne(
         posteriors["ground_under"].shift()).sum() - 1)
     assert (out / "path_sim-stripes-random-s0-e30.png").stat().st_size > 10_000
-    # the written recognizer gives the same posteriors again
+    # the written recognizer gives the same posteriors again, of the run named (a list as --agents takes one)
     again = puppy("analyze", "recognize", tmp_path / "ds", "--models", out / "recognizer.json.gz", "--out",
-                  tmp_path / "again")
+                  tmp_path / "again", "--runs", " sim-stripes-random-s0-e30, ")
     assert again.returncode == 0, again.stderr
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "posteriors.parquet"), posteriors)
 
