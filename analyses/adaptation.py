@@ -276,13 +276,13 @@ def arm_order(arm: str) -> tuple:
 def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
                  grounds: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
     """Per ground (of ``grounds`` if given), per arm (:func:`run_arm`), the longest run whose gaits an agent
-    chose and recorded (``parameters["agent"]``, one of ``agents`` if given: not an imported log; ties: the
-    first run id).
+    chose and recorded (``parameters["agent"]``: not an imported log; ties: the first run id). ``agents``
+    names agents (``esmc``: both readings) or arms (``esmc:per-action``: one); only their runs are taken.
 
     Raises
     ------
     DatasetError
-        If a ground of ``grounds`` has no run in the dataset, or an agent of ``agents`` no run on those grounds.
+        If a ground of ``grounds`` has no run in the dataset, or a name of ``agents`` no run on those grounds.
     """
     runs = dataset.runs().sort_values(["n_epochs", "run_id"], ascending=[False, True])
     if grounds is not None:
@@ -295,18 +295,22 @@ def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
     wanted = None if agents is None else set(agents)
     chosen: dict[str, dict[str, str]] = {}
     seen: set[str] = set()
+    arms: set[str] = set()
     for r in runs.itertuples():
         parameters = dataset.run_meta(r.run_id).parameters
         agent = parameters.get("agent")
         if not isinstance(agent, str):
             continue  # an imported log: no agent chose its gaits
+        arm = run_arm(parameters)
         seen.add(agent)
-        if wanted is None or agent in wanted:
-            chosen.setdefault(r.ground, {}).setdefault(run_arm(parameters), r.run_id)
-    if wanted is not None and wanted - seen:
+        arms.add(arm)
+        if wanted is None or agent in wanted or arm in wanted:
+            chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
+    if wanted is not None and wanted - seen - arms:
         where = "" if grounds is None else f" on {', '.join(grounds)}"
-        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(wanted - seen))}{where}; its agents"
-                                         f"{where}: {', '.join(sorted(seen)) or 'none'}")
+        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(wanted - seen - arms))}{where}; its "
+                                         f"agents{where}: {', '.join(sorted(seen)) or 'none'} (arms: "
+                                         f"{', '.join(sorted(arms, key=arm_order)) or 'none'})")
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
 
 
@@ -322,8 +326,9 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     """The study over every ground that has a run of a learning agent (one that records a learner).
 
     ``baseline`` is the arm the learning arms are compared with: the paper's
-    random gait selection. ``agents``: only the runs of these agents (default all); ``grounds``: only
-    the runs on these grounds (default all, mixed arenas too).
+    random gait selection. ``agents``: only the runs of these agents or arms (``esmc``, or
+    ``esmc:per-action``; default all); ``grounds``: only the runs on these grounds (default all, mixed
+    arenas too).
 
     Returns
     -------

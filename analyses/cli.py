@@ -138,8 +138,8 @@ def _names(text: str) -> list[str]:
 def _selection_arguments(p) -> None:
     """Which runs the adaptation study and the agents' comparison take."""
     p.add_argument("--agents", type=_names, metavar="NAME,...",
-                   help="only the runs of these agents, as recorded (puppy info lists them; e.g. random,esmc); "
-                        "default every agent")
+                   help="only the runs of these agents, as recorded (puppy info lists them; e.g. random,esmc), "
+                        "or arms (e.g. esmc:per-action, one reading); default every agent")
     p.add_argument("--grounds", type=_names, metavar="NAME,...", help="only the runs on these grounds; default all")
 
 
