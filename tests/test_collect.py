@@ -117,14 +117,15 @@ def test_a_run_records_the_platform_it_was_simulated_on_and_the_dataset_groups_i
     here = Dataset(dataset.path).run_meta(run_id).parameters["platform"]
     assert here["machine"] == platform.machine() and here["libc"] == " ".join(platform.libc_ver()).strip()
     assert here["cpu_features"] in ("unknown", "none") or set(here["cpu_features"].split()) <= set(CPU_FEATURES)
-    # a run made elsewhere (here: a CPU said to have AVX-512) is reused, and counted apart
-    monkeypatch.setattr(collect.collector, "_platform", lambda: {**here, "cpu_features": "avx2 fma avx512f"})
+    # a run made elsewhere (a CPU said to have other features than this one's) is counted apart
+    elsewhere = "avx2 fma" if here["cpu_features"] == "avx2 fma avx512f" else "avx2 fma avx512f"
+    monkeypatch.setattr(collect.collector, "_platform", lambda: {**here, "cpu_features": elsewhere})
     collect_run(SimRunSpec("foil", 2, seed=2), dataset.path)
     recorded = Dataset(dataset.path).software_versions()
     assert sorted((e["platform"]["cpu_features"], e["n_runs"]) for e in recorded) == sorted(
-        [(here["cpu_features"], 1), ("avx2 fma avx512f", 1)])
+        [(here["cpu_features"], 1), (elsewhere, 1)])
     info = puppy("info", dataset.path).stdout
-    assert sum("CPU features avx2 fma avx512f (1 run)" in line for line in info.splitlines()) == 1, info
+    assert sum(f"CPU features {elsewhere} (1 run)" in line for line in info.splitlines()) == 1, info
 
 
 def test_a_stored_run_built_from_other_world_files_is_not_passed_off_as_the_one_asked_for(tmp_path):
