@@ -306,9 +306,10 @@ def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
         arms.add(arm)
         if wanted is None or agent in wanted or arm in wanted:
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
-    if wanted is not None and wanted - seen - arms:
+    absent = set() if wanted is None else wanted - seen - arms
+    if absent:
         where = "" if grounds is None else f" on {', '.join(grounds)}"
-        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(wanted - seen - arms))}{where}; its "
+        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(absent))}{where}; its "
                                          f"agents{where}: {', '.join(sorted(seen)) or 'none'} (arms: "
                                          f"{', '.join(sorted(arms, key=arm_order)) or 'none'})")
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}

@@ -9,8 +9,8 @@ import pytest
 SETUP = Path(__file__).resolve().parents[1] / "scripts" / "setup"
 
 
-@pytest.mark.parametrize("mode, needed", [("", "main lock needs about 1 GB"), ("test", "test lock needs about 7 GB")])
-def test_a_disk_too_full_for_the_venv_is_one_line_before_anything_is_touched(mode, needed, tmp_path):
+@pytest.mark.parametrize("args, needed", [((), "main lock needs about 1 GB"), (("test",), "test lock needs about 7 GB")])
+def test_a_disk_too_full_for_the_venv_is_one_line_before_anything_is_touched(args, needed, tmp_path):
     repo = tmp_path / "repo"
     (repo / "scripts").mkdir(parents=True)
     shutil.copy(SETUP, repo / "scripts" / "setup")
@@ -23,7 +23,7 @@ def test_a_disk_too_full_for_the_venv_is_one_line_before_anything_is_touched(mod
                              "echo '/dev/x 1000000 800000 200000 80% /'\n")
     (bin_ / "df").chmod(0o755)
     env = {"PATH": f"{bin_}:/usr/bin:/bin"}
-    result = subprocess.run(["bash", str(repo / "scripts" / "setup"), *filter(None, [mode])], env=env,
+    result = subprocess.run(["bash", str(repo / "scripts" / "setup"), *args], env=env,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 1
     assert result.stderr.count("\n") == 1
