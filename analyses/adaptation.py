@@ -309,7 +309,7 @@ def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
     absent = set() if wanted is None else wanted - seen - arms
     if absent:
         where = "" if grounds is None else f" on {', '.join(grounds)}"
-        raise DatasetError(dataset.path, f"no run of agent {', '.join(sorted(absent))}{where}; its "
+        raise DatasetError(dataset.path, f"no run of agent or arm {', '.join(sorted(absent))}{where}; its "
                                          f"agents{where}: {', '.join(sorted(seen)) or 'none'} (arms: "
                                          f"{', '.join(sorted(arms, key=arm_order)) or 'none'})")
     return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}

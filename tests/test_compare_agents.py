@@ -73,10 +73,10 @@ def test_the_command_takes_some_agents_and_grounds_and_names_what_is_not_there(a
     assert result.returncode == 0, result.stderr
     written = json.loads((tmp_path / "arm" / "compare_agents.json").read_text())
     assert [r["arm"] for r in written["grounds"]["foil"]["ranking"]] == ["esmc:per-action", "qlearning"]
-    for option, names, message in (("--agents", "esmc,dqn", "no run of agent dqn; its agents: esmc, qlearning, "
-                                                           "random (arms: esmc:per-action, qlearning, random)"),
-                                   ("--agents", "esmc:per-context", "no run of agent esmc:per-context; its agents: "
-                                    "esmc, qlearning, random (arms: esmc:per-action, qlearning, random)"),
+    present = "its agents: esmc, qlearning, random (arms: esmc:per-action, qlearning, random)"
+    for option, names, message in (("--agents", "esmc,dqn", f"no run of agent or arm dqn; {present}"),
+                                   ("--agents", "esmc:per-context",
+                                    f"no run of agent or arm esmc:per-context; {present}"),
                                    ("--grounds", "rubber", "no run on rubber; its grounds: foil")):
         for study in ("compare-agents", "adaptation"):
             result = puppy("analyze", study, agents.path, "--out", tmp_path / "bad", option, names, *common)
