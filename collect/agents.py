@@ -78,6 +78,9 @@ class AgentBase:
     options: ClassVar[Mapping[str, Any]] = {}
     #: What the agent does, in a few words (``puppy collect sim --help``).
     description: ClassVar[str] = ""
+    #: The distributions beyond the simulator's (``collect.collector.SIM_PACKAGES``) whose releases decide
+    #: the agent's choices: the run records their versions, and a stored run made under others is refused.
+    packages: ClassVar[tuple[str, ...]] = ()
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
@@ -386,6 +389,7 @@ class DqnAgent(LearnerAgent):
     description = "stable-baselines3's DQN on the gait-selection task (a baseline; needs the rl extra)"
     options: ClassVar[Mapping[str, Any]] = DqnLearner.hyper_parameters()
     searched = ("learning_rate", "gamma", "target_update_interval")  # as _BaselineAgent.searched
+    packages = ("stable-baselines3", "torch")  # the learning algorithm and the kernels its network runs on
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:

@@ -16,6 +16,7 @@ import threading
 import zlib
 from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass
+from importlib.metadata import version
 from multiprocessing import get_context, parent_process
 from multiprocessing.connection import wait as wait_for
 from pathlib import Path
@@ -145,15 +146,17 @@ def _prepare_run(spec: SimRunSpec) -> tuple[PuppySim, Agent, RunMeta]:
                                **dict(spec.options))
     meta = sim_run_meta(spec.run_id, sim, seed=spec.seed, agent=spec.agent, value_function=value_function,
                         n_epochs=spec.n_epochs, agent_seed=agent_seed, gaits_file=spec.gaits_file,
-                        grounds_file=spec.grounds_file, agent_parameters=agent.parameters())
+                        grounds_file=spec.grounds_file, agent_parameters=agent.parameters(),
+                        packages=AGENTS[spec.agent].packages)
     return sim, agent, meta
 
 
 def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_function: ValueFunction,
                  n_epochs: int | None, agent_seed: int | None, gaits_file: str | None, grounds_file: str | None,
-                 agent_parameters: dict[str, Any]) -> RunMeta:
+                 agent_parameters: dict[str, Any], packages: tuple[str, ...] = ()) -> RunMeta:
     """The metadata of a simulated run: what made its samples (the world files' checksums, the
-    simulation's revision and the releases of :data:`SIM_PACKAGES` among them) and who chose its gaits."""
+    simulation's revision and the releases of :data:`SIM_PACKAGES` among them) and who chose its gaits
+    (and the releases of the agent's ``packages``, :attr:`collect.agents.AgentBase.packages`)."""
     return RunMeta(
         run_id=run_id, source=Source.SIM, ground=sim.ground.name, seed=seed,
         gaits={name: gait.to_dict() for name, gait in sim.gaits.items()},
@@ -164,7 +167,7 @@ def sim_run_meta(run_id: str, sim: PuppySim, *, seed: int, agent: str, value_fun
                     "value_function": value_function.to_dict(),
                     "data_files_sha256": _data_file_checksums(gaits_file, grounds_file, sim.layout is not None),
                     "sim_revision": SIM_REVISION,
-                    "versions": _versions(), "platform": _platform(),
+                    "versions": _versions(packages), "platform": _platform(),
                     **agent_parameters},
         software_version=__version__,
     )
@@ -249,10 +252,10 @@ SIM_REVISION = 4
 SIM_PACKAGES = ("mujoco", "numpy")
 
 
-def _versions() -> dict[str, str]:
-    """Versions of what shapes the samples: the simulator and the numerics."""
+def _versions(packages: tuple[str, ...] = ()) -> dict[str, str]:
+    """Versions of what shapes the samples: the simulator and the numerics, and the agent's ``packages``."""
     return {"puppy-smc": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
+            "python": platform.python_version(), **{name: version(name) for name in packages}}
 
 
 #: CPU features known to change the last bit of an elementary function that
@@ -276,13 +279,15 @@ def _platform() -> dict[str, str]:
             "cpu_features": "unknown" if flags is None else " ".join(f for f in CPU_FEATURES if f in flags) or "none"}
 
 
-def _check_same_simulator(parameters: dict, run_id: str, path: Path, stored: str, instead: str) -> None:
-    """Refuse a stored run that other releases of :data:`SIM_PACKAGES` simulated.
+def _check_same_simulator(parameters: dict, run_id: str, path: Path, stored: str, instead: str,
+                          packages: tuple[str, ...] = ()) -> None:
+    """Refuse a stored run that other releases of :data:`SIM_PACKAGES` simulated, or of the agent's
+    ``packages`` chose the gaits of.
 
     ``stored`` says where the run is, ``instead`` what to do other than installing the recorded release.
     """
-    recorded, now = parameters.get("versions") or {}, _versions()
-    for package in SIM_PACKAGES:
+    recorded, now = parameters.get("versions") or {}, _versions(packages)
+    for package in SIM_PACKAGES + packages:
         if recorded.get(package) != now[package]:
             made = f"{package} {recorded[package]}" if package in recorded else f"an unrecorded {package}"
             pin = f"install {package}=={recorded[package]} or " if package in recorded else ""
@@ -317,7 +322,7 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
             continue  # nothing readable in it: another attempt may have more
         if found.checkpoint is not None and found.run.epoch_starts():
             _check_same_simulator(found.run.meta.parameters, spec.run_id, candidate, "interrupted in this file",
-                                  "collect without --resume to start it afresh")
+                                  "collect without --resume to start it afresh", AGENTS[spec.agent].packages)
             resume_from = found
             break
     # An interrupted attempt's file stays in .tmp/, complete up to its last
@@ -337,7 +342,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 
 def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
     """Refuse to pass a stored run off as ``spec``'s when it was simulated under other releases of
-    :data:`SIM_PACKAGES`, built from other world files or by another :data:`SIM_REVISION`.
+    :data:`SIM_PACKAGES` (or its agent's packages), built from other world files or by another
+    :data:`SIM_REVISION`.
 
     The run id names the ground, agent, seed and length, not the robot,
     gait and ground files (a user's or edited built-in ones) nor the
@@ -345,7 +351,7 @@ def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
     """
     parameters = dataset.run_meta(spec.run_id).parameters
     _check_same_simulator(parameters, spec.run_id, dataset.path, "already in the dataset",
-                          "collect into another dataset")
+                          "collect into another dataset", AGENTS[spec.agent].packages)
     stored = parameters.get("data_files_sha256")
     now = _data_file_checksums(spec.gaits_file, spec.grounds_file,
                                arena=spec.ground not in load_grounds(spec.grounds_file))

@@ -160,7 +160,8 @@ def _as_if_simulated_under(monkeypatch, mujoco_version):
     import collect.collector
 
     real = collect.collector._versions
-    monkeypatch.setattr(collect.collector, "_versions", lambda: {**real(), "mujoco": mujoco_version})
+    monkeypatch.setattr(collect.collector, "_versions",
+                        lambda packages=(): {**real(packages), "mujoco": mujoco_version})
 
 
 def test_a_stored_run_simulated_under_another_mujoco_is_refused_naming_both_versions(tmp_path, monkeypatch):

@@ -2,6 +2,7 @@
 
 import importlib.util
 import io
+import re
 import subprocess
 import sys
 
@@ -80,8 +81,12 @@ def test_bad_parameters_and_a_missing_extra_are_one_clear_error(monkeypatch):
         SimRunSpec("foil", 3, seed=0, agent="dqn")
 
 
-def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_path):
+def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_path, monkeypatch):
+    from importlib.metadata import version
+
+    import collect.collector
     from collect.agents import DQN_POLICY_ATTACHMENT
+    from puppy_data.errors import DatasetError
 
     spec = SimRunSpec("foil", 24, seed=1, agent="dqn", options={"learning_starts": 8, "target_update_interval": 4})
     run_id, added = collect_run(spec, Dataset(tmp_path / "ds", create=True).path)
@@ -100,6 +105,15 @@ def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_pat
     model = sb3.DQN.load(io.BytesIO(dataset.attachments(run_id)[DQN_POLICY_ATTACHMENT]), device="cpu")
     observation = {"features": np.zeros((1, 10)), "gait": np.array([0])}
     assert 0 <= int(model.predict(observation, deterministic=True)[0][0]) < len(learner["gaits"])
+    # the releases that chose its gaits are recorded beside the simulator's, and held to as theirs are
+    versions = dataset.run_meta(run_id).parameters["versions"]
+    assert versions["torch"] == version("torch") and versions["stable-baselines3"] == version("stable-baselines3")
+    assert collect_run(spec, dataset.path) == (run_id, False)
+    real = collect.collector._versions
+    monkeypatch.setattr(collect.collector, "_versions", lambda packages=(): {**real(packages), "torch": "1.0"})
+    with pytest.raises(DatasetError, match=f"run {run_id} already in the dataset was simulated under torch "
+                                           f"{re.escape(version('torch'))}, this environment has torch 1.0"):
+        collect_run(spec, dataset.path)
 
 
 def test_stable_baselines3_drives_gait_selection_and_its_run_is_recorded(tmp_path, monkeypatch):
