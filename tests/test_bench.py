@@ -9,8 +9,8 @@ def test_bench_quick_json_prints_the_named_figures():
     result = puppy("bench", "--quick", "--json")
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
-    for name in ("mcap_write_samples_per_s", "ingest_samples_per_s", "esmc_step_us", "collect_vs_rollout_ratio",
-                 "collect_realtime_factor", "gym_vs_collect_ratio"):
+    for name in ("mcap_write_samples_per_s", "ingest_samples_per_s", "esmc_step_us", "esmc_full_gc_us_per_epoch",
+                 "collect_vs_rollout_ratio", "collect_realtime_factor", "gym_vs_collect_ratio"):
         assert figures[name] > 0
     assert figures["esmc_contexts"] > 100_000  # the model holds a paper-scale history
     assert figures["bench_run_samples"] == 180_000  # --quick: a quarter of a paper-scale run
