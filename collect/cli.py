@@ -90,6 +90,10 @@ def register(subparsers) -> None:
                                                       "(replaces a PuPy log's or a bag's own)")
         p.add_argument("--labels", type=Path, metavar="FILE.csv",
                        help="labels, one row per epoch: gait[,ground,tumble,reset,run]")
+        if importer.matches_gaits:
+            p.add_argument("--gait-table", type=Path, metavar="FILE.toml",
+                           help="match logged gait parameters to this gait table's rows instead of the "
+                                "repertoire's (PuPy's table as stored: collect/data/pupy_gaits.toml)")
         p.add_argument("--source", choices=("real", "sim"), default="real",
                        help="where the log comes from (default real)")
         p.set_defaults(func=cmd_import, format=importer.name)
@@ -211,7 +215,8 @@ def cmd_import(args: argparse.Namespace) -> int:
     from collect.importers import import_files
 
     for imported in import_files(args.format, args.files, args.into, ground=args.ground, gait=args.gait,
-                                 labels=args.labels, source=args.source, mapping=getattr(args, "map", None)):
+                                 labels=args.labels, source=args.source, mapping=getattr(args, "map", None),
+                                 gait_table=getattr(args, "gait_table", None)):
         print(f"{imported.path}: {'added' if imported.added else 'already in the dataset, unchanged:'} "
               f"run {imported.run_id}")
     return 0

@@ -243,6 +243,8 @@ def test_pupy_gait_parameters_name_the_repertoire_gait_they_match(tmp_path):
     assert [e.gait for e in run.epoch_starts()] == expected
     p = run.meta.parameters
     assert p["labels_from"] == "file: gait parameters" and not set(GAIT_PARAMETERS) & set(p["ignored_channels"])
+    repertoire = load_gaits()
+    assert run.meta.gaits == {g: repertoire[g].to_dict() for g in sorted(set(expected))}  # as logged
     # stored in single precision the parameters are no longer the table's floats, but within the tolerance
     with h5py.File(path, "a") as f:
         for name in GAIT_PARAMETERS:
@@ -253,6 +255,24 @@ def test_pupy_gait_parameters_name_the_repertoire_gait_they_match(tmp_path):
     assert [e.gait for e in read_pupy(path, LabelOptions(ground="foil"))[0].epoch_starts()] == expected
 
 
+def test_pupy_gait_parameters_are_matched_to_the_rows_of_a_gait_table_given(tmp_path):
+    # walk_1Hz and bound_left_1Hz are PuPy's rows as stored, which the repertoire adapted: only PuPy's table names them
+    episode = ["walk_1Hz", "bound_left_1Hz", "bound_1Hz", "walk_1Hz"]
+    path = pupy_collected(tmp_path / "log.h5", [episode], collectors=("parameters",))
+    table = GAITS_FILE.parent / "pupy_gaits.toml"
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds", "--ground", "foil", "--gait-table", table)
+    assert result.returncode == 0, result.stderr
+    dataset = Dataset(tmp_path / "ds")
+    (run_id,) = dataset.run_ids
+    assert dataset.epochs(run=run_id)["gait"].tolist() == episode
+    assert dataset.run_meta(run_id).gaits == {g: PUPY_ROWS[g].to_dict() for g in sorted(set(episode))}
+    # a gait table that cannot be read: one line naming it, nothing added
+    missing = tmp_path / "no-such-table.toml"
+    result = puppy("import", "pupy", path, "--into", tmp_path / "ds2", "--ground", "foil", "--gait-table", missing)
+    assert_one_line_error(result, missing, "cannot read the gait file")
+    assert not (tmp_path / "ds2" / "manifest.json").exists()
+
+
 def test_pupy_gait_sources_that_agree_give_the_names_in_full(tmp_path):
     cut = "turn_through_phase_lags_left_at_1Hz"  # 35 characters in gait_names, 20 in gait
     path = pupy_collected(tmp_path / "log.h5", [["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]])
@@ -260,6 +280,7 @@ def test_pupy_gait_sources_that_agree_give_the_names_in_full(tmp_path):
     # the indexed names, which PuPy does not cut; the parameters need not be the repertoire's (walk_1Hz and
     # pace_1Hz are not)
     assert [e.gait for e in run.epoch_starts()] == ["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]
+    assert run.meta.gaits[cut] == PUPY_ROWS[cut].to_dict()
     p = run.meta.parameters
     assert p["labels_from"] == "file: gait_idx"
     assert not {"gait", "gait_idx", *GAIT_PARAMETERS} & set(p["ignored_channels"])
@@ -641,6 +662,8 @@ def test_import_files_checks_every_log_before_adding_any(tmp_path):
         read_logs("pupy", [good, good], ground="foil", gait="walk")
     with pytest.raises(ImportLogError, match="need a mapping file"):
         read_logs("csv", [good])
+    with pytest.raises(ValueError, match="csv logs hold no gait parameters to match"):
+        read_logs("csv", [good], mapping=good, gait_table=GAITS_FILE)
     with pytest.raises(ValueError, match="no importer 'hdf5'; there are pupy"):
         read_logs("hdf5", [good])
 

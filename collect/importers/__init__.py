@@ -50,7 +50,7 @@ class Imported(NamedTuple):
 
 def read_logs(format: str, files: Iterable[PathLike], *, ground: str | None = None, gait: str | None = None,
               labels: PathLike | None = None, source: Source | str = Source.REAL,
-              mapping: PathLike | None = None) -> list[tuple[Path, Run]]:
+              mapping: PathLike | None = None, gait_table: PathLike | None = None) -> list[tuple[Path, Run]]:
     """Read logs of one format into checked runs, (log, run) per run, writing nothing.
 
     Parameters
@@ -67,6 +67,10 @@ def read_logs(format: str, files: Iterable[PathLike], *, ground: str | None = No
         What made the logs.
     mapping : path, optional
         The mapping file of ``csv`` and ``ros2`` logs (docs/importing.md).
+    gait_table : path, optional
+        A gait file (the form of ``collect/data/gaits.toml``) that ``pupy``
+        logs' gait parameters are matched against instead of the repertoire,
+        e.g. ``collect/data/pupy_gaits.toml``, PuPy's table as stored.
 
     Raises
     ------
@@ -82,8 +86,10 @@ def read_logs(format: str, files: Iterable[PathLike], *, ground: str | None = No
         raise ValueError("no logs to read")
     if importer.needs_map and mapping is None:
         raise ImportLogError(files[0], f"{format} logs need a mapping file (docs/importing.md)")
+    if gait_table is not None and not importer.matches_gaits:
+        raise ValueError(f"{format} logs hold no gait parameters to match to a gait table")
     options = LabelOptions(ground=ground, gait=gait, labels=None if labels is None else Path(labels),
-                           source=Source(source))
+                           source=Source(source), gait_table=None if gait_table is None else Path(gait_table))
     mapping = None if mapping is None else Path(mapping)
     runs = [(path, run) for path in files for run in importer.read(path, options, mapping)]
     ids = [run.meta.run_id for _, run in runs]

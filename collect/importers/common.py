@@ -59,6 +59,9 @@ class Importer:
         What the command line calls its logs (``FILE.h5``, ``BAG``, ...).
     needs_map : bool
         Whether ``--map`` is required.
+    matches_gaits : bool
+        Whether the format can log gaits by their parameters alone, to be
+        matched to a gait table (``--gait-table``, :attr:`LabelOptions.gait_table`).
     """
 
     name: str
@@ -66,6 +69,7 @@ class Importer:
     help: str
     files: str
     needs_map: bool = False
+    matches_gaits: bool = False
 
 
 @dataclass
@@ -75,12 +79,16 @@ class LabelOptions:
     ``labels`` is a CSV file with one row per epoch and the columns ``gait``
     and optionally ``ground``, ``tumble``, ``reset`` and ``run`` (which run
     of the import a row belongs to; without it, every run takes the rows).
+    ``gait_table`` is a gait file in the form of ``collect/data/gaits.toml``
+    whose rows a log's gait parameters are matched against, instead of the
+    repertoire's.
     """
 
     ground: str | None = None
     gait: str | None = None
     labels: Path | None = None
     source: Source = Source.REAL
+    gait_table: Path | None = None
     _table: pd.DataFrame | None = field(default=None, repr=False)
 
     def table(self) -> pd.DataFrame | None:
@@ -236,7 +244,7 @@ def check_timestamps(path: Path, t_ns: np.ndarray, what: str = "row") -> None:
 
 def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], labels: EpochLabels, *,
               importer: str, sha256: str, options: LabelOptions, parameters: Mapping[str, Any] | None = None,
-              t_ns: np.ndarray | None = None) -> Run:
+              t_ns: np.ndarray | None = None, gait_parameters: Mapping[str, Mapping[str, Any]] | None = None) -> Run:
     """The canonical run of imported samples, checked against the data contract.
 
     Parameters
@@ -248,7 +256,11 @@ def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], label
         Sample times, ns from the first sample; default the 50 Hz grid.
     parameters : mapping
         Importer-specific provenance (the mapping used, the axis convention, ...).
+    gait_parameters : mapping of gait name to mapping, optional
+        The parameters the log gives of its gaits (:meth:`collect.gaits.Gait.to_dict`'s form):
+        the run's ``meta.gaits`` holds them; a gait without any has ``{}``.
     """
+    gait_parameters = gait_parameters or {}
     missing = [n for n in SENSOR_NAMES if n not in channels]
     if missing:
         raise ImportLogError(path, f"missing channel {', '.join(missing)}")
@@ -282,7 +294,7 @@ def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], label
             discard_until = k + DISCARD_AFTER_TUMBLE
     events.sort(key=lambda e: (e.t_ns, e.epoch))
     meta = RunMeta(run_id=run_id, source=options.source, ground=labels.ground, seed=None,
-                   gaits={g: {} for g in sorted(set(labels.gaits))},
+                   gaits={g: dict(gait_parameters.get(g, {})) for g in sorted(set(labels.gaits))},
                    parameters={"importer": importer, "source_file": str(path), "source_name": path.name,
                                "source_sha256": sha256, **(parameters or {})},
                    software_version=__version__)

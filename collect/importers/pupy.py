@@ -43,12 +43,15 @@ An explicit ``--gait`` or ``--labels`` replaces all of these. Otherwise the
 epochs' gaits are those of ``gait_idx`` named by ``gait_names`` (in full,
 where ``gait`` may cut them), else the ``gait`` names, else the parameters
 matched to the repertoire
-(``collect/data/gaits.toml``; each sample's parameters must match exactly
+(``collect/data/gaits.toml``, or the gait file of ``--gait-table``,
+:attr:`LabelOptions.gait_table`; each sample's parameters must match exactly
 one gait within :data:`PARAMETER_TOLERANCE`). Every other source present
 must agree with the one used: ``gait`` and ``gait_idx`` name the same gait
 in every epoch (a ``gait`` name may be the other cut to the dataset's
 width), and each name comes with one set of parameters. Labels that change
-within an epoch are refused, as for every importer.
+within an epoch are refused, as for every importer. Where the log has the
+parameters, the run's ``meta.gaits`` holds each gait's as logged (in the
+form of :meth:`collect.gaits.Gait.to_dict`, from its first epoch).
 
 **Start time.** ``time`` is the local time of the recording machine as
 ``time.ctime()`` wrote it, which names no time zone: ``start_time_ns``
@@ -91,9 +94,9 @@ import numpy as np
 
 from puppy_data.run import Run
 from puppy_data.runfile import file_sha256
-from puppy_data.schema import LEGS, SENSOR_NAMES, TRUTH_NAMES
+from puppy_data.schema import EPOCH_SAMPLES, LEGS, SENSOR_NAMES, TRUTH_NAMES
 
-from collect.gaits import load_gaits
+from collect.gaits import load_gaits, read_gait_file
 
 from .common import (Importer, ImportLogError, LabelOptions, build_run, label_text, per_epoch, resolve_labels,
                      run_id_for, unix_ns)
@@ -224,7 +227,8 @@ def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOption
     n = next(iter(lengths.values()))
     own = {name: _dataset(group, name, path, key) for name in LABELS if name in names and name != "gait"}
     given = options.labels is not None or options.gait is not None
-    gaits, read = (None, []) if given else _own_gaits(group, key, path, n, names, numeric, gait_names)
+    gaits, read, logged = (None, [], {}) if given else _own_gaits(group, key, path, n, names, numeric, gait_names,
+                                                                   options.gait_table)
     labels = resolve_labels(path, key, n, options, gait=gaits, **own)
     used = (set(DIRECT) | {f"{p}_{a}" for p in TRIPLES for a in "xyz"} | set(own)
             | {name for source in read for name in GAIT_SOURCES[source]})
@@ -233,18 +237,21 @@ def _read_experiment(group, key: str, path: Path, sha: str, options: LabelOption
     parameters = {"experiment": f"/{key}", "axis_convention": AXIS_CONVENTION, "ignored_channels": ignored,
                   "labels_from": labels_from, **_start_time(group)}
     return build_run(path, run_id_for(path.stem, key), channels, labels, importer="pupy", sha256=sha,
-                     options=options, parameters=parameters)
+                     options=options, parameters=parameters, gait_parameters=logged)
 
 
 def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: Mapping[str, np.ndarray],
-               gait_names: tuple[str, Any] | None) -> tuple[list[str] | None, list[str]]:
-    """The experiment's gait per epoch from its own datasets (None without any), and the sources read.
+               gait_names: tuple[str, Any] | None, gait_table: Path | None
+               ) -> tuple[list[str] | None, list[str], dict[str, dict[str, Any]]]:
+    """The experiment's gait per epoch from its own datasets (None without any), the sources read,
+    and each gait's logged parameters (empty without them).
 
     The first of :data:`GAIT_SOURCES` present gives the gaits; the others present are checked
     against it (``gait`` is read first, to check ``gait_idx`` against).
     """
     gaits: list[str] | None = None
     read: list[str] = []
+    logged: dict[str, dict[str, Any]] = {}
     width = None
     if "gait" in names:
         stored = _dataset(group, "gait", path, key)
@@ -267,11 +274,13 @@ def _own_gaits(group, key: str, path: Path, n: int, names: list[str], numeric: M
                                  return_inverse=True)
         what = f"/{key}: the gait from {GAIT_PARAMETERS[0]} .. {GAIT_PARAMETERS[-1]}"
         if gaits is None:
-            gaits = per_epoch(_matched_gaits(path, key, rows, row_of), n, what, path)
+            gaits = per_epoch(_matched_gaits(path, key, rows, row_of, gait_table), n, what, path)
         else:
             _check_parameters(path, key, read[0], gaits, per_epoch(row_of, n, what, path))
         read.append("gait parameters")
-    return gaits, read
+        for name, row in zip(gaits, row_of[::EPOCH_SAMPLES]):
+            logged.setdefault(name, _logged_gait(rows[row]))
+    return gaits, read, logged
 
 
 def _indexed_gaits(group, key: str, path: Path, gait_names: tuple[str, Any] | None) -> np.ndarray:
@@ -319,9 +328,18 @@ def _gait_vector(gait) -> list[float]:
     return [gait.f] * len(LEGS) + [*gait.A, *gait.B, *gait.phi]
 
 
-def _matched_gaits(path: Path, key: str, rows: np.ndarray, row_of: np.ndarray) -> np.ndarray:
-    """Each sample's gait: the one repertoire gait whose parameters its row matches."""
-    repertoire = load_gaits()
+def _logged_gait(row: np.ndarray) -> dict[str, Any]:
+    """One row of logged parameters (the order of :data:`GAIT_PARAMETERS`) as a gait's run metadata:
+    f (Hz; the four legs' when they differ), A and B (rad), phi (cycles) per leg."""
+    f, a, b, phi = (row[i * len(LEGS):(i + 1) * len(LEGS)].tolist() for i in range(len(PUPY_PARAMETERS)))
+    return {"f": f[0] if len(set(f)) == 1 else f, "A": a, "B": b, "phi": phi}
+
+
+def _matched_gaits(path: Path, key: str, rows: np.ndarray, row_of: np.ndarray, gait_table: Path | None
+                   ) -> np.ndarray:
+    """Each sample's gait: the one gait of the repertoire (or of ``gait_table``) whose parameters its row matches."""
+    repertoire = load_gaits() if gait_table is None else read_gait_file(gait_table)
+    table_name = "the repertoire (collect/data/gaits.toml)" if gait_table is None else f"the gait table {gait_table}"
     table = np.array([_gait_vector(g) for g in repertoire.values()])
     matches = np.abs(rows[:, None, :] - table[None, :, :]).max(axis=2) <= PARAMETER_TOLERANCE
     count = matches.sum(axis=1)
@@ -333,8 +351,9 @@ def _matched_gaits(path: Path, key: str, rows: np.ndarray, row_of: np.ndarray) -
         values = ", ".join(f"{p} [{', '.join(f'{v:g}' for v in legs)}]" for p, legs in zip(PUPY_PARAMETERS, per_leg))
         found = ("no gait" if not count[row] else
                  "several gaits (" + ", ".join(np.array(list(repertoire))[matches[row]]) + ")")
-        raise ImportLogError(path, f"/{key}: the gait parameters of sample {i} ({values}) match {found} of the "
-                                   "repertoire (collect/data/gaits.toml); give --gait NAME or --labels FILE.csv")
+        raise ImportLogError(path, f"/{key}: the gait parameters of sample {i} ({values}) match {found} of "
+                                   f"{table_name}; give --gait NAME, --labels FILE.csv or --gait-table FILE.toml "
+                                   "(PuPy's table as stored: collect/data/pupy_gaits.toml)")
     return np.array(list(repertoire), dtype=object)[matches.argmax(axis=1)][row_of]
 
 
@@ -369,7 +388,8 @@ def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
     return read_pupy(path, options)
 
 
-IMPORTER = Importer("pupy", _read, "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5")
+IMPORTER = Importer("pupy", _read, "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5",
+                    matches_gaits=True)
 
 
 __all__ = ["AXIS_CONVENTION", "GAIT_PARAMETERS", "IMPORTER", "PARAMETER_TOLERANCE", "read_pupy"]
