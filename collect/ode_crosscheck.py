@@ -14,8 +14,11 @@ Webots did differently from MuJoCo (``collect/data/webots_world.toml``):
   stiffness and damping (``WbHingeJoint``), rather than explicit torques;
 - every body loses the Damping node's default share of its velocity (0.2 per second).
 
-Flat grounds only (bumpy grounds are height fields this cross-check does not build). A tumble is
-the Webots supervisor's test, the trunk's up axis below 0.15 at any sample. Otherwise the table is
+A bumpy ground is ODE's height field (``dHeightfield``, which Webots builds of an
+``ElevationGrid``) over the MuJoCo model's heights of the same seed. At the grid's samples the two
+surfaces agree; between them they part, ODE's lying up to 1.7 mm above MuJoCo's on the bumps
+(tests/test_ode_crosscheck.py). A tumble is the Webots supervisor's test, the trunk's up axis below
+0.15 at any sample. Otherwise the table is
 ``collect.gait_table``'s: each gait alone from rest, from the same start poses, the same epochs
 left out of the speeds. ``--sensor-stats`` puts every channel's mean and spread in random-gait
 runs beside MuJoCo's, read as the runner records them (the accelerometer as Webots': the velocity
@@ -66,6 +69,8 @@ _LO_STOP, _HI_STOP, _VEL, _FMAX, _STOP_ERP, _STOP_CFM = 0, 1, 2, 5, 9, 10
 # (friction pyramids scaled by the normal force in both directions; ode/contact.h's dContactApprox1
 # also sets the rolling-friction bit, 0x4000, which nothing here uses).
 _CONTACT_BOUNCE, _CONTACT_APPROX1 = 0x004, 0x3000
+#: Depth of solid under a height field's lowest sample, m, as under the MuJoCo model's (its base).
+_HEIGHT_FIELD_BASE_M = 0.1
 
 
 class CrosscheckError(PuppyError, RuntimeError):
@@ -98,18 +103,17 @@ def load_webots_world(path: str | Path = WEBOTS_WORLD_FILE) -> dict[str, Any]:
 
 
 class OdePuppy:
-    """Puppy on a flat ground of friction ``ground.friction``, in ODE with the Webots world's settings.
+    """Puppy on a ground of friction ``ground.friction`` (with its bumps of ``seed``, as the MuJoCo
+    model draws them), in ODE with the Webots world's settings.
 
     Angles are those of the MuJoCo model (rad): a hip from 0, a knee from the straight leg.
     """
 
-    def __init__(self, ground: Ground, world: dict[str, Any] | None = None, ode=None):
-        if ground.bumps is not None:
-            raise CrosscheckError(None, f"ground {ground.name!r} is bumpy; the ODE cross-check builds flat grounds only")
+    def __init__(self, ground: Ground, world: dict[str, Any] | None = None, ode=None, seed: int = 0):
         self.ode = ode = ode or load_ode()
         self.settings = world = world or load_webots_world()
         self.ground = ground
-        puppy = PuppyModel(ground, load_arena())
+        puppy = PuppyModel(ground, load_arena(), seed)
         m = puppy.model
         self.dt = float(world["time_step_s"])
         if abs(self.dt - m.opt.timestep) > 1e-12:
@@ -125,7 +129,7 @@ class OdePuppy:
         # Webots turns a share lost per second into ODE's share per step
         w.setLinearDamping(1.0 - (1.0 - world["linear_damping_per_s"]) ** self.dt)
         w.setAngularDamping(1.0 - (1.0 - world["angular_damping_per_s"]) ** self.dt)
-        self.floor = ode.GeomPlane(None, (0.0, 0.0, 1.0), 0.0)
+        self.floor = ode.GeomPlane(None, (0.0, 0.0, 1.0), 0.0) if puppy.heights is None else self._height_field(puppy)
         self.contacts = ode.JointGroup()
 
         # One ODE body per MuJoCo body on a joint; a body without one (the camera mount) is merged into
@@ -237,6 +241,24 @@ class OdePuppy:
         self._mode = (_CONTACT_BOUNCE if contact["bounce"] > 0 else 0) | _CONTACT_APPROX1
         self._bounce, self._bounce_vel = float(contact["bounce"]), float(contact["bounce_velocity_m_s"])
         self._max_points = int(contact["max_points"])
+
+    def _height_field(self, puppy: PuppyModel):
+        """The bumpy ground of ``puppy`` as ODE's height field: the same heights, m."""
+        ode = self.ode
+        ((x0, y0, size, heights),) = puppy.height_fields
+        n = heights.shape[0]
+        # ODE's height field is centred on its origin with y up, x across and z along its depth. Turned
+        # so that its y is the world's z and its z the world's -y, its sample (column i, row j) lies at
+        # world (x0 + i cell, y0 + size - j cell): the heights' rows taken north first. ODE reads the
+        # array in place, so it is kept.
+        self._heights = np.ascontiguousarray(heights[::-1].ravel(), dtype=np.float64)
+        data = ode.HeightfieldData()
+        data.buildDouble(self._heights, False, size, size, n, n, 1.0, 0.0, _HEIGHT_FIELD_BASE_M, 0)
+        geom = ode.GeomHeightfield(data, True, None)
+        geom.setPosition((x0 + size / 2, y0 + size / 2, 0.0))
+        geom.setRotation((1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0))
+        self._height_data = data
+        return geom
 
     def _rest_kinematics(self, x: float, y: float, yaw: float, roll: float = 0.0, pitch: float = 0.0):
         """MuJoCo's kinematics of the robot file's rest pose (``PuppyModel.rest_qpos``)."""
@@ -463,8 +485,10 @@ def main(argv: list[str] | None = None) -> None:
     try:
         ode = load_ode()
         gaits = read_gait_file(args.gaits) if args.gaits else load_gaits()
-        grounds = [g for g in load_grounds(args.grounds).values() if g.bumps is None]
+        grounds = list(load_grounds(args.grounds).values())
         if args.sensor_stats:
+            # flat grounds only, as docs/classification.md measured them before bumps could be built
+            grounds = [g for g in grounds if g.bumps is None]
             print(f"Random gaits, {args.sensor_stats} epochs on each flat ground "
                   f"({', '.join(g.name for g in grounds)}), every sample; knees and hips rad, feet N, "
                   "accelerations m/s^2.\n")
@@ -475,7 +499,7 @@ def main(argv: list[str] | None = None) -> None:
     except PuppyError as e:
         sys.exit(f"puppy: {e}")
     print(f"On ODE with the Webots world's settings: fixed gaits from rest, {len(STARTS)} starts x "
-          f"{args.epochs} epochs on each flat ground; cells: forward speed, turn rate (left positive), "
+          f"{args.epochs} epochs on each ground; cells: forward speed, turn rate (left positive), "
           "tumbles per 100 epochs.\n")
     print(format_markdown({name: {g: gait_motion(sim, gait, n_epochs=args.epochs) for g, sim in sims.items()}
                            for name, gait in gaits.items()}))

@@ -96,6 +96,45 @@ def test_bound_walks_forwards_on_ode(ode, cardboard):
     assert abs(motion.turn_deg_s) < 3
 
 
+def test_a_bumpy_ground_is_the_mujoco_models_height_field_on_which_the_robot_stands(ode):
+    """Styrofoam's bumps on ODE are the MuJoCo model's: at grid samples on the bumps a small ball
+    resting on MuJoCo's surface touches ODE's exactly; between samples ODE's surface lies within
+    2 mm of it. The robot put down there stands."""
+    sim = OdePuppy(load_grounds()["styrofoam"], ode=ode)
+    m = sim._puppy.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    ((x0, y0, size, heights),) = sim._puppy.height_fields
+    cell = size / (heights.shape[0] - 1)
+    radius = 0.002
+
+    def depth(x, y):
+        """How deep a ball of ``radius`` centred on MuJoCo's surface at (x, y) m sinks into ODE's, m."""
+        surface = 1.0 - mujoco.mj_ray(m, d, np.array([x, y, 1.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1,
+                                      np.array([-1], dtype=np.int32))
+        ball = ode.GeomSphere(None, radius)
+        ball.setPosition((x, y, surface))
+        contacts = ode.collide(ball, sim.floor)
+        return contacts[0].getContactGeomParams()[2] if contacts else None
+
+    rng = np.random.default_rng(0)
+    on_samples, between = [], []
+    for i, j in rng.integers(100, heights.shape[0] - 100, size=(3000, 2)):
+        if heights[j, i] > 0.01:  # on a bump
+            on_samples.append(depth(x0 + i * cell, y0 + j * cell))
+            between.append(depth(x0 + (i + 0.3) * cell, y0 + (j + 0.6) * cell))
+    # (a field turned the wrong way round would put the bumps elsewhere, centimetres off)
+    found = [sink for sink in on_samples if sink is not None]
+    assert len(found) > 50
+    np.testing.assert_allclose(found, radius, atol=1e-9)
+    sinks = np.array([sink for sink in between if sink is not None])
+    assert len(sinks) > 50 and np.all(np.abs(sinks - radius) < 0.002)
+    sim.put_down(2.0, 3.0, 0.5)
+    for _ in range(1000):
+        sim.step(np.zeros(4))
+    assert sim.pose()[3] > 0.95 and np.linalg.norm(sim.body("trunk").getLinearVel()) < 0.01
+
+
 def test_standing_readings(ode, cardboard):
     """At rest the accelerometer reads gravity along the trunk's up axis and every foot reads a share
     of the weight along its tibia; held in the air the feet read nothing, and held tilted the
