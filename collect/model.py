@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from puppy_data.schema import LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES
+from puppy_data.schema import LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, TILE_RGBA, TRUTH_NAMES
 from puppy_models.features import ACCS
 
 from collect.grounds import Arena, ArenaLayout, Ground, bump_heights
@@ -26,9 +26,6 @@ ROBOT_FILE = Path(__file__).parent / "data" / "puppy.xml"
 _HFIELD_BASE_M = 0.1
 #: Thickness of a flat tile of a mixed arena (a box whose top is the floor), m.
 _TILE_THICKNESS_M = 0.1
-#: Colours of a mixed arena's grounds in renderings, in the order the layout first names them.
-_TILE_RGBA = ([0.75, 0.75, 0.78, 1], [0.85, 0.85, 0.8, 1], [0.62, 0.48, 0.32, 1], [0.2, 0.2, 0.22, 1],
-              [0.45, 0.55, 0.45, 1], [0.5, 0.45, 0.6, 1])
 
 # Component suffixes of multi-dimensional MuJoCo sensors, in MuJoCo's order.
 _SUFFIXES = {3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}
@@ -225,7 +222,7 @@ def _add_tiles(spec: mujoco.MjSpec, layout: ArenaLayout, arena: Arena,
     (south-west corner x, y, side, heights; m), drawn from ``rng`` tile by tile, north-west first."""
     world = spec.worldbody
     half, tile = arena.half_m, layout.tile_m
-    colour = {g.name: _TILE_RGBA[i % len(_TILE_RGBA)] for i, g in enumerate(layout.grounds)}
+    colour = {g.name: list(TILE_RGBA[i % len(TILE_RGBA)]) for i, g in enumerate(layout.grounds)}
     fields = []
     for r, row in enumerate(layout.tiles):
         for c, ground in enumerate(row):

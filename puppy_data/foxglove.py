@@ -18,7 +18,10 @@ each with its JSON schema):
   from the truth pose and the hip and knee angles), ``/puppy/robot``
   (``foxglove.SceneUpdate``: the robot's boxes and cylinders, each locked to
   its frame) and ``/puppy/gait`` (``foxglove.SceneUpdate``: the epoch's gait
-  as a label above the trunk, one per epoch).
+  as a label above the trunk, one per epoch);
+- runs on a mixed arena: ``/puppy/arena`` (``foxglove.SceneUpdate``, once: each
+  tile as a slab in frame ``world``, its top at z = 0, in its ground's colour
+  (:data:`puppy_data.schema.TILE_RGBA`), with the ground's name).
 
 **Time.** A message's time is the run's start plus its sample time: the real
 start where the run knows one (``parameters.start_time_ns``, which importers
@@ -46,7 +49,7 @@ from mcap.writer import CompressionType, Writer
 from . import __version__
 from .run import Run
 from .runfile import EVENT_JSON_SCHEMA, event_message
-from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind
+from .schema import SENSOR_CHANNELS, SENSOR_NAMES, TILE_RGBA, EventKind
 from .tempfiles import atomic_write
 
 SENSORS_TOPIC = "/puppy/sensors"
@@ -56,6 +59,9 @@ LOG_TOPIC = "/puppy/log"
 TF_TOPIC = "/tf"
 ROBOT_TOPIC = "/puppy/robot"
 GAIT_TOPIC = "/puppy/gait"
+ARENA_TOPIC = "/puppy/arena"
+#: Thickness of a tile's slab in ``/puppy/arena``, m (drawn below the floor, z = 0).
+_SLAB_M = 0.01
 WORLD_FRAME = "world"
 
 #: Samples converted to messages at a time.
@@ -202,12 +208,34 @@ def _robot_scene(robot: RobotModel, stamp: dict[str, int]) -> dict[str, Any]:
     return {"deletions": [], "entities": entities}
 
 
+def _label(position: Sequence[float], text: str) -> dict[str, Any]:
+    """A white text facing the viewer, at ``position`` (m) in its entity's frame."""
+    return {"pose": {"position": _vec(position), "orientation": _quat((0.0, 0.0, 0.0, 1.0))}, "billboard": True,
+            "font_size": 14.0, "scale_invariant": True, "color": dict(zip("rgba", (1.0, 1.0, 1.0, 1.0))),
+            "text": text}
+
+
 def _gait_label(robot: RobotModel, stamp: dict[str, int], gait: str) -> dict[str, Any]:
     """The epoch's gait as a text above the trunk, shown for the 2-s epoch (replaced by the next)."""
-    text = {"pose": {"position": _vec((0.0, 0.0, 0.15)), "orientation": _quat((0.0, 0.0, 0.0, 1.0))},
-            "billboard": True, "font_size": 14.0, "scale_invariant": True,
-            "color": dict(zip("rgba", (1.0, 1.0, 1.0, 1.0))), "text": gait}
-    return {"deletions": [], "entities": [_entity(stamp, robot.trunk, "gait", texts=[text])]}
+    label = _label((0.0, 0.0, 0.15), gait)
+    return {"deletions": [], "entities": [_entity(stamp, robot.trunk, "gait", texts=[label])]}
+
+
+def _arena_scene(layout: Mapping[str, Any], stamp: dict[str, int]) -> dict[str, Any]:
+    """A mixed arena (``parameters.ground`` of a run on one: ``tile_m``, ``tiles`` north to south, each west
+    to east, centred on the origin) as one SceneUpdate: a slab per tile, its top at z = 0, in its ground's
+    colour, with the ground's name at its centre."""
+    tiles, side = layout["tiles"], float(layout["tile_m"])
+    grounds = dict.fromkeys(name for row in tiles for name in row)  # in the order they first appear
+    colours = {name: TILE_RGBA[i % len(TILE_RGBA)] for i, name in enumerate(grounds)}
+    cubes, texts = [], []
+    for r, row in enumerate(tiles):
+        for c, name in enumerate(row):
+            x, y = (c + 0.5 - len(row) / 2) * side, (len(tiles) / 2 - r - 0.5) * side
+            pose = {"position": _vec((x, y, -_SLAB_M / 2)), "orientation": _quat((0.0, 0.0, 0.0, 1.0))}
+            cubes.append({"pose": pose, "size": _vec((side, side, _SLAB_M)), "color": dict(zip("rgba", colours[name]))})
+            texts.append(_label((x, y, 0.05), name))
+    return {"deletions": [], "entities": [_entity(stamp, WORLD_FRAME, "arena", cubes=cubes, texts=texts)]}
 
 
 def _truth_pose(run: Run, rows: slice) -> np.ndarray:
@@ -277,6 +305,9 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
             tf, scene, gait_labels = channel(TF_TOPIC, _TF_SCHEMA), channel(ROBOT_TOPIC, _SCENE_SCHEMA), \
                 channel(GAIT_TOPIC, _SCENE_SCHEMA)
             add(scene, origin, _robot_scene(robot, _stamp(origin)))
+        layout = run.meta.parameters.get("ground")
+        if isinstance(layout, Mapping) and "tiles" in layout:
+            add(channel(ARENA_TOPIC, _SCENE_SCHEMA), origin, _arena_scene(layout, _stamp(origin)))
         # In blocks: a paper-scale run's samples as Python objects all at once would take gigabytes.
         for first in range(0, run.n_samples, _BLOCK):
             rows = slice(first, first + _BLOCK)
@@ -310,5 +341,5 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
     return path
 
 
-__all__ = ["EVENTS_TOPIC", "FIXED_ORIGIN_NS", "GAIT_TOPIC", "LOG_TOPIC", "ROBOT_TOPIC", "SENSORS_TOPIC", "TF_TOPIC",
-           "TRUNK_TOPIC", "RobotLink", "RobotModel", "RobotShape", "write_foxglove"]
+__all__ = ["ARENA_TOPIC", "EVENTS_TOPIC", "FIXED_ORIGIN_NS", "GAIT_TOPIC", "LOG_TOPIC", "ROBOT_TOPIC", "SENSORS_TOPIC",
+           "TF_TOPIC", "TRUNK_TOPIC", "RobotLink", "RobotModel", "RobotShape", "write_foxglove"]

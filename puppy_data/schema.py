@@ -149,6 +149,13 @@ def check_name(kind: str, value: str) -> str:
     return value
 
 
+#: The colours (r, g, b, a; 0..1) a mixed arena's grounds are drawn in, in the order they first appear in
+#: its tiles (rows north to south, each west to east), repeating beyond six: the MuJoCo model's floor
+#: (``collect.model``) and the Foxglove export's arena (:mod:`puppy_data.foxglove`).
+TILE_RGBA = ((0.75, 0.75, 0.78, 1.0), (0.85, 0.85, 0.8, 1.0), (0.62, 0.48, 0.32, 1.0), (0.2, 0.2, 0.22, 1.0),
+             (0.45, 0.55, 0.45, 1.0), (0.5, 0.45, 0.6, 1.0))
+
+
 def layout_tile(layout: Mapping[str, Any], x, y) -> tuple[np.ndarray, np.ndarray]:
     """(row, column) of the tile of a mixed arena under each point (x, y), m.
 

@@ -15,9 +15,9 @@ from mcap.reader import make_reader
 
 from conftest import puppy
 from puppy_data.dataset import Dataset
-from puppy_data.foxglove import FIXED_ORIGIN_NS, write_foxglove
+from puppy_data.foxglove import ARENA_TOPIC, FIXED_ORIGIN_NS, write_foxglove
 from puppy_data.runfile import EVENT_JSON_SCHEMA, EVENT_SCHEMA_NAME
-from puppy_data.schema import SENSOR_NAMES, EventKind
+from puppy_data.schema import SENSOR_NAMES, TILE_RGBA, EventKind, layout_tile
 from signals import make_run
 
 LAYOUT = Path(__file__).parent.parent / "docs" / "foxglove-layout.json"
@@ -112,8 +112,33 @@ def test_the_export_holds_every_sample_pose_and_event_and_the_layout_names_its_t
     assert all(p.startswith("/puppy/sensors.") for p in paths)
     shown = {t for c in layout["configById"].values() for t in c.get("topics", {})}
     shown |= {c.get("topicPath", c.get("topicToRender")) for c in layout["configById"].values()}
-    assert shown >= {"/puppy/trunk", "/puppy/robot", "/puppy/gait", "/puppy/log", "/puppy/events"}
+    assert shown >= {"/puppy/trunk", "/puppy/robot", "/puppy/gait", "/puppy/arena", "/puppy/log", "/puppy/events"}
     assert EVENT_JSON_SCHEMA["title"] == EVENT_SCHEMA_NAME
+
+
+def test_a_run_on_a_mixed_arena_shows_its_tiles_where_the_layout_puts_them(tmp_path):
+    run = make_run(2)
+    layout = {"arena": "strips", "tile_m": 5.0, "tiles": [["rubber", "foil", "rubber"], ["foil", "foil", "cardboard"]],
+              "grounds": {}}
+    on_arena = type(run)(dataclasses.replace(run.meta, parameters={**run.meta.parameters, "ground": layout}),
+                         run.t_ns, run.channels, run.events)
+    schemas, messages = read_export(write_foxglove(on_arena, tmp_path / "arena.mcap"))
+    assert check_against_foxglove(schemas, messages) >= {"foxglove.SceneUpdate"}
+    ((t, scene),) = messages[ARENA_TOPIC]
+    assert t == FIXED_ORIGIN_NS
+    (entity,) = scene["entities"]
+    assert entity["frame_id"] == "world"
+    names = [text["text"] for text in entity["texts"]]
+    assert names == [name for row in layout["tiles"] for name in row]  # north-west first, as the layout reads
+    centres = np.array([[c["pose"]["position"][a] for a in "xy"] for c in entity["cubes"]])
+    rows, cols = layout_tile(layout, centres[:, 0], centres[:, 1])
+    assert [layout["tiles"][r][c] for r, c in zip(rows, cols)] == names  # each tile where the simulator has it
+    assert all(c["size"]["x"] == c["size"]["y"] == 5.0 for c in entity["cubes"])
+    assert all(c["pose"]["position"]["z"] + c["size"]["z"] / 2 == 0.0 for c in entity["cubes"])  # top at the floor
+    colour = {name: tuple(c["color"].values()) for name, c in zip(names, entity["cubes"])}
+    assert colour == {name: TILE_RGBA[i] for i, name in enumerate(["rubber", "foil", "cardboard"])}
+    # a run on one ground has no arena to draw
+    assert ARENA_TOPIC not in read_export(write_foxglove(run, tmp_path / "one.mcap"))[0]
 
 
 def test_an_imported_run_keeps_its_real_start_time(tmp_path, monkeypatch):
