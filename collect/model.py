@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from puppy_data.schema import LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, TILE_RGBA, TRUTH_NAMES
+from puppy_data.schema import LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, tile_colours
 from puppy_models.features import ACCS
 
 from collect.grounds import Arena, ArenaLayout, Ground, bump_heights
@@ -222,13 +222,13 @@ def _add_tiles(spec: mujoco.MjSpec, layout: ArenaLayout, arena: Arena,
     (south-west corner x, y, side, heights; m), drawn from ``rng`` tile by tile, north-west first."""
     world = spec.worldbody
     half, tile = arena.half_m, layout.tile_m
-    colour = {g.name: list(TILE_RGBA[i % len(TILE_RGBA)]) for i, g in enumerate(layout.grounds)}
+    colour = tile_colours([[g.name for g in row] for row in layout.tiles])
     fields = []
     for r, row in enumerate(layout.tiles):
         for c, ground in enumerate(row):
             x0, y0 = -half + c * tile, half - (r + 1) * tile
             name, friction = f"ground_{r}_{c}", [ground.friction, 0.005, 0.0001]
-            common = dict(_FLOOR, name=name, friction=friction, rgba=colour[ground.name])
+            common = dict(_FLOOR, name=name, friction=friction, rgba=list(colour[ground.name]))
             if ground.bumps is None:
                 world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[tile / 2, tile / 2, _TILE_THICKNESS_M / 2],
                                pos=[x0 + tile / 2, y0 + tile / 2, -_TILE_THICKNESS_M / 2], **common)

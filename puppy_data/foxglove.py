@@ -21,7 +21,7 @@ each with its JSON schema):
   as a label above the trunk, one per epoch);
 - runs on a mixed arena: ``/puppy/arena`` (``foxglove.SceneUpdate``, once: each
   tile as a slab in frame ``world``, its top at z = 0, in its ground's colour
-  (:data:`puppy_data.schema.TILE_RGBA`), with the ground's name).
+  (:func:`puppy_data.schema.tile_colours`), with the ground's name).
 
 **Time.** A message's time is the run's start plus its sample time: the real
 start where the run knows one (``parameters.start_time_ns``, which importers
@@ -49,7 +49,7 @@ from mcap.writer import CompressionType, Writer
 from . import __version__
 from .run import Run
 from .runfile import EVENT_JSON_SCHEMA, event_message
-from .schema import SENSOR_CHANNELS, SENSOR_NAMES, TILE_RGBA, EventKind
+from .schema import SENSOR_CHANNELS, SENSOR_NAMES, EventKind, tile_colours
 from .tempfiles import atomic_write
 
 SENSORS_TOPIC = "/puppy/sensors"
@@ -226,8 +226,7 @@ def _arena_scene(layout: Mapping[str, Any], stamp: dict[str, int]) -> dict[str, 
     to east, centred on the origin) as one SceneUpdate: a slab per tile, its top at z = 0, in its ground's
     colour, with the ground's name at its centre."""
     tiles, side = layout["tiles"], float(layout["tile_m"])
-    grounds = dict.fromkeys(name for row in tiles for name in row)  # in the order they first appear
-    colours = {name: TILE_RGBA[i % len(TILE_RGBA)] for i, name in enumerate(grounds)}
+    colours = tile_colours(tiles)
     cubes, texts = [], []
     for r, row in enumerate(tiles):
         for c, name in enumerate(row):

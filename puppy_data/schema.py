@@ -14,7 +14,7 @@ from __future__ import annotations
 import enum
 import re
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, NamedTuple
+from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -154,6 +154,13 @@ def check_name(kind: str, value: str) -> str:
 #: (``collect.model``) and the Foxglove export's arena (:mod:`puppy_data.foxglove`).
 TILE_RGBA = ((0.75, 0.75, 0.78, 1.0), (0.85, 0.85, 0.8, 1.0), (0.62, 0.48, 0.32, 1.0), (0.2, 0.2, 0.22, 1.0),
              (0.45, 0.55, 0.45, 1.0), (0.5, 0.45, 0.6, 1.0))
+
+
+def tile_colours(tiles: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float, float]]:
+    """Each ground of a mixed arena's ``tiles`` (its grounds' names, as :func:`layout_tile` takes them)
+    -> its colour of :data:`TILE_RGBA`."""
+    grounds = dict.fromkeys(name for row in tiles for name in row)  # in the order they first appear
+    return {name: TILE_RGBA[i % len(TILE_RGBA)] for i, name in enumerate(grounds)}
 
 
 def layout_tile(layout: Mapping[str, Any], x, y) -> tuple[np.ndarray, np.ndarray]:
