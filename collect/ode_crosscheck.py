@@ -69,8 +69,6 @@ _LO_STOP, _HI_STOP, _VEL, _FMAX, _STOP_ERP, _STOP_CFM = 0, 1, 2, 5, 9, 10
 # (friction pyramids scaled by the normal force in both directions; ode/contact.h's dContactApprox1
 # also sets the rolling-friction bit, 0x4000, which nothing here uses).
 _CONTACT_BOUNCE, _CONTACT_APPROX1 = 0x004, 0x3000
-#: Depth of solid under a height field's lowest sample, m, as under the MuJoCo model's (its base).
-_HEIGHT_FIELD_BASE_M = 0.1
 
 
 class CrosscheckError(PuppyError, RuntimeError):
@@ -253,7 +251,8 @@ class OdePuppy:
         # array in place, so it is kept.
         self._heights = np.ascontiguousarray(heights[::-1].ravel(), dtype=np.float64)
         data = ode.HeightfieldData()
-        data.buildDouble(self._heights, False, size, size, n, n, 1.0, 0.0, _HEIGHT_FIELD_BASE_M, 0)
+        # the solid under the lowest sample as deep as the MuJoCo field's base
+        data.buildDouble(self._heights, False, size, size, n, n, 1.0, 0.0, float(puppy.model.hfield_size[0, 3]), 0)
         geom = ode.GeomHeightfield(data, True, None)
         geom.setPosition((x0 + size / 2, y0 + size / 2, 0.0))
         geom.setRotation((1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0))
