@@ -12,17 +12,22 @@ computed from one 2-s epoch (100 samples at 50 Hz) as follows.
     from here), so with default settings ``tumbled`` equals the epoch's
     tumble flag.
 ``irregularity`` (in [0, 1])
-    How much the knee pattern of the second gait period (samples 50..99)
-    differs from that of the first (samples 0..49). With x1 and x2 the four
-    knee angles over each period (4 x 50 values each) and m each knee's mean
-    over the whole epoch::
+    From how much the knee pattern of the second gait period (samples
+    50..99) differs from that of the first (samples 0..49). With x1 and x2
+    the four knee angles over each period (4 x 50 values each) and m each
+    knee's mean over the whole epoch, the dissimilarity::
 
-        irregularity = |x2 - x1| / (|x1 - m| + |x2 - m|)
+        d = |x2 - x1| / (|x1 - m| + |x2 - m|)
 
-    (Euclidean norms). It is 0 for identical periods and, by the triangle
+    (Euclidean norms) is 0 for identical periods and, by the triangle
     inequality, never above 1 (reached when the second period mirrors the
-    first about the mean); it does not depend on the knees' amplitude. An
-    epoch whose knees do not move at all counts as regular (0).
+    first about the mean); it does not depend on the knees' amplitude.
+    Knees that do not move at all count as identical periods (d = 0).
+    The paper's words can be read two ways (``irregularity_reading``;
+    docs/esmc.md): ``"similarity"``, the default, irregularity = 1 - d,
+    "1 for identical patterns during both periods" as the postprint's
+    corrected Section 3.4 says; ``"dissimilarity"``, irregularity = d, 0
+    for identical periods (the only reading before the option existed).
 ``speed`` (in [0, 1])
     The trunk's horizontal velocity from its global coordinates (the truth
     channels ``pos_x``, ``pos_y``): the straight-line distance from the
@@ -31,8 +36,9 @@ computed from one 2-s epoch (100 samples at 50 Hz) as follows.
     fastest this robot model walks: on foil the fastest gait
     (``bound_forwards``) covers at most 0.24 m/s over an epoch.
 
-So v lies in [-1.5, 0]: 0 only for a perfectly regular epoch at full speed,
--0.1 for a regular epoch standing still, below -1 after a tumble.
+So v lies in [-1.5, 0] under either reading, below -1 after a tumble. Under
+the default reading an upright epoch of identical periods scores -0.5
+standing still and -0.4 at full speed; under ``"dissimilarity"`` -0.1 and 0.
 
 Runs without global coordinates (most real-robot logs) have no speed and
 hence no value (NaN).
@@ -55,7 +61,15 @@ if TYPE_CHECKING:
 
 #: Bump when the value's definition changes (this module's code, or a default of
 #: :class:`ValueFunction`): values a dataset cached under an older version are recomputed.
-VALUE_VERSION = 1
+#: 1: irregularity was the dissimilarity d; 2: the reading is an option, by default 1 - d.
+VALUE_VERSION = 2
+
+#: The readings of the irregularity term (the module docstring): the postprint's words first, the default.
+IRREGULARITY_READINGS = ("similarity", "dissimilarity")
+DEFAULT_IRREGULARITY_READING = IRREGULARITY_READINGS[0]
+#: The reading of a recorded value function without ``irregularity_reading``: recorded before the
+#: option existed, when the term was the dissimilarity.
+UNRECORDED_IRREGULARITY_READING = "dissimilarity"
 
 #: Standard gravity, m/s^2 (MuJoCo's default gravity, too).
 STANDARD_GRAVITY_M_S2 = 9.81
@@ -81,8 +95,9 @@ def tumbled_from_acc_z(acc_z_window_mean: np.ndarray | float, *,
 class ValueFunction:
     """v = -tumble_weight * tumbled - irregularity_weight * irregularity + speed_weight * speed + offset.
 
-    The defaults are the paper's weights; see the module docstring for the
-    three components. All parameters are recorded with the runs that use them.
+    The defaults are the paper's weights and the postprint's reading of the
+    irregularity; see the module docstring for the three components. All
+    parameters are recorded with the runs that use them.
 
     Parameters
     ----------
@@ -94,6 +109,9 @@ class ValueFunction:
         Tumbled when the mean ``acc_z`` over the last ``tumble_window_s`` is below this many g.
     tumble_window_s : float
         The last part of the epoch the tumble test averages over, s.
+    irregularity_reading : {"similarity", "dissimilarity"}
+        The irregularity term: 1 - d, 1 for identical periods (the postprint's
+        words, the default), or d, 0 for identical periods (d: the module docstring).
     """
 
     tumble_weight: float = 1.0
@@ -103,8 +121,12 @@ class ValueFunction:
     speed_max_m_s: float = 0.25
     tumble_acc_z_max_g: float = TUMBLE_ACC_Z_MAX_G
     tumble_window_s: float = TUMBLE_WINDOW_S
+    irregularity_reading: str = DEFAULT_IRREGULARITY_READING
 
     def __post_init__(self) -> None:
+        if self.irregularity_reading not in IRREGULARITY_READINGS:
+            raise ValueError(f"irregularity_reading must be {' or '.join(IRREGULARITY_READINGS)} "
+                             f"(docs/esmc.md), got {self.irregularity_reading!r}")
         if not self.speed_max_m_s > 0:
             raise ValueError(f"speed_max_m_s must be > 0, got {self.speed_max_m_s!r}")
         window = self.tumble_window_s * 1e9 / SAMPLE_PERIOD_NS
@@ -113,11 +135,18 @@ class ValueFunction:
 
     @property
     def bounds(self) -> tuple[float, float]:
-        """The lowest and the highest value the function can give (each component lies in [0, 1])."""
+        """The lowest and the highest value the function can give (each component lies in [0, 1],
+        the irregularity in either reading)."""
         signed = (-self.tumble_weight, -self.irregularity_weight, self.speed_weight)  # as they enter v
         return (self.offset + sum(min(0.0, w) for w in signed), self.offset + sum(max(0.0, w) for w in signed))
 
-    def to_dict(self) -> dict[str, float]:
+    @property
+    def variant(self) -> str:
+        """What names runs and study arms of this function apart: "" for the default reading of the
+        irregularity, else the reading (``dissimilarity``)."""
+        return "" if self.irregularity_reading == DEFAULT_IRREGULARITY_READING else self.irregularity_reading
+
+    def to_dict(self) -> dict[str, float | str]:
         return asdict(self)
 
     def components(self, epochs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -160,8 +189,9 @@ class ValueFunction:
                 second = second + ((b - mean) ** 2).sum(axis=1)
         scale = np.sqrt(first) + np.sqrt(second)
         with np.errstate(invalid="ignore", divide="ignore"):
-            irregularity = np.where(scale > 0, np.minimum(np.sqrt(diff) / scale, 1.0), 0.0)
-        irregularity = np.where(np.isnan(scale), np.nan, irregularity)
+            dissimilarity = np.where(scale > 0, np.minimum(np.sqrt(diff) / scale, 1.0), 0.0)
+        dissimilarity = np.where(np.isnan(scale), np.nan, dissimilarity)
+        irregularity = dissimilarity if self.irregularity_reading == "dissimilarity" else 1.0 - dissimilarity
 
         if "pos_x" in epochs and "pos_y" in epochs:
             x, y = np.asarray(epochs["pos_x"], np.float64), np.asarray(epochs["pos_y"], np.float64)
@@ -180,13 +210,23 @@ class ValueFunction:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> ValueFunction:
-        return cls(**{k: float(v) for k, v in d.items()})
+        """The function :meth:`to_dict` recorded. A record without ``irregularity_reading`` was made
+        before the option existed: its reading is :data:`UNRECORDED_IRREGULARITY_READING`, so that a
+        stored run is valued as it was made, not by a later default."""
+        numbers = {k: float(v) for k, v in d.items() if k != "irregularity_reading"}
+        return cls(**numbers, irregularity_reading=str(d.get("irregularity_reading", UNRECORDED_IRREGULARITY_READING)))
+
+
+def recorded_value_function(parameters: Mapping[str, Any]) -> ValueFunction:
+    """The value function a run's ``parameters`` record (``value_function``), by
+    :meth:`ValueFunction.from_dict`; else (no function recorded, e.g. an imported log) the default."""
+    recorded = parameters.get("value_function")
+    return ValueFunction.from_dict(recorded) if recorded else ValueFunction()
 
 
 def run_value_function(run: Run) -> ValueFunction:
-    """The value function a run was recorded with (``parameters.value_function``), else the paper's."""
-    recorded = run.meta.parameters.get("value_function")
-    return ValueFunction.from_dict(recorded) if recorded else ValueFunction()
+    """The value function a run was recorded with (:func:`recorded_value_function`)."""
+    return recorded_value_function(run.meta.parameters)
 
 
 #: The columns :func:`epoch_values` gives each epoch (``value_tumbled`` is the value's ``tumbled`` term).
@@ -219,6 +259,7 @@ def _dataset_values(dataset: Dataset, run_id: str) -> pd.DataFrame:
 EPOCH_VALUES = Derivation("value", VALUE_VERSION, VALUE_COLUMNS, _dataset_values)
 
 
-__all__ = ["STANDARD_GRAVITY_M_S2", "TUMBLE_ACC_Z_MAX_G", "TUMBLE_WINDOW_S", "EPOCH_VALUES", "VALUE_CHANNELS",
-           "VALUE_COLUMNS", "VALUE_VERSION", "ValueFunction", "epoch_values", "run_value_function",
+__all__ = ["DEFAULT_IRREGULARITY_READING", "IRREGULARITY_READINGS", "STANDARD_GRAVITY_M_S2", "TUMBLE_ACC_Z_MAX_G",
+           "TUMBLE_WINDOW_S", "EPOCH_VALUES", "UNRECORDED_IRREGULARITY_READING", "VALUE_CHANNELS", "VALUE_COLUMNS",
+           "VALUE_VERSION", "ValueFunction", "epoch_values", "recorded_value_function", "run_value_function",
            "tumbled_from_acc_z"]
