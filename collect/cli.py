@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from puppy_data.errors import PuppyError
 from puppy_models.esmc.model import SELECTIONS
+from puppy_models.value import DEFAULT_IRREGULARITY_READING, IRREGULARITY_READINGS
 
 from collect.agents import AGENTS
 from collect.exporters import EXPORTERS
@@ -58,6 +59,11 @@ def register(subparsers) -> None:
     p.add_argument("--random-values", metavar="LOW,HIGH",
                    help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value "
                         "function's range); write --random-values=LOW,HIGH when LOW is negative")
+    p.add_argument("--irregularity", choices=IRREGULARITY_READINGS, default=DEFAULT_IRREGULARITY_READING,
+                   help="the value's irregularity term (docs/esmc.md): 1 for identical gait periods, as the "
+                        "postprint's corrected text says (similarity, the default), or 0 for them (dissimilarity, "
+                        "the only reading before the option); every run records it, a learning agent earns it, "
+                        "and a run of the other reading is named so in its id")
     p.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                    help="any option of the agent, repeatable (e.g. --agent qlearning --option alpha=0.3); the "
                         "options of each agent: docs/environments.md")
@@ -195,6 +201,7 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
     specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options=options, noise=noise,
+                        irregularity_reading=args.irregularity,
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds for options in per_ground]

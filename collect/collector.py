@@ -33,7 +33,7 @@ from puppy_data.progress import progress_bar
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
 from puppy_data.schema import SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES, RunMeta, Source
-from puppy_models.value import ValueFunction
+from puppy_models.value import DEFAULT_IRREGULARITY_READING, ValueFunction, recorded_value_function
 
 from collect.agents import AGENTS, Agent
 from collect.gaits import GAITS_FILE, load_gaits
@@ -64,10 +64,14 @@ class SimRunSpec:
     noise: tuple[tuple[str, float], ...] = ()
     #: the agent's options (see its ``options``), a mapping; stored as sorted (name, value) pairs
     options: tuple[tuple[str, Any], ...] = ()
+    #: the value's reading of the irregularity (``puppy_models.value.IRREGULARITY_READINGS``): it decides
+    #: a learning agent's choices, and every run's recorded values
+    irregularity_reading: str = DEFAULT_IRREGULARITY_READING
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
             raise ValueError(f"unknown agent {self.agent!r}; choose from {', '.join(AGENTS)}")
+        ValueFunction(irregularity_reading=self.irregularity_reading)  # an unknown reading: refused now
         options = dict(self.options)
         AGENTS[self.agent].check_options(options)
         object.__setattr__(self, "options", tuple(sorted(
@@ -77,9 +81,16 @@ class SimRunSpec:
     def run_id(self) -> str:
         run_id = f"sim-{self.ground}-{self.agent}-s{self.seed}-e{self.n_epochs}"
         run_id += AGENTS[self.agent].run_id_suffix(dict(self.options))
+        if self.value_function.variant:  # valued (and, for a learner, chosen) otherwise: another run
+            run_id += f"-{self.value_function.variant}"
         if self.noise:  # noisy samples are another run
             run_id += f"-noise{zlib.crc32(repr(sorted(self.noise)).encode()):08x}"
         return run_id
+
+    @property
+    def value_function(self) -> ValueFunction:
+        """The value function the run records and its agent earns: the paper's, with this reading."""
+        return ValueFunction(irregularity_reading=self.irregularity_reading)
 
     def seeds(self) -> tuple[int, int]:
         """(simulator seed, agent seed), derived from ``seed`` and the ground name (:func:`run_seeds`)."""
@@ -141,7 +152,7 @@ def _prepare_run(spec: SimRunSpec) -> tuple[PuppySim, Agent, RunMeta]:
     sim_seed, agent_seed = spec.seeds()
     sim = PuppySim(spec.ground, seed=sim_seed, config=RunConfig(noise_std=dict(spec.noise)),
                    gaits=load_gaits(spec.gaits_file), grounds_file=spec.grounds_file)
-    value_function = ValueFunction()
+    value_function = spec.value_function
     agent = AGENTS[spec.agent](list(sim.gaits), seed=agent_seed, value_function=value_function,
                                **dict(spec.options))
     meta = sim_run_meta(spec.run_id, sim, seed=spec.seed, agent=spec.agent, value_function=value_function,
@@ -301,8 +312,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 
     A run already in the dataset is not simulated again; if it was built
     from other world files (robot, gaits, grounds), by another
-    :data:`SIM_REVISION` or under other releases of :data:`SIM_PACKAGES`,
-    DatasetError. An interrupted
+    :data:`SIM_REVISION`, under other releases of :data:`SIM_PACKAGES` or
+    with another value function, DatasetError. An interrupted
     attempt leaves its file (complete up to its last epoch) in the dataset's
     ``.tmp/``; with ``resume`` the run continues from the latest such file
     that has a checkpoint, which is removed once the run is in.
@@ -342,8 +353,8 @@ def collect_run(spec: SimRunSpec, dataset_path: str | os.PathLike[str], *,
 
 def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
     """Refuse to pass a stored run off as ``spec``'s when it was simulated under other releases of
-    :data:`SIM_PACKAGES` (or its agent's packages), built from other world files or by another
-    :data:`SIM_REVISION`.
+    :data:`SIM_PACKAGES` (or its agent's packages), built from other world files, by another
+    :data:`SIM_REVISION`, or with another value function (its values, and a learner's choices, differ).
 
     The run id names the ground, agent, seed and length, not the robot,
     gait and ground files (a user's or edited built-in ones) nor the
@@ -364,6 +375,24 @@ def _check_same_world(spec: SimRunSpec, dataset: Dataset) -> None:
         raise DatasetError(dataset.path, f"run {spec.run_id} is already in the dataset, simulated by revision "
                                          f"{revision} of the simulation (this is {SIM_REVISION}, whose samples "
                                          "differ); collect into another dataset")
+    _check_same_value_function(spec, parameters, dataset.path)
+
+
+def _check_same_value_function(spec: SimRunSpec, parameters: dict, path: Path) -> None:
+    """Refuse a stored run valued by another function than ``spec``'s: a run recorded before the
+    irregularity's reading was an option was made under the dissimilarity
+    (:func:`puppy_models.value.recorded_value_function`), and passing it off
+    as the default's would change the reading its values and choices were made under."""
+    stored, now = recorded_value_function(parameters), spec.value_function
+    if stored == now:
+        return
+    recorded = parameters.get("value_function") or {}
+    differ = sorted(k for k, v in now.to_dict().items() if stored.to_dict()[k] != v)
+    why = ", ".join(f"{k} {stored.to_dict()[k]!r}"
+                    + (" (recorded before the reading was an option)" if recorded and k not in recorded else "")
+                    + f", asked for {now.to_dict()[k]!r}" for k in differ)
+    raise DatasetError(path, f"run {spec.run_id} is already in the dataset, valued by another value function "
+                             f"({why}); collect into another dataset")
 
 
 def _cannot_write_into(dataset_path: Path, err: OSError) -> bool:

@@ -238,3 +238,54 @@ def test_stored_runs_are_reused_without_starting_a_worker(tmp_path, monkeypatch)
     assert collect_sim(tmp_path / "ds", [specs[0], new, specs[1]], jobs=2, progress=False) == \
         [(specs[0].run_id, False), (new.run_id, True), (specs[1].run_id, False)]
     assert collect_sim(tmp_path / "ds", specs, jobs=2, progress=False) == [(s.run_id, False) for s in specs]
+
+
+def test_a_stored_run_valued_before_the_reading_was_an_option_is_not_passed_off_as_the_defaults(
+        tmp_path, monkeypatch):
+    import puppy_models.value
+    from collect.collector import SimRunSpec, collect_run
+    from puppy_data.errors import DatasetError
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    spec = SimRunSpec("foil", 3, seed=1, agent="esmc", options={"calibration_epochs": 1})
+    real = puppy_models.value.ValueFunction.to_dict
+    with monkeypatch.context() as patch:  # recorded as before the option: without the reading, i.e. d
+        patch.setattr(puppy_models.value.ValueFunction, "to_dict",
+                      lambda self: {k: v for k, v in real(self).items() if k != "irregularity_reading"})
+        collect_run(spec, dataset.path)
+    before = stored_files(dataset.path)
+    with pytest.raises(DatasetError, match=f"run {spec.run_id} is already in the dataset, valued by another value "
+                                           r"function \(irregularity_reading 'dissimilarity' \(recorded before the "
+                                           r"reading was an option\), asked for 'similarity'\)"):
+        collect_run(spec, dataset.path)
+    assert stored_files(dataset.path) == before
+
+
+def test_a_run_of_the_other_reading_is_another_run_and_records_it(tmp_path):
+    from collect.collector import SimRunSpec, collect_run
+
+    dataset = Dataset(tmp_path / "ds", create=True)
+    default = SimRunSpec("foil", 3, seed=1, agent="esmc", options={"calibration_epochs": 1})
+    other = SimRunSpec("foil", 3, seed=1, agent="esmc", options={"calibration_epochs": 1},
+                       irregularity_reading="dissimilarity")
+    assert other.run_id == default.run_id + "-dissimilarity"
+    assert collect_run(default, dataset.path) == (default.run_id, True)
+    assert collect_run(other, dataset.path) == (other.run_id, True)
+    assert collect_run(other, dataset.path) == (other.run_id, False)  # the same spec: reused
+    ds = Dataset(dataset.path)
+    recorded = {r: ds.run_meta(r).parameters["value_function"]["irregularity_reading"] for r in ds.run_ids}
+    assert recorded == {default.run_id: "similarity", other.run_id: "dissimilarity"}
+    with pytest.raises(ValueError, match="irregularity_reading must be similarity or dissimilarity"):
+        SimRunSpec("foil", 3, seed=1, irregularity_reading="postprint")
+
+
+def test_the_command_line_chooses_the_reading(tmp_path):
+    out = tmp_path / "ds"
+    result = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--seed", "1", "--irregularity",
+                   "dissimilarity", "--out", out, "--quiet")
+    assert result.returncode == 0, result.stderr
+    (run_id,) = Dataset(out).run_ids
+    assert run_id == "sim-foil-random-s1-e2-dissimilarity"
+    assert Dataset(out).run_meta(run_id).parameters["value_function"]["irregularity_reading"] == "dissimilarity"
+    bad = puppy("collect", "sim", "--ground", "foil", "--epochs", "2", "--irregularity", "postprint", "--out", out)
+    assert bad.returncode == 2 and "--irregularity: invalid choice: 'postprint'" in bad.stderr
