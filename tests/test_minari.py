@@ -124,6 +124,25 @@ def test_each_episode_is_its_run_and_the_recovered_environment_replays_it(simula
     assert overridden > 0  # the reflex took over: the actions are the choices, the observations the gaits run
 
 
+def test_runs_of_the_other_reading_name_it_and_the_recovered_environment_earns_it(tmp_path, capsys, monkeypatch):
+    grounds = tmp_path / "grounds.toml"
+    grounds.write_text("[arena]\nsize_m = 1.6\n")
+    dataset = Dataset(tmp_path / "ds", create=True)
+    run_id, _ = collect_run(SimRunSpec("foil", 6, seed=0, grounds_file=str(grounds),
+                                       irregularity_reading="dissimilarity"), dataset.path)
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
+    done = export(capsys, dataset.path, "--out", "dissimilar-v0")
+    assert done.returncode == 0, done.stderr
+    stored = minari.load_dataset("dissimilar-v0")
+    assert stored.env_spec.kwargs["value_function"] == ValueFunction(irregularity_reading="dissimilarity").to_dict()
+    assert "irregularity 0 for identical gait periods" in stored.storage.metadata["puppy_smc"]["reward"]["definition"]
+    (meta,) = stored.storage.get_episode_metadata(stored.episode_indices)
+    env = stored.recover_environment()
+    assert env.unwrapped.value_function.irregularity_reading == "dissimilarity"
+    assert_episode_is_the_run(stored[0], Dataset(dataset.path), run_id)
+    assert_the_environment_replays(env, stored[0], meta["seed"])
+
+
 def test_runs_on_several_grounds_name_the_environment_without_a_ground(simulated, tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "minari"))
     done = export(capsys, simulated.path, "--out", "all-grounds-v0")

@@ -114,14 +114,16 @@ class GaitSelection(_PuppyEnv):
         The ten features as measured, or their 1-bit levels (then ``thresholds`` is needed).
     thresholds : sequence of 10 floats, optional
         Per feature (:data:`FEATURE_NAMES` order), the level's threshold, in the feature's unit.
-    value_function : ValueFunction, optional
-        The reward's; default the paper's.
+    value_function : ValueFunction or mapping, optional
+        The reward's; default the paper's. A mapping is its fields (:meth:`ValueFunction.to_dict`,
+        e.g. ``{"irregularity_reading": "dissimilarity"}``), as a JSON environment spec holds it.
     noise, gaits_file, grounds_file
         As ``puppy collect sim``'s ``--noise``, ``--gaits`` and ``--grounds``.
     """
 
     def __init__(self, ground: str = "foil", *, observation: str = "features",
-                 thresholds: Sequence[float] | None = None, value_function: ValueFunction | None = None,
+                 thresholds: Sequence[float] | None = None,
+                 value_function: ValueFunction | Mapping[str, Any] | None = None,
                  noise: Mapping[str, float] | None = None, gaits_file: str | None = None,
                  grounds_file: str | None = None):
         super().__init__(ground, noise=noise, gaits_file=gaits_file, grounds_file=grounds_file)
@@ -133,6 +135,8 @@ class GaitSelection(_PuppyEnv):
             self.thresholds = np.asarray(thresholds, dtype=np.float64)
         self.observation = observation
         self.gaits: tuple[str, ...] = tuple(self.gait_table)
+        if isinstance(value_function, Mapping):
+            value_function = ValueFunction(**value_function)  # the fields not given: the defaults
         self.value_function = value_function or ValueFunction()
         self.observation_space, self.action_space = gait_selection_spaces(len(self.gaits), bits=observation == "bits")
         self.loop: EpochLoop | None = None

@@ -32,10 +32,11 @@ features or value (no trunk position, i.e. no truth channels) is refused.
 The dataset names the environment (its ``env_spec``, for
 ``MinariDataset.recover_environment()``) when every run is one it could have
 given: simulated by this toolkit on a ground of the catalog, with the
-environment's repertoire and value function, and the same ``noise``,
-``gaits_file`` and ``grounds_file``; the ground is named when the runs
-share one. Each episode's seed is its run's, so ``env.reset(seed=...)`` and
-the episode's actions replay the run. The metadata record, under
+environment's repertoire, and the same ``noise``, ``gaits_file`` and
+``grounds_file``; the ground is named when the runs share one, and their
+value function when it is not the default (e.g. the dissimilarity reading
+of the irregularity). Each episode's seed is its run's, so
+``env.reset(seed=...)`` and the episode's actions replay the run. The metadata record, under
 ``puppy_smc``, the toolkit's version, the runs, and the definitions of the
 observation, the actions and the reward; each episode's metadata its run's
 id, ground, source and agent.
@@ -326,8 +327,8 @@ def _environment(metas: list[RunMeta], gaits: tuple[str, ...], value_function: V
             return None, f"{where} walked the mixed arena {meta.ground}; the environment walks one ground"
         if tuple(table) != gaits or {name: g.to_dict() for name, g in table.items()} != dict(meta.gaits):
             return None, f"{where}'s repertoire is not the environment's ({', '.join(table)})"
-    if value_function != ValueFunction():
-        return None, "the runs' value function is not the environment's (the paper's)"
+    if value_function != ValueFunction():  # e.g. the dissimilarity reading: the environment takes it
+        shared = {**shared, "value_function": value_function.to_dict()}
     grounds_walked = {meta.ground for meta in metas}
     if len(grounds_walked) == 1:
         shared = {"ground": grounds_walked.pop(), **shared}
@@ -348,8 +349,10 @@ def _requirements(metas: list[RunMeta]) -> list[str]:
 
 def _value_formula(value_function: ValueFunction) -> str:
     v = value_function
+    identical = 1 if v.irregularity_reading == "similarity" else 0
     return (f"v = -{v.tumble_weight:g} tumbled - {v.irregularity_weight:g} irregularity + {v.speed_weight:g} speed "
-            f"{'+' if v.offset >= 0 else '-'} {abs(v.offset):g}")
+            f"{'+' if v.offset >= 0 else '-'} {abs(v.offset):g}, irregularity {identical} for identical gait "
+            f"periods (the {v.irregularity_reading} reading)")
 
 
 def _description(metas: list[RunMeta], gaits: tuple[str, ...], value_function: ValueFunction) -> str:
