@@ -5,8 +5,9 @@ adaptive (eSMC) agent's runs over their epochs, smoothed as in the paper,
 beside a random-agent run of the same ground as the baseline; and the mean
 value over the first and the last ``window`` epochs of each with bootstrap
 95% confidence intervals. The eSMC runs are told apart by the reading of the
-action selection they ran (:data:`puppy_models.esmc.SELECTIONS`), each an
-*arm* of the study (:func:`run_arm`), so that both readings are reported
+action selection they ran (:data:`puppy_models.esmc.SELECTIONS`) and of the
+value's irregularity (:data:`puppy_models.value.IRREGULARITY_READINGS`), each
+an *arm* of the study (:func:`run_arm`), so that every reading is reported
 beside random; for each, also the share of decisions whose chosen action
 had a random value.
 
@@ -34,6 +35,11 @@ Choices the paper leaves open, as made here:
   (:func:`scaled_block`).
 - **Span**: a ``span`` longer than a run is cut to the run's length (the
   CLI says so); smoothed selection frequencies are clipped to [0, 1].
+- **Baseline per reading**: values of two readings of the irregularity lie
+  on other scales, so an arm is compared with the baseline valued by its
+  own value function. Without a baseline run of that reading the
+  baseline's run is valued again by it (its gaits do not depend on the
+  value), as the arm ``random:<reading>`` (``revalued`` names its source).
 """
 
 from __future__ import annotations
@@ -50,7 +56,13 @@ from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, reflex_overrides, run_agent
 from puppy_models.baselines import baseline_variant
 from puppy_models.esmc.learner import DEFAULT_SELECTION, SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
-from puppy_models.value import EPOCH_VALUES, ValueFunction
+from puppy_models.value import (
+    EPOCH_VALUES,
+    IRREGULARITY_READINGS,
+    ValueFunction,
+    epoch_values,
+    recorded_value_function,
+)
 
 #: The name runs of the paper's eSMC agent record (collect.agents.AGENTS); its arms are named by reading.
 ESMC_AGENT = "esmc"
@@ -196,8 +208,11 @@ def random_valued(epochs: pd.DataFrame, events) -> tuple[np.ndarray, np.ndarray]
     return chosen, count
 
 
-def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = PAPER_SPAN) -> pd.DataFrame:
+def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = PAPER_SPAN,
+               value_function: ValueFunction | None = None) -> pd.DataFrame:
     """One run's smoothed curves: per epoch the raw and smoothed value and each gait's smoothed frequency.
+
+    The value is the run's own (the dataset's cached ``EPOCH_VALUES``), or by ``value_function``.
 
     Columns: ``epoch``, ``value`` (NaN for discarded epochs), ``chosen``,
     ``value_smooth``, ``freq_<gait>`` for each gait in ``gaits``, and for
@@ -206,8 +221,15 @@ def run_curves(dataset: Dataset, run_id: str, gaits: list[str], *, span: int = P
     share of decisions whose chosen action had a random value (all NaN for
     a random agent).
     """
-    epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES]).sort_values("epoch").reset_index(drop=True)
-    events = dataset.read_run(run_id).events
+    if value_function is None:
+        epochs = dataset.epochs(run=run_id, derived=[EPOCH_VALUES])
+        events = dataset.read_run(run_id).events
+    else:
+        run = dataset.read_run(run_id)
+        events = run.events
+        values = epoch_values(run, value_function).drop(columns="run_id")
+        epochs = dataset.epochs(run=run_id).merge(values, on="epoch", how="left", validate="one_to_one")
+    epochs = epochs.sort_values("epoch").reset_index(drop=True)
     chosen = agent_choices(dataset, run_id, epochs, events)
     keep = ~epochs["discarded"].to_numpy()
     value = np.where(keep, epochs["value"].to_numpy(np.float64), np.nan)
@@ -251,15 +273,21 @@ def run_arm(parameters: dict[str, Any]) -> str:
     an agent that records a learner (``parameters["learner"]``) ``:`` and the learner's variant
     (:func:`puppy_models.esmc.learner.learner_variant`, e.g. ``esmc:per-context``; for a baseline its
     hyper-parameters that differ from the defaults, :func:`puppy_models.baselines.baseline_variant`, e.g.
-    ``qlearning:alpha0.3``)."""
-    agent = run_agent(parameters)
+    ``qlearning:alpha0.3``); then, for a run valued by the other reading of the irregularity, ``:`` and
+    that reading (:attr:`puppy_models.value.ValueFunction.variant`, e.g. ``esmc:per-context:dissimilarity``,
+    ``random:dissimilarity``; a run recorded before the reading was an option is ``dissimilarity``)."""
+    value_function = recorded_value_function(parameters)  # the run's own
+    parts = [run_agent(parameters)]
     learner = parameters.get("learner")
-    if learner is None:
-        return agent
-    recorded = parameters.get("value_function")
-    bounds = (ValueFunction.from_dict(recorded) if recorded else ValueFunction()).bounds  # the run's own
-    variant = learner_variant(learner, bounds) or baseline_variant(learner)
-    return f"{agent}:{variant}" if variant else agent
+    if learner is not None:
+        parts.append(learner_variant(learner, value_function.bounds) or baseline_variant(learner))
+    parts.append(value_function.variant)
+    return ":".join(part for part in parts if part)
+
+
+def with_reading(arm: str, value_function: ValueFunction) -> str:
+    """``arm`` (of the default reading) named for the reading of ``value_function``, as :func:`run_arm` names it."""
+    return f"{arm}:{value_function.variant}" if value_function.variant else arm
 
 
 def arm_variant(arm: str) -> str:
@@ -269,8 +297,10 @@ def arm_variant(arm: str) -> str:
 
 
 def arm_order(arm: str) -> tuple:
-    """The eSMC arms first (named by their reading), the default reading before the other, then the rest."""
-    return (arm.partition(":")[0] != ESMC_AGENT, arm_variant(arm) != DEFAULT_SELECTION, arm)
+    """The eSMC arms first (named by their reading), those of the value's default reading first, the default
+    reading of the action selection before the other, then the rest."""
+    other_value = arm.rpartition(":")[2] in IRREGULARITY_READINGS  # named by the other reading of the value
+    return (arm.partition(":")[0] != ESMC_AGENT, other_value, arm_variant(arm) != DEFAULT_SELECTION, arm)
 
 
 def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
@@ -336,9 +366,12 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     summary : dict
         ``parameters`` (``baseline`` among them), and per ground: the run ids
         used per arm (:func:`run_arm`), ``learning`` (the arms whose runs
-        learned), per arm :func:`window_summary`, and ``above_random``: per
-        learning arm, whether its last-window mean lies above the baseline's
-        with non-overlapping 95% intervals.
+        learned), per arm :func:`window_summary` and its values'
+        ``irregularity_reading``; ``baselines``: per learning arm, the
+        baseline arm valued by its reading; ``revalued``: per baseline arm
+        made by valuing another's run again (module docstring), that arm;
+        and ``above_random``: per learning arm, whether its last-window mean
+        lies above its baseline's with non-overlapping 95% intervals.
     curves : dict
         Per ground, per arm, :func:`run_curves`.
 
@@ -361,22 +394,50 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
                                "grounds": {}}
     curves: dict[str, dict[str, pd.DataFrame]] = {}
     for ground in grounds:
-        entry: dict[str, Any] = {"runs": runs[ground], "learning": learning[ground]}
+        by_arm = dict(runs[ground])
+        functions = {arm: recorded_value_function(dataset.run_meta(rid).parameters) for arm, rid in by_arm.items()}
+        baselines, revalued = _baselines(by_arm, functions, learning[ground], baseline)
+        for arm, source in revalued.items():
+            by_arm[arm] = by_arm[source]
+        by_arm = dict(sorted(by_arm.items(), key=lambda item: arm_order(item[0])))
+        entry: dict[str, Any] = {"runs": by_arm, "learning": learning[ground], "baselines": baselines,
+                                 "revalued": revalued}
         curves[ground] = {}
-        for arm, run_id in runs[ground].items():
-            c = run_curves(dataset, run_id, gaits, span=span)
+        for arm, run_id in by_arm.items():
+            c = run_curves(dataset, run_id, gaits, span=span,
+                           value_function=functions[arm] if arm in revalued else None)
             curves[ground][arm] = c
             # each arm its own generator: its intervals do not depend on which other runs the dataset holds
             rng = np.random.default_rng([seed, zlib.crc32(ground.encode()), zlib.crc32(arm.encode())])
             entry[arm] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
-                          "span_epochs": min(span, len(c))}
-        if baseline in entry:
-            high = entry[baseline]["last_ci95"][1]
-            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > high) for arm in learning[ground]}
+                          "span_epochs": min(span, len(c)), "irregularity_reading": functions[arm].irregularity_reading}
+        if baselines:
+            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > entry[baselines[arm]]["last_ci95"][1])
+                                     for arm in learning[ground] if arm in baselines}
         summary["grounds"][ground] = entry
     return summary, curves
 
 
+def _baselines(by_arm: dict[str, str], functions: dict[str, ValueFunction], learning: list[str],
+               baseline: str) -> tuple[dict[str, str], dict[str, str]]:
+    """Per learning arm, the baseline arm valued by its value function; and the baseline arms to make by
+    valuing another reading's baseline run again (arm -> the arm whose run it values), which add to
+    ``functions`` their function. A ground without a baseline run gives none."""
+    readings = [with_reading(baseline, ValueFunction(irregularity_reading=r)) for r in IRREGULARITY_READINGS]
+    present = [arm for arm in readings if arm in by_arm]
+    baselines: dict[str, str] = {}
+    revalued: dict[str, str] = {}
+    if not present:
+        return baselines, revalued
+    for arm in learning:
+        target = with_reading(baseline, functions[arm])
+        if target not in by_arm and target not in revalued:
+            revalued[target] = present[0]  # the default reading's run when there is one
+            functions[target] = functions[arm]
+        baselines[arm] = target
+    return baselines, revalued
+
+
 __all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
            "block_bootstrap_ci", "block_bootstrap_means", "percentile_interval", "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block",
-           "window_summary"]
+           "window_summary", "with_reading"]

@@ -14,7 +14,9 @@ recorded agent) is measured the same way, on the same ground:
   when the two means are equal or the curve never gets there): how fast an
   agent gets most of what it will get;
 - per ground, the arms ranked by their last-window mean, each with whether
-  its interval lies wholly above the next one's.
+  its interval lies wholly above the next one's: within each reading of the
+  value's irregularity (the default's arms first), since the two readings'
+  values lie on other scales.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from puppy_data.dataset import Dataset
+from puppy_models.value import IRREGULARITY_READINGS
 
 from .adaptation import PAPER_SPAN, adaptation_study
 
@@ -56,9 +59,10 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
     summary : dict
         :func:`~analyses.adaptation.adaptation_study`'s summary, with per arm
         ``epochs_to_90`` and per ground ``ranking``: the arms by last-window
-        mean value, best first, each ``{"arm", "last_mean_value",
-        "last_ci95", "above_next"}`` (its interval wholly above the next
-        arm's; None for the last).
+        mean value, best first within each reading of the irregularity, each
+        ``{"arm", "irregularity_reading", "last_mean_value", "last_ci95",
+        "above_next"}`` (its interval wholly above the next arm's of its
+        reading; None for the last of a reading).
     curves : dict
         Per ground, per arm, :func:`~analyses.adaptation.run_curves`.
     """
@@ -68,13 +72,17 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
         for arm in entry["runs"]:
             entry[arm]["epochs_to_90"] = epochs_to_fraction(curves[ground][arm], entry[arm]["first_mean_value"],
                                                             entry[arm]["last_mean_value"])
-        ranked = sorted(entry["runs"], key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
-                        else entry[a]["last_mean_value"], reverse=True)
-        entry["ranking"] = [
-            {"arm": arm, "last_mean_value": entry[arm]["last_mean_value"], "last_ci95": entry[arm]["last_ci95"],
-             "above_next": None if k + 1 == len(ranked)
-             else bool(entry[arm]["last_ci95"][0] > entry[ranked[k + 1]]["last_ci95"][1])}
-            for k, arm in enumerate(ranked)]
+        entry["ranking"] = []
+        for reading in IRREGULARITY_READINGS:  # the default's first; never one reading's value against the other's
+            arms = [a for a in entry["runs"] if entry[a]["irregularity_reading"] == reading]
+            ranked = sorted(arms, key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
+                            else entry[a]["last_mean_value"], reverse=True)
+            entry["ranking"] += [
+                {"arm": arm, "irregularity_reading": reading, "last_mean_value": entry[arm]["last_mean_value"],
+                 "last_ci95": entry[arm]["last_ci95"],
+                 "above_next": None if k + 1 == len(ranked)
+                 else bool(entry[arm]["last_ci95"][0] > entry[ranked[k + 1]]["last_ci95"][1])}
+                for k, arm in enumerate(ranked)]
     return summary, curves
 
 

@@ -122,9 +122,9 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
 
     As the paper's Fig. 3: coloured frequency curves of the eSMC agent's
     choices, its value in black under the axis; here also the random agent's
-    value on the same ground (grey, dashed) as the baseline. A row per
-    ground, a column per reading of the action selection
-    (:func:`analyses.adaptation.run_arm`). The value axis is clipped at the
+    value on the same ground (grey, dashed) as the baseline, valued by the
+    arm's own reading of the irregularity. A row per ground, a column per
+    reading (:func:`analyses.adaptation.run_arm`). The value axis is clipped at the
     eSMC curve's level after its first smoothing window, as the paper clips
     the initially low values.
 
@@ -153,7 +153,9 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
             for gait in gaits:
                 ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
             ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
-            random = curves[ground].get(baseline)
+            entry = summary["grounds"][ground]
+            base = entry.get("baselines", {}).get(arm, baseline)  # valued by the arm's reading
+            random = curves[ground].get(base)
             if random is not None:
                 ax.plot(random["epoch"].to_numpy(), random["value_smooth"], color="0.5", lw=1.4, ls="--",
                         label=f"value ({baseline} agent)")
@@ -164,10 +166,9 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
                 low = min(low, float(np.nanmin(random["value_smooth"])))
             ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
             ax.set_xlim(0, x.max() if len(x) else 1)
-            entry = summary["grounds"][ground]
             ax.set_title(f"{ground}, {arm_variant(arm)}: last-window value "
                          f"{entry[arm]['last_mean_value']:.3f}"
-                         + (f" ({baseline} {entry[baseline]['last_mean_value']:.3f})" if baseline in entry else ""),
+                         + (f" ({baseline} {entry[base]['last_mean_value']:.3f})" if base in entry else ""),
                          fontsize=9)
             ax.set_xlabel("epoch")
             ax.set_ylabel("selection frequency / value")

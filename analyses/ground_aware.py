@@ -37,10 +37,10 @@ from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, layout_tile
 from puppy_models.esmc.learner import DEFAULT_SELECTION
-from puppy_models.value import EPOCH_VALUES
+from puppy_models.value import EPOCH_VALUES, recorded_value_function
 
 from .adaptation import PAPER_SPAN, agent_choices, block_bootstrap_means, loess, percentile_interval, run_arm, \
-    scaled_block
+    scaled_block, with_reading
 from .recognition import epoch_positions, is_mixed
 
 BLIND_ARM = f"esmc:{DEFAULT_SELECTION}"
@@ -48,21 +48,24 @@ AWARE_ARM = "esmc-aware"
 
 
 def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
-    """The (seed, blind run, aware run) pairs by comparison: runs of one arena, length, calibration and
-    reading of the action selection, and, for the aware agent, one recogniser (its file's SHA-256).
+    """The (seed, blind run, aware run) pairs by comparison: runs of one arena, length, calibration,
+    reading of the action selection and of the value's irregularity, and, for the aware agent, one
+    recogniser (its file's SHA-256).
 
     A comparison is named by its arena; where one arena has several, the name adds what tells them apart.
     """
     found: dict[tuple, dict[int, dict[str, str]]] = {}
     for r in dataset.runs().sort_values("run_id").itertuples():
         meta = dataset.run_meta(r.run_id)
-        arm = run_arm(meta.parameters)
-        if not is_mixed(meta) or meta.seed is None or arm not in (BLIND_ARM, AWARE_ARM):
+        value_function = recorded_value_function(meta.parameters)
+        # the arms of either reading of the value, paired only with their own reading's
+        arm = {with_reading(a, value_function): a for a in (BLIND_ARM, AWARE_ARM)}.get(run_arm(meta.parameters))
+        if not is_mixed(meta) or meta.seed is None or arm is None:
             continue
         learner = meta.parameters.get("learner", {})
         if learner.get("selection", DEFAULT_SELECTION) != DEFAULT_SELECTION:
             continue
-        base = (r.ground, int(r.n_epochs), learner.get("calibration_epochs"))
+        base = (r.ground, int(r.n_epochs), learner.get("calibration_epochs"), value_function.irregularity_reading)
         sha = meta.parameters.get("recognizer_sha256") if arm == AWARE_ARM else None
         found.setdefault(base, {}).setdefault(meta.seed, {}).setdefault(arm, []).append((sha, r.run_id))
     comparisons: dict[tuple, list[dict[str, Any]]] = {}
@@ -73,10 +76,11 @@ def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
             for sha, aware in arms[AWARE_ARM]:
                 comparisons.setdefault((*base, sha), []).append(
                     {"seed": seed, "n_epochs": base[1], "blind": arms[BLIND_ARM][0][1], "aware": aware,
-                     "calibration_epochs": base[2], "recognizer_sha256": sha})
+                     "calibration_epochs": base[2], "irregularity_reading": base[3], "recognizer_sha256": sha})
     arenas = [key[0] for key in comparisons]
     return {(key[0] if arenas.count(key[0]) == 1 else
-             f"{key[0]} ({key[1]} epochs, calibration {key[2]}, recogniser {str(key[3])[:8]})"): pairs
+             f"{key[0]} ({key[1]} epochs, calibration {key[2]}, irregularity {key[3]}, recogniser "
+             f"{str(key[4])[:8]})"): pairs
             for key, pairs in sorted(comparisons.items(), key=lambda item: str(item[0]))}
 
 

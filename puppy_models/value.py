@@ -233,8 +233,9 @@ def run_value_function(run: Run) -> ValueFunction:
 VALUE_COLUMNS = ("value", "value_tumbled", "irregularity", "speed")
 
 
-def epoch_values(run: Run) -> pd.DataFrame:
-    """The value of each epoch of a run, with its terms, by the run's own value function.
+def epoch_values(run: Run, value_function: ValueFunction | None = None) -> pd.DataFrame:
+    """The value of each epoch of a run, with its terms, by the run's own value function
+    (or ``value_function``, e.g. to value a random run by a learning run's reading).
 
     Returns
     -------
@@ -244,7 +245,7 @@ def epoch_values(run: Run) -> pd.DataFrame:
         channels, or the epoch is incomplete).
     """
     names = VALUE_CHANNELS if run.has_truth else VALUE_CHANNELS[:5]
-    value = run_value_function(run).components(run.epoch_arrays(names))
+    value = (value_function or run_value_function(run)).components(run.epoch_arrays(names))
     epochs = [e.epoch for e in run.epoch_starts()]
     return pd.DataFrame({"run_id": [run.meta.run_id] * len(epochs), "epoch": np.array(epochs, dtype=np.int32),
                          "value": value["value"], "value_tumbled": value["tumbled"],

@@ -11,6 +11,7 @@ from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS, Event, EventKind, RunMeta
+from puppy_models.value import ValueFunction
 from signals import make_run
 
 
@@ -88,9 +89,10 @@ def test_the_block_scales_with_the_cube_root_of_the_window():
     assert scaled_block(1, 10) == 1
 
 
-def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None):
-    """A run whose epoch k walks at speeds[k] m/s with perfectly periodic knees, upright:
-    its value is 0.1 * speed / 0.25 - 0.1 exactly. ``learner``: the learner parameters it records."""
+def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None, value_function=None):
+    """A run whose epoch k walks at speeds[k] m/s with perfectly periodic knees, upright: its value is
+    0.1 * speed / 0.25 - 0.5 exactly (identical periods: irregularity 1 by the default reading).
+    ``learner``: the learner parameters it records; ``value_function``: the function it records."""
     n = len(speeds)
     base = make_run(n, run_id=run_id)
     t_s = base.t_ns / 1e9
@@ -108,7 +110,8 @@ def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None
         events.append(Event(int(base.t_ns[reflex_at * EPOCH_SAMPLES]), EventKind.REFLEX, reflex_at, "",
                             {"agent_gait": "pace"}))
     meta = RunMeta(run_id=run_id, source="sim", ground="foil", seed=0, gaits={"pace": {}, "walk": {}},
-                   parameters={"agent": agent, **({} if learner is None else {"learner": learner})})
+                   parameters={"agent": agent, **({} if learner is None else {"learner": learner}),
+                               **({} if value_function is None else {"value_function": value_function.to_dict()})})
     return Run(meta, base.t_ns, channels, sorted(events, key=lambda e: (e.t_ns, e.epoch)))
 
 
@@ -130,8 +133,8 @@ def test_the_study_sees_the_agent_improve_beyond_the_random_baseline(adapted):
     entry = summary["grounds"]["foil"]
     esmc, random = entry["esmc:per-action"], entry["random"]  # a run that does not name its reading: per-action
     assert entry["runs"] == {"esmc:per-action": "sim-foil-esmc", "random": "sim-foil-random"}
-    assert esmc["first_mean_value"] == pytest.approx(0.1 * np.linspace(0, 1, 400)[:50].mean() - 0.1)
-    assert esmc["last_mean_value"] > -0.02 and random["last_mean_value"] == pytest.approx(-0.06)
+    assert esmc["first_mean_value"] == pytest.approx(0.1 * np.linspace(0, 1, 400)[:50].mean() - 0.5)
+    assert esmc["last_mean_value"] > -0.42 and random["last_mean_value"] == pytest.approx(-0.46)
     assert esmc["first_ci95"][0] < esmc["first_mean_value"] < esmc["first_ci95"][1]
     assert entry["above_random"] == {"esmc:per-action": True}
     assert esmc["most_selected_gaits"][0] == "pace"
@@ -184,6 +187,56 @@ def test_runs_of_each_reading_are_arms_of_their_own():
         "esmc:per-context"
     assert run_arm({"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.0, 0.0]}}) == \
         "esmc:per-context:rv-1_0"
+
+
+def test_runs_of_the_other_reading_of_the_irregularity_are_arms_of_their_own():
+    other = ValueFunction(irregularity_reading="dissimilarity").to_dict()
+    before = {k: v for k, v in ValueFunction().to_dict().items() if k != "irregularity_reading"}
+    per_context = {"selection": "per-context", "value_range": [-1.5, 0.0]}
+    assert run_arm({"agent": "esmc", "learner": per_context, "value_function": ValueFunction().to_dict()}) == \
+        "esmc:per-context"
+    assert run_arm({"agent": "esmc", "learner": per_context, "value_function": other}) == \
+        "esmc:per-context:dissimilarity"
+    assert run_arm({"agent": "esmc", "learner": per_context, "value_function": before}) == \
+        "esmc:per-context:dissimilarity"  # recorded before the reading was an option
+    assert run_arm({"agent": "random", "value_function": other}) == "random:dissimilarity"
+    assert run_arm({"agent": "random"}) == "random"  # no function recorded: the default
+
+
+def test_an_arm_of_the_other_reading_is_compared_with_random_valued_by_it(tmp_path):
+    n = 400
+    ramp = np.linspace(0.0, 0.25, n)
+    gaits = ["pace" if (k * 7919) % n < k else "walk" for k in range(n)]
+    dataset = Dataset(tmp_path / "ds", create=True)
+    dataset.add_run(adaptation_run("sim-foil-esmc", "esmc", ramp, gaits, learner={}))
+    dataset.add_run(adaptation_run("sim-foil-esmc-dissimilarity", "esmc", ramp, gaits, learner={},
+                                   value_function=ValueFunction(irregularity_reading="dissimilarity")))
+    dataset.add_run(adaptation_run("sim-foil-random", "random", np.full(200, 0.1), ["pace", "walk"] * 100))
+    summary, curves = adaptation_study(dataset, span=51, window=50, block=5, n_boot=300)
+    entry = summary["grounds"]["foil"]
+    other = "esmc:per-action:dissimilarity"
+    assert list(entry["runs"]) == ["esmc:per-action", other, "random", "random:dissimilarity"]
+    assert entry["runs"]["random:dissimilarity"] == "sim-foil-random"  # the same run, valued again
+    assert entry["revalued"] == {"random:dissimilarity": "random"}
+    assert entry["baselines"] == {"esmc:per-action": "random", other: "random:dissimilarity"}
+    # identical periods: irregularity 1 by the default reading, 0 by the other
+    assert entry["random"]["last_mean_value"] == pytest.approx(-0.46)
+    assert entry["random:dissimilarity"]["last_mean_value"] == pytest.approx(-0.06)
+    assert entry[other]["first_mean_value"] == pytest.approx(entry["esmc:per-action"]["first_mean_value"] + 0.4)
+    assert [entry[a]["irregularity_reading"] for a in entry["runs"]] == \
+        ["similarity", "dissimilarity", "similarity", "dissimilarity"]
+    assert entry["above_random"] == {"esmc:per-action": True, other: True}
+    np.testing.assert_allclose(curves["foil"]["random:dissimilarity"]["value"],
+                               curves["foil"]["random"]["value"] + 0.4)
+    # ranked within each reading, never one reading's value against the other's
+    from analyses.compare_agents import compare_agents
+
+    comparison, _ = compare_agents(dataset, span=51, window=50, block=5, n_boot=300)
+    ranking = comparison["grounds"]["foil"]["ranking"]
+    assert [(r["arm"], r["irregularity_reading"]) for r in ranking] == [
+        ("esmc:per-action", "similarity"), ("random", "similarity"),
+        (other, "dissimilarity"), ("random:dissimilarity", "dissimilarity")]
+    assert [r["above_next"] for r in ranking] == [True, None, True, None]
 
 
 def test_the_share_of_random_valued_choices_comes_from_the_logged_decisions():
