@@ -9,6 +9,11 @@ parameters are reused (a run's id encodes them; a stored run built from other
 world files or by another revision of the simulation is refused, see
 ``collect.collector.SIM_REVISION``). Then the classification study
 (random runs only), the adaptation study, the figures and ``DIR/report.html``.
+
+The closed loop runs in both readings of the action selection under the
+value's default reading of the irregularity, and in the default selection
+under the other (:data:`CLOSED_LOOPS`): each reading is reported, the compute
+kept to three closed loops per ground.
 """
 
 from __future__ import annotations
@@ -30,9 +35,14 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
-from puppy_models.esmc import SELECTIONS
+from puppy_models.esmc import DEFAULT_SELECTION, SELECTIONS
 from puppy_models.features import EPOCH_FEATURES
-from puppy_models.value import EPOCH_VALUES
+from puppy_models.value import (
+    DEFAULT_IRREGULARITY_READING,
+    EPOCH_VALUES,
+    IRREGULARITY_READINGS,
+    recorded_value_function,
+)
 
 from .adaptation import ESMC_AGENT, adaptation_study, arm_variant
 from .compare_agents import compare_agents
@@ -60,6 +70,10 @@ REPRODUCE_FILE = "reproduce.toml"
 #: the learning baselines beyond the paper, compared with both.
 RANDOM_AGENT = "random"
 BASELINE_AGENTS = ("qlearning", "ucb")
+#: The eSMC agent's closed loops, (action selection, irregularity reading): both selections under the
+#: value's default reading, the default selection under the other.
+CLOSED_LOOPS = ([(selection, DEFAULT_IRREGULARITY_READING) for selection in SELECTIONS]
+                + [(DEFAULT_SELECTION, r) for r in IRREGULARITY_READINGS if r != DEFAULT_IRREGULARITY_READING])
 
 SCALE_KEYS = ("random_epochs", "esmc_epochs", "calibration_epochs", "seed", "jobs", "folds", "block_epochs",
               "span_epochs", "window_epochs")
@@ -145,11 +159,12 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
         _puppy("collect", "sim", "--ground", "all", "--agent", RANDOM_AGENT, "--epochs", s["random_epochs"],
                "--seed", seed, "--jobs", s["jobs"], "--out", data, *quiet, progress=progress)
     say(f"[2/5] collecting {s['esmc_epochs']} closed-loop eSMC epochs per ground, for each reading of the action "
-        f"selection ({', '.join(SELECTIONS)})")
-    for selection in SELECTIONS:
-        _puppy("collect", "sim", "--ground", "all", "--agent", ESMC_AGENT, "--selection", selection, "--epochs",
-               s["esmc_epochs"], "--calibration-epochs", s["calibration_epochs"], "--seed", s["seed"], "--jobs",
-               s["jobs"], "--out", data, *quiet, progress=progress)
+        f"selection and the value's irregularity ({', '.join(f'{a}/{b}' for a, b in CLOSED_LOOPS)})")
+    for selection, reading in CLOSED_LOOPS:
+        _puppy("collect", "sim", "--ground", "all", "--agent", ESMC_AGENT, "--selection", selection,
+               "--irregularity", reading, "--epochs", s["esmc_epochs"], "--calibration-epochs",
+               s["calibration_epochs"], "--seed", s["seed"], "--jobs", s["jobs"], "--out", data, *quiet,
+               progress=progress)
     say(f"      ... and the learning baselines beyond the paper ({', '.join(BASELINE_AGENTS)}), as long")
     for agent in BASELINE_AGENTS:
         _puppy("collect", "sim", "--ground", "all", "--agent", agent, "--epochs", s["esmc_epochs"],
@@ -161,8 +176,10 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
     runs = dataset.runs()
     runs = runs[[not is_mixed(dataset.run_meta(r)) for r in runs["run_id"]]]  # the arenas come in step 5
     grounds = sorted(runs["ground"].unique())
+    default_valued = np.array([recorded_value_function(dataset.run_meta(r).parameters).variant == ""
+                               for r in runs["run_id"]], dtype=bool)
     collections = runs.loc[(runs["agent"] == RANDOM_AGENT) & (runs["n_epochs"] == s["random_epochs"])
-                           & runs["seed"].between(s["seed"], s["seed"] + seeds - 1)]
+                           & runs["seed"].between(s["seed"], s["seed"] + seeds - 1) & default_valued]
     random_ids = list(collections.loc[collections["seed"] == s["seed"], "run_id"])
     random_feats = dataset.epochs(run=random_ids, derived=[EPOCH_FEATURES])
 
@@ -242,13 +259,17 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          + table_html(_adaptation_table(summary, load_paper_preferences()))
          + "<p>Both readings of the paper's action selection (docs/esmc.md): <i>per-context</i>, the longest "
            "matching context decides alone and its untried actions get random values; <i>per-action</i>, each "
-           "action takes its value from the longest context that tried it. How often the chosen gait had a "
-           "random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
+           "action takes its value from the longest context that tried it. Both under the postprint's reading "
+           "of the value's irregularity, 1 for identical gait periods; the default selection also under the "
+           "other, <i>dissimilarity</i>, 0 for identical periods (arms <code>:dissimilarity</code>). The two "
+           "readings' values lie on other scales: each arm is compared with the random runs valued by its own "
+           "reading (the same runs, valued again: <code>random:dissimilarity</code>). How often the chosen gait "
+           "had a random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
         ("Every agent against the others (not in the paper)",
-         "<p>The eSMC agent in both readings, random gaits, and two learning baselines that see what the eSMC "
+         "<p>The eSMC agent in each reading, random gaits, and two learning baselines that see what the eSMC "
          "agent sees and earn its value (tabular Q-learning and a UCB bandit over its contexts, their "
          "parameters chosen by a small search on one ground and one seed, then frozen; docs/environments.md), "
-         "each as long as the eSMC runs:</p>"
+         "each as long as the eSMC runs; ranked within each reading of the irregularity:</p>"
          + image_tag(figures / "compare_agents.png", "every agent") + table_html(_comparison_table(comparison))),
         ("Trajectories and the robot", image_tag(figures / "trajectories.png", "trajectories")
          + image_tag(still, "the robot, rendered by MuJoCo from a logged run")),
@@ -388,7 +409,9 @@ def _adaptation_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
         above = entry.get("above_random", {})
         for arm in entry["runs"]:
             e = entry[arm]
-            rows.append({"ground": ground, "agent": arm, "epochs": e["n_epochs"], "window": e["window_epochs"],
+            agent = f"{arm} (valued again)" if arm in entry.get("revalued", {}) else arm
+            rows.append({"ground": ground, "agent": agent, "irregularity": e.get("irregularity_reading", ""),
+                         "epochs": e["n_epochs"], "window": e["window_epochs"],
                          "first mean value": e["first_mean_value"],
                          "first 95% CI": "[{:.3f}, {:.3f}]".format(*e["first_ci95"]),
                          "last mean value": e["last_mean_value"],
@@ -405,7 +428,8 @@ def _comparison_table(comparison: dict) -> pd.DataFrame:
     for ground, entry in comparison["grounds"].items():
         for rank in entry["ranking"]:
             e = entry[rank["arm"]]
-            rows.append({"ground": ground, "agent": rank["arm"], "last mean value": rank["last_mean_value"],
+            rows.append({"ground": ground, "agent": rank["arm"], "irregularity": rank.get("irregularity_reading", ""),
+                         "last mean value": rank["last_mean_value"],
                          "last 95% CI": "[{:.3f}, {:.3f}]".format(*rank["last_ci95"]),
                          "above the next": "" if rank["above_next"] is None else
                          ("yes" if rank["above_next"] else "no"),
@@ -417,7 +441,9 @@ def _comparison_table(comparison: dict) -> pd.DataFrame:
 def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame, summary: dict) -> str:
     lines = [f"<p>Scale <code>{scale}</code>: {s['random_epochs']} random-gait epochs and {s['esmc_epochs']} "
              f"closed-loop epochs of the eSMC agent (each reading) and of each learning baseline on each ground ({len(runs)} runs, "
-             f"{runs['duration_s'].sum() / 3600:.2f} simulated hours), seed {s['seed']}.</p><ul>"]
+             f"{runs['duration_s'].sum() / 3600:.2f} simulated hours), seed {s['seed']}. The value's irregularity "
+             "is 1 for identical gait periods, the postprint's words, except in the arms named "
+             "<code>:dissimilarity</code>.</p><ul>"]
     strat = results[results["cv"] == "stratified"].set_index("condition")
     for condition in ("gait|sensors", "ground|sensors", "ground|sensors+gait", "ground|sensors+gait2"):
         if condition in strat.index:
@@ -426,9 +452,9 @@ def _summary_html(s: dict, scale: str, runs: pd.DataFrame, results: pd.DataFrame
             lines.append(f"<li><code>{condition}</code>: {100 * r['accuracy_mean']:.1f}%"
                          + ("" if isinstance(paper, float) and math.isnan(paper) else f" (paper {100 * paper:.1f}%)")
                          + "</li>")
-    baseline = summary["parameters"]["baseline"]
     for ground, entry in summary["grounds"].items():
         for arm, ok in entry.get("above_random", {}).items():
+            baseline = entry["baselines"][arm]  # valued by the arm's reading
             lines.append(f"<li>{ground}: the eSMC agent's ({arm_variant(arm)}) last-window value "
                          f"{entry[arm]['last_mean_value']:.3f} vs {baseline} "
                          f"{entry[baseline]['last_mean_value']:.3f}: "

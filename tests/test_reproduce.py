@@ -56,28 +56,34 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
     assert len(sources) == 10 and all(s.startswith("data:image/png;base64,") for s in sources)
     assert "81.6" in page and "43.1" in page  # the paper's simulator accuracies beside ours
     assert "mujoco" in page and "calibration_epochs" in page
-    # the versions the runs were simulated with and where, as the runs record them: one set for all 23 runs
+    # the versions the runs were simulated with and where, as the runs record them: one set for all 27 runs
     recorded = page[page.index("The runs were simulated with"):]
     row = re.search(r"<tbody>\s*<tr>(.*?)</tr>\s*</tbody>", recorded, re.S).group(1)
     assert re.findall(r"<td>([^<]*)</td>", row) == [mujoco.__version__, numpy.__version__, puppy_version,
                                                     platform.python_version(),
-                                                    *(v for _, v in sorted(_platform().items())), "23"]
+                                                    *(v for _, v in sorted(_platform().items())), "27"]
     assert "report.html" in result.stdout
     for name in ("classification.csv", "adaptation.json", "compare_agents.json", "recognition.json",
                  "ground_aware.json", "recognizer.json.gz"):
         assert (root / "out" / name).stat().st_size > 0
-    # both readings of the eSMC agent beside random, on every ground (the mixed arena has its own section)
+    # both readings of the action selection beside random, on every ground (the mixed arena has its own
+    # section), and the default selection under the other reading of the irregularity beside random valued so
     summary = json.loads((root / "out" / "adaptation.json").read_text())
     assert set(summary["grounds"]) == {"foil", "styrofoam", "cardboard", "rubber"}
+    other = "esmc:per-context:dissimilarity"
     for entry in summary["grounds"].values():
-        assert list(entry["runs"]) == ["esmc:per-context", "esmc:per-action", "random"]
-        assert set(entry["above_random"]) == {"esmc:per-context", "esmc:per-action"}
+        assert list(entry["runs"]) == ["esmc:per-context", "esmc:per-action", other, "random", "random:dissimilarity"]
+        assert set(entry["above_random"]) == {"esmc:per-context", "esmc:per-action", other}
+        assert entry["baselines"][other] == "random:dissimilarity" and entry["revalued"] == {
+            "random:dissimilarity": "random"}
+        assert 0 <= entry[other]["last_random_valued_share"] <= 1
         assert 0 <= entry["esmc:per-context"]["last_random_valued_share"] <= 1
+    assert "esmc:per-context:dissimilarity" in page and "random:dissimilarity (valued again)" in page
     # every agent, the baselines included, ranked on every ground
     comparison = json.loads((root / "out" / "compare_agents.json").read_text())
     for entry in comparison["grounds"].values():
         assert {r["arm"] for r in entry["ranking"]} == {"esmc:per-context", "esmc:per-action", "random",
-                                                         "qlearning", "ucb"}
+                                                         "qlearning", "ucb", other, "random:dissimilarity"}
 
 
 def test_a_second_run_reuses_what_it_collected_and_more_seeds_add_collections_and_their_spread(reproduced,
@@ -91,9 +97,9 @@ def test_a_second_run_reuses_what_it_collected_and_more_seeds_add_collections_an
     shutil.copytree(root / "out", out)
     dataset = Dataset(out / "dataset")
     before = {r: dataset.raw_path(r).stat().st_mtime_ns for r in dataset.run_ids}
-    # 4 grounds x (random, eSMC per-context, eSMC per-action, qlearning, ucb), and on the mixed arena
-    # random, eSMC and the ground-aware eSMC agent
-    assert len(before) == 23
+    # 4 grounds x (random, eSMC per-context, eSMC per-action, eSMC per-context under the dissimilarity,
+    # qlearning, ucb), and on the mixed arena random, eSMC and the ground-aware eSMC agent
+    assert len(before) == 27
     result = puppy("reproduce", "--scale", "tiny", "--scales", scales, "--out", out, "--quiet", "--seeds", "2")
     assert result.returncode == 0, result.stderr
     dataset.reload()
