@@ -96,7 +96,8 @@ def test_a_value_function_recorded_before_the_reading_was_an_option_reads_as_dis
     assert ValueFunction.from_dict(old) == ValueFunction(irregularity_reading="dissimilarity")
     assert recorded_value_function({"value_function": old}).irregularity_reading == "dissimilarity"
     assert recorded_value_function({}) == ValueFunction()  # no function recorded (an imported log): the default
-    assert ValueFunction().variant == "" and ValueFunction(irregularity_reading="dissimilarity").variant == "dissimilarity"
+    assert ValueFunction().variant == ""
+    assert ValueFunction(irregularity_reading="dissimilarity").variant == "dissimilarity"
 
 
 def test_tumbled_from_acc_z_costs_one():
