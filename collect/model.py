@@ -31,6 +31,35 @@ _TILE_THICKNESS_M = 0.1
 _SUFFIXES = {3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}
 
 
+def robot_spec(robot_file: Path = ROBOT_FILE) -> mujoco.MjSpec:
+    """The robot of ``robot_file`` as an ``MjSpec``, with what it derives from the lab's numbers.
+
+    The file gives the Webots model's constants; two of them take another
+    form under MuJoCo's ``implicitfast`` integrator, which takes damping
+    implicitly and stiffness explicitly:
+
+    - a knee's damping becomes c + h k (N m s/rad; c the file's Webots
+      dampingConstant, k its stiffness, h the time step): Webots' spring is
+      an ODE joint stop, a backward-Euler spring, which damps by h k more;
+    - a hip's position actuator gets kp = P kv (N m/rad, P the file's
+      ``hip_controller_p``), Webots' velocity law V = P (target - angle)
+      reached through kv, and its joint the armature h kv / 2 (kg m^2), the
+      least inertia at which a saturated actuator's explicit step does not
+      overshoot the commanded velocity.
+    """
+    spec = mujoco.MjSpec.from_file(str(robot_file))
+    h = spec.option.timestep
+    for leg in LEGS:
+        knee = spec.joint(f"knee_{leg}")
+        knee.damping[0] += h * knee.stiffness[0]
+        hip = spec.actuator(f"hip_{leg}")
+        kv = -hip.biasprm[2]
+        p = float(spec.numeric("hip_controller_p").data[0])
+        hip.gainprm[0], hip.biasprm[1] = p * kv, -p * kv
+        spec.joint(f"hip_{leg}").armature = h * kv / 2
+    return spec
+
+
 class PuppyModel:
     """A compiled model of Puppy on one ground or a mixed arena, and where to find things in it.
 
@@ -59,7 +88,7 @@ class PuppyModel:
     def __init__(self, ground: Ground | ArenaLayout, arena: Arena, seed: int = 0):
         self.ground = ground
         self.arena = arena
-        spec = mujoco.MjSpec.from_file(str(ROBOT_FILE))
+        spec = robot_spec()
         rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         self.heights = None
         if isinstance(ground, ArenaLayout):
@@ -105,8 +134,13 @@ class PuppyModel:
         self.hip_max_speed_rad_s = float(m.numeric("hip_max_speed_rad_s").data[0])
         self.hip_target_period_s = float(m.numeric("hip_target_period_s").data[0])
         self._drop_clearance_m = float(m.numeric("drop_clearance_m").data[0])
-        self._knee_qadr = [int(m.jnt_qposadr[m.joint(f"knee_{leg}").id]) for leg in LEGS]
+        knees = [m.joint(f"knee_{leg}").id for leg in LEGS]
+        self._knee_qadr = [int(m.jnt_qposadr[j]) for j in knees]
         self._knee_rest = [float(m.qpos_spring[adr]) for adr in self._knee_qadr]
+        #: The knees' damping as the Webots model gives it (its dampingConstant, N m s/rad), before
+        #: :func:`robot_spec` added h k: what the ODE cross-check builds Webots' spring from.
+        self.knee_damping_webots = [float(m.dof_damping[m.jnt_dofadr[j]] - m.opt.timestep * m.jnt_stiffness[j])
+                                    for j in knees]
         self._scratch = mujoco.MjData(m)
 
     def foot_pressures(self, sensordata: np.ndarray) -> dict[str, np.ndarray]:

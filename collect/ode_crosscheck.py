@@ -206,13 +206,13 @@ class OdePuppy:
             hinge.setParam(_VEL, 0.0)
             self.hips.append(hinge)
         self.knee_rest = []
-        for leg in LEGS:
+        for leg, c in zip(LEGS, puppy.knee_damping_webots):
             j, hinge = hinges[f"knee_{leg}"]
             hinge.setParam(_FMAX, 0.0)  # passive
             # Webots' spring and damper (WbHingeJoint::applyToOdeSpringAndDampingConstants): a
             # one-axis user motor with both stops at the rest angle, ERP = hk / (hk + c) and
             # CFM = 1 / (hk + c), told the hinge's angle every step.
-            k, c = float(m.jnt_stiffness[j]), float(m.dof_damping[m.jnt_dofadr[j]])
+            k = float(m.jnt_stiffness[j])
             spring = ode.AMotor(w)
             child = int(m.jnt_bodyid[j])
             spring.attach(self.bodies[child], self.bodies[self._root[int(m.body_parentid[child])]])

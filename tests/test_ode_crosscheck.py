@@ -8,7 +8,7 @@ from puppy_data.schema import LEGS
 
 from collect.gaits import GAITS_FILE, held_target_times, load_gaits, read_gait_file
 from collect.grounds import load_grounds
-from collect.model import ROBOT_FILE
+from collect.model import robot_spec
 from collect.ode_crosscheck import STAT_CHANNELS, OdePuppy, gait_motion, load_ode, random_gait_statistics
 
 
@@ -69,7 +69,7 @@ def test_hanging_knees_match_the_mujoco_model(ode, cardboard):
     del weld
     ode_knees = np.array(sim.joint_angles()[1])
 
-    spec = mujoco.MjSpec.from_file(str(ROBOT_FILE))
+    spec = robot_spec()
     spec.delete(spec.joint("root"))  # the trunk welded to the world
     m = spec.compile()
     d = mujoco.MjData(m)

@@ -6,7 +6,6 @@ import pytest
 
 from collect.agents import FixedAgent
 from collect.gaits import Gait, load_gaits
-from collect.model import ROBOT_FILE
 from collect.runner import PuppySim, RunConfig, run_epochs
 from puppy_data.schema import EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS, SENSOR_NAMES, TRUTH_NAMES
 
@@ -111,75 +110,6 @@ def test_the_hip_targets_change_every_20_ms_to_the_gaits_value_at_the_periods_en
     assert np.all(held == held[:, :1])
     ends = (np.arange(len(held)) + 1) * sim.puppy.hip_target_period_s
     np.testing.assert_allclose(held[:, 0], gait.targets(ends), atol=1e-12)
-
-
-def _free_hip_response(amplitude, freq_hz, seconds):
-    """Drive hip FL of a robot held in the air (trunk welded) with a sine sent every 20 ms."""
-    spec = mujoco.MjSpec.from_file(str(ROBOT_FILE))
-    spec.delete(spec.joint("root"))
-    m = spec.compile()
-    d = mujoco.MjData(m)
-    sim = PuppySim("foil", seed=0)
-    dt, period = m.opt.timestep, round(sim.puppy.hip_target_period_s / m.opt.timestep)
-    n = round(seconds / dt)
-    target = amplitude * np.sin(2 * np.pi * freq_hz * ((np.arange(n) // period + 1) * period * dt))
-    hip, qadr = m.actuator("hip_fl").id, m.jnt_qposadr[m.joint("hip_fl").id]
-    angle = np.empty(n)
-    for k in range(n):
-        d.ctrl[hip] = target[k]
-        mujoco.mj_step(m, d)
-        angle[k] = d.qpos[qadr]
-    return sim.puppy, dt, target, angle
-
-
-def _sine_fit(t, y, freq_hz):
-    """Amplitude and lag (s) of the freq_hz component of y."""
-    x = np.c_[np.sin(2 * np.pi * freq_hz * t), np.cos(2 * np.pi * freq_hz * t), np.ones_like(t)]
-    a, b, _ = np.linalg.lstsq(x, y, rcond=None)[0]
-    return np.hypot(a, b), -np.arctan2(b, a) / (2 * np.pi * freq_hz)
-
-
-def test_a_free_hip_follows_webots_first_order_servo_law():
-    # Webots' position servo: velocity = P (target - angle), capped at
-    # maxVelocity; the leg in the air has too little inertia for maxForce to
-    # bind at 1 Hz. The continuous law executes 1 / sqrt(1 + (2 pi f / P)^2)
-    # = 0.85 of a 1 Hz sine and lags it by atan(2 pi f / P) / (2 pi f) =
-    # 0.089 s; targets held for 20 ms at the value of the period's end (as
-    # PuPy sends them) take 10 ms off that lag.
-    puppy, dt, target, angle = _free_hip_response(0.5, 1.0, 4.0)
-    law, q = np.empty_like(angle), 0.0
-    for k, u in enumerate(target):
-        q += dt * np.clip(puppy.hip_controller_p * (u - q), -puppy.hip_max_speed_rad_s, puppy.hip_max_speed_rad_s)
-        law[k] = q
-    t = np.arange(len(angle)) * dt
-    late = t > 2.0  # after the start-up transient
-    amp, lag = _sine_fit(t[late], angle[late], 1.0)
-    amp_law, lag_law = _sine_fit(t[late], law[late], 1.0)
-    assert amp / 0.5 == pytest.approx(amp_law / 0.5, abs=0.01)
-    assert lag == pytest.approx(lag_law, abs=0.003)
-    assert 0.8 < amp / 0.5 < 0.9 and 0.065 < lag < 0.09
-    assert np.abs(angle - law)[late].max() < 0.005
-
-
-def test_the_velocity_cap_that_is_not_modelled_binds_rarely():
-    # The actuator cannot cap the commanded velocity P (target - angle) at
-    # maxVelocity (a clip of the state): measure how often the cap would
-    # bind in random-gait walking. The robot file's comment quotes it.
-    sim = PuppySim("foil", seed=3)
-    m, d = sim.model, mujoco.MjData(sim.model)
-    qadr = [m.jnt_qposadr[m.joint(f"hip_{leg}").id] for leg in LEGS]
-    rng = np.random.default_rng(0)
-    commands = []
-    for gait in rng.choice(list(sim.gaits), 12):
-        mujoco.mj_setState(m, d, sim.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        targets = sim.hip_targets(str(gait))
-        for k in range(0, len(targets)):
-            d.ctrl[sim.puppy.hip_actuators] = targets[k]
-            mujoco.mj_step(m, d)
-            commands.append(sim.puppy.hip_controller_p * (targets[k] - d.qpos[qadr]))
-        sim.step_epoch(str(gait))
-    share = np.mean(np.abs(np.array(commands)) > sim.puppy.hip_max_speed_rad_s)
-    assert share < 0.02
 
 
 def test_sensor_noise_has_the_asked_for_spread_and_is_seeded():

@@ -55,30 +55,40 @@
     <geom contype="1" conaffinity="0" friction="1 0.005 0.0001" solref="0.004 1" rgba="0.8 0.8 0.85 1"/>
     <default class="hip">
       <!-- No damping or position limits: the Webots Servo nodes have none
-           (minPosition = maxPosition = 0 means no limits). -->
-      <joint axis="0 -1 0" armature="0.001"/>
-      <!-- Webots' law as a MuJoCo actuator: force = kv (P (target - angle)
-           - velocity), a position actuator with kp = P kv, P = 10 /s. ODE's
-           motor reaches the commanded velocity within one step unless
-           maxForce binds; kv = 1 N m s/rad comes within about 8 ms even in
-           stance (kv x 2 ms against the trunk's share of inertia, about
-           0.008 kg m^2), where larger gains change the gaits' motion by a few
-           percent only. The armature is numerical, measured: a saturated
-           actuator is explicit in MuJoCo, and at 2 ms a joint needs an
-           inertia of at least kv x 2 ms / 2 for the saturated motor not to
-           chatter (the free leg has 0.00012 kg m^2; with none, a step of the
-           target sets the hip oscillating). With it, the hip follows the
-           first-order law within 0.002 rad (tests/test_sim_sensors.py). The
-           cap of the commanded velocity at maxVelocity is not modelled (an
-           actuator cannot clip a state-dependent command); the same test
-           file measures how rarely it would bind: in 0.3% of the steps of
-           random-gait walking, at gait changes. -->
-      <position kp="10" kv="1" forcerange="-2.16 2.16"/>
+           (minPosition = maxPosition = 0 means no limits), and Webots'
+           motors add no rotor inertia. The armature is collect.model's,
+           derived there (below). -->
+      <joint axis="0 -1 0"/>
+      <!-- ODE drives a Webots servo as a velocity constraint: each step it
+           applies the torque, at most maxForce 2.16 N m, that reaches
+           V = P (target - angle), so under a static load the hip holds its
+           target. As a MuJoCo actuator that is force = kv (V - velocity), a
+           position actuator with kp = P kv (collect.model sets kp from
+           hip_controller_p), whose velocity term implicitfast takes
+           implicitly. A saturated actuator's step is explicit, though, and
+           overshoots the commanded velocity unless the joint's inertia is
+           at least h kv / 2, which collect.model gives each hip as its
+           armature. So MuJoCo cannot have ODE's stiff motor (1 / CFM = 1e4
+           N m s/rad, whose armature would be 10 kg m^2) nor a stiff servo
+           without a large armature or a chattering hip:
+           kv = 1 N m s/rad (armature 0.001 kg m^2, 8 times the free leg's
+           inertia) is our choice, kept from the robot's earlier revisions;
+           a static load L sags the hip by L / (kv P), 0.03 rad at 0.3 N m
+           (docs/gaits.md measures stiffer servos). The cap of V at
+           maxVelocity is not modelled (an actuator cannot clip a
+           state-dependent command); tests/test_sim_joints.py measures how
+           rarely it would bind in random-gait walking. -->
+      <position kv="1" forcerange="-2.16 2.16"/>
     </default>
     <default class="knee">
       <!-- passive compliant knee (Webots: a Servo with maxForce 0): torsional
-           spring 0.5 N m/rad and damping 0.001 N m s/rad, at rest at 0.87
-           rad; no limits, as in the Webots model -->
+           spring 0.5 N m/rad and dampingConstant 0.001 N m s/rad, at rest at
+           0.87 rad; no limits, as in the Webots model. Webots builds the
+           spring as an ODE joint stop (ERP = hk / (hk + c), CFM = 1 /
+           (hk + c)), a backward-Euler spring, which damps by c + h k;
+           implicitfast takes damping implicitly but stiffness explicitly, so
+           collect.model sets the joint's damping to c + h k (0.002 at 2 ms)
+           and keeps c for the ODE cross-check. -->
       <joint axis="0 -1 0" stiffness="0.5" damping="0.001" springref="0.87"/>
     </default>
     <default class="femur">
