@@ -252,8 +252,10 @@ def _data_file_checksums(gaits_file: str | None, grounds_file: str | None, arena
 #: hip targets are sent every 20 ms and held, as PuPy sends them (no rate
 #: limiter), the servo law is the robot file's; 4: the accelerometer reads as
 #: Webots' does, the velocity change over each 20-ms sample period
-#: (``collect.model.PuppyModel.accelerometer``), not one physics step's acceleration.
-SIM_REVISION = 4
+#: (``collect.model.PuppyModel.accelerometer``), not one physics step's acceleration; 5: the knees
+#: damp as Webots' backward-Euler spring does (``collect.model.robot_spec``), and the repertoire is
+#: PuPy's rows as stored but walk (``collect/data/gaits.toml``).
+SIM_REVISION = 5
 
 
 #: The packages whose release decides a spec's samples: MuJoCo's physics, and

@@ -71,10 +71,7 @@ def _moves_as_named(kind, sign, motion):
 
 
 #: (gait, ground) cells known not to move as named from enough starts, with what they do.
-KNOWN_FAILURES = {
-    ("walk", "foil"): "walk creeps 0.5-4.7 cm per epoch on foil while it turns left 12-18 deg, and from 2 of "
-                      "the 6 starts it drifts sideways as much as it walks",
-}
+KNOWN_FAILURES: dict[tuple[str, str], str] = {}
 
 
 @pytest.mark.parametrize("gait, ground", [

@@ -41,17 +41,18 @@
          each other: the real legs never collide. The ground's friction wins
          through its higher contact priority. -->
     <!-- Contact softness (every geom, so the ground and walls that
-         collect.model adds inherit it): Webots' world files set ERP 0.6 and
-         CFM 0.0001 at a 2 ms step, a contact spring of ERP / (h CFM) = 3e6
-         N/m damped at (1 - ERP) / CFM = 4000 N s/m, stiffer than MuJoCo
-         honours: its reference time constant cannot go below two steps. So
-         solref "0.004 1" (4 ms, critically damped) is the stiffest contact
-         MuJoCo keeps, and it is our choice; solimp stays MuJoCo's default.
-         Webots' default restitution (bounce 0.5 above 0.01 m/s) is not
-         modelled: a damping ratio of 0.2, which would give it for a linear
-         spring, makes the 2 ms contacts unstable (NaN accelerations within
-         the first epoch). ODE's friction pyramid is not modelled either:
-         MuJoCo's pyramidal cone lets bodies sink at mu >= 5. -->
+         collect.model adds inherit it): solref "0.004 1" (4 ms, critically
+         damped), MuJoCo's default solimp; our choice, kept. The Webots
+         world's contact (ERP 0.6, CFM 0.0001 at 2 ms) can be written in
+         MuJoCo's direct form, solref "-150000 -500" and solimp d = 0.991,
+         but with the compliant knees it never settles: on a plane the
+         standing robot vibrates at 0.07 m/s in a 4-step cycle of its feet,
+         and on the height field it is thrown (docs/gaits.md). ODE's
+         friction pyramid is not modelled: under the lab's contact MuJoCo's
+         pyramidal cone lets the feet sink 1.7 mm at mu 9 and 18 mm at mu 20.
+         Webots' restitution (bounce 0.5 above 0.01 m/s) is not modelled
+         either: a damping ratio of 0.2, which would give it for a linear
+         spring, makes the 2 ms contacts unstable. -->
     <geom contype="1" conaffinity="0" friction="1 0.005 0.0001" solref="0.004 1" rgba="0.8 0.8 0.85 1"/>
     <default class="hip">
       <!-- No damping or position limits: the Webots Servo nodes have none
