@@ -42,8 +42,11 @@ def small_arena(tmp_path):
 
 def test_gait_selection_reproduces_the_collectors_run_for_its_seed_and_choices(tmp_path):
     grounds = small_arena(tmp_path)
+    kinds = (EventKind.TUMBLE, EventKind.REFLEX, EventKind.DISCARDED, EventKind.RESET)
     seen = set()
-    for seed in (0, 1, 2):
+    for seed in range(8):  # at least three seeds, until one has tumbled (the robot seldom tumbles on foil)
+        if seed >= 3 and seen == set(kinds):
+            break
         spec = SimRunSpec("foil", 24, seed=seed, grounds_file=grounds)
         simulate_run(spec, tmp_path / f"run{seed}.mcap")
         run = read_run(tmp_path / f"run{seed}.mcap")
@@ -51,7 +54,6 @@ def test_gait_selection_reproduces_the_collectors_run_for_its_seed_and_choices(t
         chosen = [overridden.get(e.epoch, e.gait) for e in run.epoch_starts()]
         arrays = run.epoch_arrays(SENSOR_NAMES + TRUTH_NAMES)
         values = epoch_values(run)["value"].to_numpy()
-        kinds = (EventKind.TUMBLE, EventKind.REFLEX, EventKind.DISCARDED, EventKind.RESET)
         flags = {kind: {e.epoch for e in run.events if e.kind is kind} for kind in kinds}
         seen |= {kind for kind in kinds if flags[kind]}
 
