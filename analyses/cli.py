@@ -67,6 +67,14 @@ def register(subparsers) -> None:
     _window_arguments(p)
     p.set_defaults(func=cmd_adaptation)
 
+    p = studies.add_parser("value-terms", help="each gait's mean value per ground in random-gait runs, split into "
+                                                "its terms, under each reading of the irregularity")
+    p.add_argument("dataset", type=Path, metavar="DATASET")
+    p.add_argument("--out", required=True, type=Path, metavar="FILE.csv", help="the table, one row per reading, "
+                                                                              "ground and gait")
+    p.add_argument("--agent", default="random", help="the runs' agent (default random)")
+    p.set_defaults(func=cmd_value_terms)
+
     p = studies.add_parser("compare-agents", help="every agent of the dataset against the others: value over "
                                                   "time per ground, last-window means, time to 90%% (beyond the paper)")
     p.add_argument("dataset", type=Path, metavar="DATASET")
@@ -294,6 +302,24 @@ def diagnostics_record(diagnostics: dict) -> dict:
             "gait_accuracy_per_ground": json_records(diagnostics["per_ground"]),
             "gait_accuracy_mirrors_merged": diagnostics["mirrors_merged"],
             "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
+
+
+def cmd_value_terms(args: argparse.Namespace) -> int:
+    from puppy_data.dataset import Dataset
+    from puppy_models.value import IRREGULARITY_READINGS
+
+    from .report import write_csv
+    from .value_terms import format_markdown, value_terms
+
+    try:
+        table = value_terms(Dataset(args.dataset), agent=args.agent)
+    except ValueError as err:
+        raise AnalysisError(args.dataset, str(err).split(": ", 1)[-1]) from err
+    _write_into(args.out.parent, lambda _: write_csv(args.out, table, index=False))
+    for reading in IRREGULARITY_READINGS:
+        print(f"\nirregularity read as {reading} (terms as they enter the value):\n")
+        print(format_markdown(table, reading))
+    return 0
 
 
 def cmd_adaptation(args: argparse.Namespace) -> int:

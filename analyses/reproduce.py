@@ -60,6 +60,7 @@ from .figures import (
 )
 from .ground_aware import ground_aware_study
 from .recognition import is_mixed, recognize
+from .value_terms import term_spreads, value_terms
 from .paper_results import load_paper_preferences, load_paper_results
 from .report import image_tag, table_html, write_csv, write_json, write_report
 from .sensor_stats import sensor_statistics
@@ -220,6 +221,8 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
                                             seed=s["seed"], baseline=RANDOM_AGENT, grounds=grounds)
     write_json(out / "compare_agents.json", comparison)
     plot_agents(comparison, all_curves, figures / "compare_agents.png")
+    terms = value_terms(dataset, agent=RANDOM_AGENT, grounds=grounds)
+    write_csv(out / "value_terms.csv", terms, index=False)
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
     paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]
              if r not in extra}
@@ -265,6 +268,12 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
            "readings' values lie on other scales: each arm is compared with the random runs valued by its own "
            "reading (the same runs, valued again: <code>random:dissimilarity</code>). How often the chosen gait "
            "had a random value:</p>" + image_tag(figures / "random_valued.png", "random-valued decisions")),
+        ("Which term of the value decides the preferred gaits",
+         "<p>Each gait's mean value in the random-gait runs, by ground, split into the value's terms as they "
+         "enter it (tumbles, irregularity, speed; the offset is -0.1 throughout), under each reading of the "
+         "irregularity (docs/esmc.md). Per ground, the three gaits of highest mean value and how far each term "
+         "spreads over the gaits (the term that spreads most decides the ranking; every gait's terms are in "
+         "value_terms.csv):</p>" + table_html(term_spreads(terms))),
         ("Every agent against the others (not in the paper)",
          "<p>The eSMC agent in each reading, random gaits, and two learning baselines that see what the eSMC "
          "agent sees and earn its value (tabular Q-learning and a UCB bandit over its contexts, their "
