@@ -14,15 +14,17 @@ a turn more than 2 degrees per epoch the named way)::
 
     python -m collect.adapt_gait walk_1Hz forward+ [--gaits collect/data/pupy_gaits.toml]
 
-prints the first candidate that passes, as a row of gaits.toml, with its
-measured cells.
+prints the first candidate that passes as a row of gaits.toml, and on
+stderr why each smaller candidate failed.
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -88,8 +90,10 @@ def why_not(gait: Gait, motion: str, ground: str, n_epochs: int = 8) -> str:
     return f"does not move as named from {failed} starts" if failed > 1 else ""
 
 
-def adapt(gait: Gait, motion: str, *, n_epochs: int = 8, progress=print) -> tuple[float, Gait] | None:
-    """The rule's first passing candidate for ``gait`` (its change, the row), or None when none passes."""
+def adapt(gait: Gait, motion: str, *, n_epochs: int = 8,
+          progress: Callable[[str], None] = print) -> tuple[float, Gait] | None:
+    """The rule's first passing candidate for ``gait`` (its change, the row), or None when none passes;
+    ``progress`` is told why each candidate before it failed."""
     for change, candidate in candidates(gait):
         for ground in FLAT_GROUNDS:
             reason = why_not(candidate, motion, ground, n_epochs)
@@ -111,7 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     table = read_gait_file(args.gaits)
     if args.row not in table:
         parser.error(f"{args.gaits}: no row {args.row!r}")
-    found = adapt(table[args.row], args.motion)
+    found = adapt(table[args.row], args.motion, progress=lambda line: print(line, file=sys.stderr))
     if found is None:
         raise SystemExit(f"{args.gaits}: no candidate of the rule passes for {args.row}")
     change, gait = found

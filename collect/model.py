@@ -48,13 +48,12 @@ def robot_spec(robot_file: Path = ROBOT_FILE) -> mujoco.MjSpec:
       overshoot the commanded velocity.
     """
     spec = mujoco.MjSpec.from_file(str(robot_file))
-    h = spec.option.timestep
+    h, p = spec.option.timestep, float(spec.numeric("hip_controller_p").data[0])
     for leg in LEGS:
         knee = spec.joint(f"knee_{leg}")
         knee.damping[0] += h * knee.stiffness[0]
         hip = spec.actuator(f"hip_{leg}")
         kv = -hip.biasprm[2]
-        p = float(spec.numeric("hip_controller_p").data[0])
         hip.gainprm[0], hip.biasprm[1] = p * kv, -p * kv
         spec.joint(f"hip_{leg}").armature = h * kv / 2
     return spec

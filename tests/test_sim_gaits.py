@@ -11,6 +11,7 @@ left out.
 import numpy as np
 import pytest
 
+from collect.adapt_gait import MIN_FORWARD_M, MIN_TURN_RAD  # the adaptation rule's test is this file's
 from collect.agents import FixedAgent
 from collect.gait_table import STARTS  # start poses away from the walls
 from collect.gaits import GaitError, load_gaits
@@ -34,8 +35,6 @@ EXPECTED = {
     "bound_right": ("turn", -1),
     "turn_right": ("turn", -1),
 }
-MIN_FORWARD_M = 0.005  # per epoch (walk on rubber is slow)
-MIN_TURN_RAD = np.radians(2.0)  # per epoch
 
 
 @pytest.fixture(scope="module")
