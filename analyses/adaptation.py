@@ -300,7 +300,8 @@ def arm_order(arm: str) -> tuple:
     """The eSMC arms first (named by their reading), those of the value's default reading first, the default
     reading of the action selection before the other, then the rest."""
     other_value = arm.rpartition(":")[2] in IRREGULARITY_READINGS  # named by the other reading of the value
-    return (arm.partition(":")[0] != ESMC_AGENT, other_value, arm_variant(arm) != DEFAULT_SELECTION, arm)
+    selection = arm_variant(arm).partition(":")[0]  # per-context of esmc:per-context:dissimilarity
+    return (arm.partition(":")[0] != ESMC_AGENT, other_value, selection != DEFAULT_SELECTION, arm)
 
 
 def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,

@@ -221,7 +221,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
                                             seed=s["seed"], baseline=RANDOM_AGENT, grounds=grounds)
     write_json(out / "compare_agents.json", comparison)
     plot_agents(comparison, all_curves, figures / "compare_agents.png")
-    terms = value_terms(dataset, agent=RANDOM_AGENT, grounds=grounds)
+    terms = value_terms(dataset, runs=random_ids)
     write_csv(out / "value_terms.csv", terms, index=False)
     extra = set(collections["run_id"]) - set(random_ids)  # the other seeds' collections: not drawn
     paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]
@@ -272,7 +272,7 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
          "<p>Each gait's mean value in the random-gait runs, by ground, split into the value's terms as they "
          "enter it (tumbles, irregularity, speed; the offset is -0.1 throughout), under each reading of the "
          "irregularity (docs/esmc.md). Per ground, the three gaits of highest mean value and how far each term "
-         "spreads over the gaits (the term that spreads most decides the ranking; every gait's terms are in "
+         "spreads over the gaits, i.e. how much it can move a gait in the ranking (every gait's terms are in "
          "value_terms.csv):</p>" + table_html(term_spreads(terms))),
         ("Every agent against the others (not in the paper)",
          "<p>The eSMC agent in each reading, random gaits, and two learning baselines that see what the eSMC "

@@ -27,20 +27,22 @@ TERM_COLUMNS = ("value", "tumble_term", "irregularity_term", "speed_term", "offs
                 "tumbled", "irregularity", "speed")
 
 
-def value_terms(dataset: Dataset, *, agent: str = "random", grounds: Iterable[str] | None = None) -> pd.DataFrame:
-    """One row per (reading, ground, gait) over the one-ground runs of ``agent`` in ``dataset``.
+def value_terms(dataset: Dataset, *, agent: str = "random", grounds: Iterable[str] | None = None,
+                runs: Iterable[str] | None = None) -> pd.DataFrame:
+    """One row per (reading, ground, gait) over the one-ground runs of ``agent`` in ``dataset``
+    (or, with ``runs``, over those runs).
 
     Each run is valued by the value function it recorded, with the irregularity taken in each reading.
     Columns: ``reading``, ``ground``, ``gait``, ``n_epochs``, :data:`TERM_COLUMNS` (means over the
     epochs; unitless, speed as a share of the value's top speed) and ``rank`` (1 = the gait of highest
     mean value on that ground in that reading).
     """
-    runs = dataset.runs(agent=agent, ground=grounds)
-    runs = runs[[not is_mixed(dataset.run_meta(r)) for r in runs["run_id"]]]
-    if runs.empty:
+    chosen = dataset.runs(run=runs) if runs is not None else dataset.runs(agent=agent, ground=grounds)
+    chosen = chosen[[not is_mixed(dataset.run_meta(r)) for r in chosen["run_id"]]]
+    if chosen.empty:
         raise ValueError(f"{dataset.path}: no one-ground runs of agent {agent!r}")
     frames = []
-    for run_id in runs["run_id"]:
+    for run_id in chosen["run_id"]:
         run = dataset.read_run(run_id)
         epochs = dataset.epochs(run=run_id)[["epoch", "gait", "discarded"]]
         recorded = recorded_value_function(run.meta.parameters)
@@ -66,8 +68,8 @@ def value_terms(dataset: Dataset, *, agent: str = "random", grounds: Iterable[st
 
 def term_spreads(table: pd.DataFrame) -> pd.DataFrame:
     """Per reading and ground of :func:`value_terms`' table: the three gaits of highest mean value, best
-    first, and how far each term spreads over the gaits (highest minus lowest gait mean): the term that
-    spreads most decides the ranking."""
+    first, and how far each term spreads over the gaits (highest minus lowest gait mean): how much each
+    term can move a gait up or down the ranking."""
     rows = []
     for (reading, ground), g in table.groupby(["reading", "ground"], sort=True):
         spreads = {f"{term}_spread": float(g[term].max() - g[term].min())

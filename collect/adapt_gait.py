@@ -1,16 +1,18 @@
 """The repertoire's adaptation rule (collect/data/gaits.toml), as a command anyone can rerun.
 
 A row of PuPy's table is adapted only where it falls (more than 10 tumbles
-per 100 epochs on a flat ground) or does not move as named. The rule,
+per 100 epochs on a flat ground) or does not move as named on both
+engines, MuJoCo and the ODE cross-check (docs/gaits.md); this command
+finds the adapted row in MuJoCo. The rule,
 stated before any search and kept: scale the front and the hind
 amplitudes (1, 0.9 ... 0.5; 1, 0.9, 0.8, 0.7), shift the front and the
 hind offsets (0, -0.1, +0.1; 0, +0.15, +0.3 rad), and take, of the
 candidates in order of total change (the sum of 1 - scale and |shift|),
 the first that on each flat ground, from the gait table's six starts x 8
 epochs from rest, tumbles in at most 10 epochs of 100 and moves as named
-overall and from all but at most one start (``tests/test_sim_gaits.py``'s
-test: forward more than 5 mm per epoch and more than it drifts sideways;
-a turn more than 2 degrees per epoch the named way)::
+overall and from all but at most one start, by ``tests/test_sim_gaits.py``'s
+thresholds (forward more than 5 mm per epoch and more than it drifts
+sideways; a turn more than 2 degrees per epoch the named way)::
 
     python -m collect.adapt_gait walk_1Hz forward+ [--gaits collect/data/pupy_gaits.toml]
 

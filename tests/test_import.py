@@ -256,7 +256,8 @@ def test_pupy_gait_parameters_name_the_repertoire_gait_they_match(tmp_path):
 
 
 def test_pupy_gait_parameters_are_matched_to_the_rows_of_a_gait_table_given(tmp_path):
-    # walk_1Hz and bound_left_1Hz are PuPy's rows as stored, which the repertoire adapted: only PuPy's table names them
+    # walk_1Hz is PuPy's row as stored, which the repertoire adapts: only PuPy's table names it (and, here,
+    # bound_left_1Hz and bound_1Hz, which are the repertoire's bound_left and bound_forwards)
     episode = ["walk_1Hz", "bound_left_1Hz", "bound_1Hz", "walk_1Hz"]
     path = pupy_collected(tmp_path / "log.h5", [episode], collectors=("parameters",))
     table = GAITS_FILE.parent / "pupy_gaits.toml"
@@ -277,8 +278,8 @@ def test_pupy_gait_sources_that_agree_give_the_names_in_full(tmp_path):
     cut = "turn_through_phase_lags_left_at_1Hz"  # 35 characters in gait_names, 20 in gait
     path = pupy_collected(tmp_path / "log.h5", [["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]])
     (run,) = read_pupy(path, LabelOptions(ground="foil"))
-    # the indexed names, which PuPy does not cut; the parameters need not be the repertoire's (walk_1Hz and
-    # pace_1Hz are not)
+    # the indexed names, which PuPy does not cut; the parameters need not be the repertoire's (walk_1Hz's
+    # are not)
     assert [e.gait for e in run.epoch_starts()] == ["walk_1Hz", cut, "walk_1Hz", "pace_1Hz"]
     assert run.meta.gaits[cut] == PUPY_ROWS[cut].to_dict()
     p = run.meta.parameters

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from collect.adapt_gait import FLAT_GROUNDS, candidates, main
+from collect.adapt_gait import candidates, main
 from collect.gaits import GAITS_FILE, load_gaits, read_gait_file
 
 PUPY = read_gait_file(GAITS_FILE.parent / "pupy_gaits.toml")
@@ -33,7 +33,6 @@ def test_the_rules_candidates_start_with_the_row_itself_in_order_of_change():
     assert len(found) == 6 * 4 * 3 * 3 and found[0] == (0.0, PUPY["walk_1Hz"])
     changes = [c for c, _ in found]
     assert changes == sorted(changes) and changes[-1] == pytest.approx(0.5 + 0.3 + 0.1 + 0.3)
-    assert set(FLAT_GROUNDS) == {"foil", "cardboard", "rubber"}
 
 
 def test_an_unknown_row_is_refused_in_one_line(capsys):

@@ -11,7 +11,7 @@ left out.
 import numpy as np
 import pytest
 
-from collect.adapt_gait import MIN_FORWARD_M, MIN_TURN_RAD  # the adaptation rule's test is this file's
+from collect.adapt_gait import FLAT_GROUNDS, MIN_FORWARD_M, MIN_TURN_RAD  # the adaptation rule's thresholds
 from collect.agents import FixedAgent
 from collect.gait_table import STARTS  # start poses away from the walls
 from collect.gaits import GaitError, load_gaits
@@ -20,7 +20,6 @@ from puppy_data.schema import EventKind
 
 from conftest import assert_one_line_error, puppy
 
-FLAT_GROUNDS = ("foil", "cardboard", "rubber")
 EPOCHS = 5
 
 # name -> (which motion, sign): forward displacement (m) or heading change (rad)
@@ -69,14 +68,7 @@ def _moves_as_named(kind, sign, motion):
     return "" if turn > MIN_TURN_RAD else f"{np.degrees(motion[:, 2].mean()):+.1f} deg/epoch"
 
 
-#: (gait, ground) cells known not to move as named from enough starts, with what they do.
-KNOWN_FAILURES: dict[tuple[str, str], str] = {}
-
-
-@pytest.mark.parametrize("gait, ground", [
-    pytest.param(gait, ground, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[gait, ground])]
-                 if (gait, ground) in KNOWN_FAILURES else [])
-    for gait in sorted(EXPECTED) for ground in FLAT_GROUNDS])
+@pytest.mark.parametrize("gait, ground", [(gait, ground) for gait in sorted(EXPECTED) for ground in FLAT_GROUNDS])
 def test_each_gait_moves_the_way_its_name_says(walked, ground, gait):
     kind, sign = EXPECTED[gait]
     per_start = [np.array([r.motion() for r in results[1:]]) for results in walked[ground][gait]]

@@ -95,24 +95,34 @@ def _servo_p_kv(m):
     return float(m.actuator_gainprm[act, 0] / -m.actuator_biasprm[act, 2]), float(-m.actuator_biasprm[act, 2])
 
 
+def _sag(load_n_m):
+    """The held hip's angle at rest under a constant ``load_n_m`` with target 0, rad; and the model."""
+    m, angle, velocity = _drive_hip(np.zeros(1500), load_n_m=load_n_m)
+    assert abs(velocity[-50:]).max() < 1e-6  # at rest
+    return angle[-50:].mean(), m
+
+
+def test_a_loaded_hip_sags_by_the_load_over_kv_p():
+    # Our velocity servo, force = kv (P (target - angle) - velocity), holds a
+    # static load L at L / (kv P) off its target.
+    sag, m = _sag(0.3)
+    p, kv = _servo_p_kv(m)
+    assert sag == pytest.approx(0.3 / (kv * p), rel=0.02)
+
+
 @pytest.mark.xfail(strict=True, reason="the servo sags by load / (kv P), 0.03 rad at kv = 1: a stiffer one needs "
                                        "an armature of h kv / 2 (collect/data/puppy.xml, docs/gaits.md)")
 def test_a_loaded_hip_holds_its_target_within_5_mrad():
-    # ODE's motor holds a static load at its target; our velocity servo sags
-    # by load / (kv P).
-    m, angle, velocity = _drive_hip(np.zeros(1500), load_n_m=0.3)
-    p, kv = _servo_p_kv(m)
-    sag = angle[-50:].mean()
-    assert abs(velocity[-50:]).max() < 1e-6  # at rest
-    assert sag == pytest.approx(0.3 / (kv * p), rel=0.02)
-    assert sag < 0.005
+    # ODE's motor holds a static load at its target.
+    assert _sag(0.3)[0] < 0.005
 
 
 def test_a_hip_takes_the_implicit_servos_share_of_the_velocity_error_off_in_a_step():
     # A target 0.02 rad away commands V = P x 0.02 = 0.2 rad/s, which the
     # servo reaches below maxForce. ODE's motor reaches V within the step;
     # the implicit servo takes kv h / (I + kv h) of the error off in each
-    # (I the hip's inertia with its armature, h kv / 2: at least 2/3 off).
+    # (I the hip's inertia with its armature, at least h kv / 2: at most 2/3
+    # off, the armature's third remains).
     m, angle, velocity = _drive_hip(np.full(6, 0.02))
     p, kv = _servo_p_kv(m)
     h = m.opt.timestep
@@ -154,9 +164,9 @@ def test_a_saturated_hip_does_not_overshoot_with_the_derived_armature():
 
 def _free_hip_response(amplitude, freq_hz, seconds):
     """Drive hip FL of a robot held in the air (trunk welded) with a sine sent every 20 ms."""
-    m, _ = _held_robot()
     sim = PuppySim("foil", seed=0)
-    dt, period = m.opt.timestep, round(sim.puppy.hip_target_period_s / m.opt.timestep)
+    dt = sim.model.opt.timestep
+    period = round(sim.puppy.hip_target_period_s / dt)
     n = round(seconds / dt)
     target = amplitude * np.sin(2 * np.pi * freq_hz * ((np.arange(n) // period + 1) * period * dt))
     m, angle, _ = _drive_hip(target, gravity=True)
@@ -195,7 +205,7 @@ def test_a_free_hip_follows_webots_first_order_servo_law():
 def test_the_velocity_cap_that_is_not_modelled_binds_rarely():
     # The actuator cannot cap the commanded velocity P (target - angle) at
     # maxVelocity (a clip of the state): measure how often the cap would
-    # bind in random-gait walking. The robot file's comment quotes it.
+    # bind in random-gait walking.
     sim = PuppySim("foil", seed=3)
     m, d = sim.model, mujoco.MjData(sim.model)
     qadr = [m.jnt_qposadr[m.joint(f"hip_{leg}").id] for leg in LEGS]

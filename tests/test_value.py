@@ -199,7 +199,7 @@ def test_values_cached_under_the_old_version_are_recomputed_by_the_postprints_re
     ds = Dataset(tmp_path / "ds", create=True)
     ds.add_run(make_run(4, run_id="a"))
     # what VALUE_VERSION 1 cached: the dissimilarity, for a run that records no value function
-    old = dataclasses.replace(EPOCH_VALUES, version=1, compute=lambda d, r: _valued_by(
+    old = dataclasses.replace(EPOCH_VALUES, version=1, compute=lambda d, r: epoch_values(
         d.read_run(r), ValueFunction(irregularity_reading="dissimilarity")))
     cached = ds.epochs(derived=[old])["irregularity"].to_numpy()
     now = ds.epochs(derived=[EPOCH_VALUES])["irregularity"].to_numpy()
@@ -219,16 +219,6 @@ def test_runs_of_the_two_readings_are_cached_apart(tmp_path):
     np.testing.assert_allclose(similar, 1 - dissimilar)
     again = Dataset(ds.path).epochs(derived=[EPOCH_VALUES]).sort_values(["run_id", "epoch"])
     np.testing.assert_array_equal(again["irregularity"].to_numpy(), epochs["irregularity"].to_numpy())
-
-
-def _valued_by(run, f):
-    """:func:`epoch_values` of ``run`` by ``f`` rather than the run's own function."""
-    import pandas as pd
-
-    c = f.components(run.epoch_arrays(["knee_fl", "knee_fr", "knee_hl", "knee_hr", "acc_z", "pos_x", "pos_y"]))
-    return pd.DataFrame({"run_id": run.meta.run_id, "epoch": np.array([e.epoch for e in run.epoch_starts()], np.int32),
-                         "value": c["value"], "value_tumbled": c["tumbled"], "irregularity": c["irregularity"],
-                         "speed": c["speed"]})
 
 
 def test_a_dataset_derives_the_values_once_and_again_under_a_new_definition(tmp_path, monkeypatch):
