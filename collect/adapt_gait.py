@@ -30,12 +30,9 @@ from typing import Callable
 
 import numpy as np
 
-from puppy_data.schema import EventKind
-
-from collect.agents import FixedAgent
-from collect.gait_table import STARTS
+from collect.gait_table import STARTS, start_motions
 from collect.gaits import GAITS_FILE, Gait, load_gaits, read_gait_file
-from collect.runner import PuppySim, run_epochs
+from collect.runner import PuppySim
 
 FLAT_GROUNDS = ("foil", "cardboard", "rubber")
 FRONT_SCALES = (1.0, 0.9, 0.8, 0.7, 0.6, 0.5)
@@ -64,19 +61,12 @@ def why_not(gait: Gait, motion: str, ground: str, n_epochs: int = 8) -> str:
     """Why ``gait`` fails the rule on ``ground`` ('' when it passes): tumbles, or not the named motion."""
     kind, sign = MOTIONS[motion]
     sim = PuppySim(ground, seed=0, gaits={**load_gaits(), gait.name: gait})  # the reflexes need the repertoire
-    tumbles, run, per_start = 0, 0, []
-    for x, y, yaw, roll, pitch in STARTS:
-        sim.put_down(x, y, yaw, roll=roll, pitch=pitch)
-        moved = []
-        for result in run_epochs(sim, FixedAgent(gait.name), n_epochs):
-            run += 1
-            tumbles += result.has(EventKind.TUMBLE)
-            if result.epoch > 0 and not any(result.has(k) for k in (EventKind.DISCARDED, EventKind.REFLEX,
-                                                                     EventKind.TUMBLE)):
-                moved.append(result.motion())
+    tumbles, per_start = 0, []
+    for moved, tumbled in start_motions(sim, gait.name, n_epochs=n_epochs):
+        tumbles += tumbled
         per_start.append(np.array(moved).reshape(-1, 3))
         if 100.0 * tumbles / (n_epochs * len(STARTS)) > MAX_TUMBLES_PER_100:
-            return f"{tumbles} tumbles in the first {run} epochs"
+            return f"{tumbles} tumbles in the first {n_epochs * len(per_start)} epochs"
 
     def named(m: np.ndarray) -> bool:
         if not len(m):

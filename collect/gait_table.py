@@ -61,15 +61,29 @@ def gait_motion(ground: str, gait: str, *, n_epochs: int = 8, gaits_file: str | 
     """
     sim = PuppySim(ground, seed=seed, gaits=load_gaits(gaits_file), grounds_file=grounds_file)
     motion, tumbles, run = [], 0, 0
+    for moved, tumbled in start_motions(sim, gait, n_epochs=n_epochs, starts=starts):
+        motion += moved
+        tumbles += tumbled
+        run += n_epochs
+    return GaitMotion.of(motion, tumbles, run)
+
+
+def start_motions(sim: PuppySim, gait: str, *, n_epochs: int,
+                  starts: Iterable[tuple[float, float, float, float, float]] = STARTS):
+    """For each start in turn: the motion of its measured epochs (forward m, left m, turn rad each;
+    ``EpochResult.motion``) and its tumbles, ``gait`` run for ``n_epochs`` epochs from rest.
+
+    The first epoch of a start, epochs after a tumble and reflex epochs are not measured.
+    """
     for x, y, yaw, roll, pitch in starts:
         sim.put_down(x, y, yaw, roll=roll, pitch=pitch)
+        moved, tumbles = [], 0
         for result in run_epochs(sim, FixedAgent(gait), n_epochs):
-            run += 1
             tumbles += result.has(EventKind.TUMBLE)
             if result.epoch > 0 and not (result.has(EventKind.DISCARDED) or result.has(EventKind.REFLEX)
                                          or result.has(EventKind.TUMBLE)):
-                motion.append(result.motion())
-    return GaitMotion.of(motion, tumbles, run)
+                moved.append(result.motion())
+        yield moved, tumbles
 
 
 def gait_motion_table(*, n_epochs: int = 8, gaits_file: str | Path | None = None,
