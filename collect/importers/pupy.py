@@ -1,10 +1,7 @@
 """Logs of the PuPy framework (the Zurich lab's Python framework for Puppy), as HDF5.
 
-Layout: one group per experiment (``/0``, ``/1``, ...), one 1-D dataset per
-channel, 50 Hz, 2-s epochs from the first sample. Legs 0..3 are FL, FR, HL,
-HR. PuPy's collectors (``PuPy/control.py``) grow every dataset by one
-control period at a time (chunked, ``maxshape=(None,)``); the importer reads
-them whole.
+Each group (``/0``, ``/1``, ...) is one experiment and becomes one run: one 1-D dataset
+per channel, 50 Hz, 2-s epochs from the first sample, legs 0..3 FL, FR, HL, HR.
 
 ======================================  ================================  ======
 PuPy dataset or group attribute         canonical channel or parameter    needed
@@ -22,65 +19,11 @@ PuPy dataset or group attribute         canonical channel or parameter    needed
 attribute ``time`` (``time.ctime()``)   ``start_time_ns``, ``pupy_time``  no
 ======================================  ================================  ======
 
-``gyro_*`` and ``compass_*`` have no canonical channel and are left out (the
-run's provenance lists what was left out).
-
-**Gaits.** PuPy records the gait three ways, one actor each:
-``GaitNameCollector`` a ``gait`` dataset of fixed-length byte strings
-(``|S<width>``, names longer than the width cut); ``GaitIndexCollector`` an
-integer ``gait_idx`` with the names in the group's attribute ``gait_names``
-(an ``|S`` array, written only when the list grows, so the group of a later
-episode may have none: it takes the nearest earlier group's);
-``GaitParametersCollector`` the gait's parameters per sample,
-``<parameter>_<leg>`` for ``frequency``, ``amplitude``, ``offset``, ``phase``
-and the legs ``FL``, ``FR``, ``HL``, ``HR``. PuPy's motor law
-``amplitude * sin(2 pi (frequency t - phase)) + offset`` is the
-repertoire's (:mod:`collect.gaits`), so ``amplitude``, ``offset`` and
-``phase`` are a gait's ``A``, ``B`` and ``phi`` per leg, and all four
-``frequency`` columns its one ``f``.
-
-An explicit ``--gait`` or ``--labels`` replaces all of these. Otherwise the
-epochs' gaits are those of ``gait_idx`` named by ``gait_names`` (in full,
-where ``gait`` may cut them), else the ``gait`` names, else the parameters
-matched to the repertoire
-(``collect/data/gaits.toml``, or the gait file of ``--gait-table``,
-:attr:`LabelOptions.gait_table`; each sample's parameters must match exactly
-one gait within :data:`PARAMETER_TOLERANCE`). Every other source present
-must agree with the one used: ``gait`` and ``gait_idx`` name the same gait
-in every epoch (a ``gait`` name may be the other cut to the dataset's
-width), and each name comes with one set of parameters. Labels that change
-within an epoch are refused, as for every importer. Where the log has the
-parameters, the run's ``meta.gaits`` holds each gait's as logged (in the
-form of :meth:`collect.gaits.Gait.to_dict`, from its first epoch).
-
-**Start time.** ``time`` is the local time of the recording machine as
-``time.ctime()`` wrote it, which names no time zone: ``start_time_ns``
-(Unix ns) reads it as UTC, so it is off by that machine's UTC offset. The
-string is kept as ``pupy_time``; one that is not a ``time.ctime()`` date is
-kept too, listed under ``ignored_attributes`` and gives no
-``start_time_ns``. PuPy's PyTables collector writes ``time.time()``, Unix
-seconds, taken as they are. A group written by
-:func:`collect.exporters.export_pupy` carries the exact ``start_time_ns``
-as an attribute, which is read instead.
-
-**Axis convention.** PuPy's Webots readout turns the simulator's Y-up
-triples (X, Y, Z) into the order (X, Z, Y): its ``_z`` columns are the
-vertical axis, up. Reordering two axes mirrors the frame, so to get the
-canonical right-handed, Z-up frame the importer applies
-
-    x = pupy_x,   y = -pupy_y,   z = pupy_z
-
-to the accelerometer and the GPS triples (a proper rotation of Webots'
-frame: 90 degrees about X). An upright robot at rest reads +9.81 m/s^2 on
-``acc_z``. Angles are taken as they are (rad); foot forces in the file's
-unit.
-
-If any of the position, target or hip channels is present, the run gets the
-truth channels; those the log lacks (the orientation, and the velocity unless
-exported by :func:`collect.exporters.export_pupy`) are NaN. Runs exported by this toolkit carry
-the remaining truth channels in a ``puppy_smc`` subgroup of each experiment,
-which PuPy tools ignore and this importer reads back, so that importing an
-export gives back the same samples.
+The gaits are ``--gait`` or ``--labels``, else ``gait_idx`` named by ``gait_names``, else
+``gait``, else the parameters matched to one repertoire gait within :data:`PARAMETER_TOLERANCE`;
+every other source present must agree. ``time`` reads as UTC; the accelerometer and GPS triples
+turn into the canonical Z-up frame (``y = -pupy_y``); a group of :func:`collect.exporters.export_pupy`
+imports back to the same samples. ``docs/importing.md`` ("PuPy HDF5 logs") gives each rule and why.
 """
 
 from __future__ import annotations

@@ -1,26 +1,11 @@
 """ROS 2 bags (MCAP or SQLite ``.db3``) without a ROS install, read with the ``rosbags`` library.
 
-The mapping file (TOML) names the topics::
-
-    [knees]                       # sensor_msgs/msg/JointState
-    topic = "/joint_states"
-    joints = { knee_fl = "fl_knee", knee_fr = "fr_knee", knee_hl = "hl_knee", knee_hr = "hr_knee" }
-
-    [imu]                         # sensor_msgs/msg/Imu: linear_acceleration -> acc_x, acc_y, acc_z
-    topic = "/imu/data"
-
-    [feet]                        # any topic, and the field that holds the number (dots for nesting)
-    foot_fl = { topic = "/feet/fl", field = "data" }
-    foot_fr = { topic = "/feet/fr", field = "data" }
-    foot_hl = { topic = "/feet/hl", field = "data" }
-    foot_hr = { topic = "/feet/hr", field = "data" }
-
-    [gait]                        # optional: the gait command topic; each message names the gait from then on
-    topic = "/gait"
-    field = "data"
-
-    [resample]                    # optional
-    max_gap_s = 0.1
+A mapping file (TOML; ``docs/examples/ros2-map.toml`` is one to copy) names the topics:
+``[knees]`` a ``sensor_msgs/msg/JointState`` topic and ``joints``, each knee channel's joint
+name; ``[imu]`` a ``sensor_msgs/msg/Imu`` topic (``linear_acceleration`` -> ``acc_x``,
+``acc_y``, ``acc_z``); ``[feet]`` each foot channel's ``topic`` and ``field``, the field that
+holds the number (dots for nesting); optionally ``[gait]``, the gait command ``topic`` and
+``field`` (each message names the gait from then on), and ``[resample]`` ``max_gap_s``.
 
 A message's time is its ``header.stamp`` when it has a header, else the time
 the bag recorded it. **Resampling**: each stream is linearly interpolated
