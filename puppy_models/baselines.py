@@ -21,12 +21,9 @@ choice is uniformly random, as the eSMC agent's values are then all random.
     ``c * sqrt(2 ln N / n)`` (N the context's visits, n the action's);
     untried actions first, drawn uniformly among them.
 
-Their defaults were chosen by a small search on one ground and one seed
-(foil, seed 1, 5,000 epochs per setting, ranked by the mean value of the
-last 2,000; ``scripts/search-baselines``, docs/environments.md) and then
-frozen for every ground: Q-learning alpha 0.6, gamma 0.2, epsilon 0.005
-(before the search, the textbook's 0.1, 0.9, 0.1); UCB c = 0.03 (before, 1.5,
-the value's range).
+Their defaults (Q-learning alpha 0.6, gamma 0.2, epsilon 0.005; UCB c = 0.03)
+are the best of a small search on one ground and one seed, frozen for every
+ground (``scripts/search-baselines``; docs/environments.md, "Tuning the baselines").
 """
 
 from __future__ import annotations

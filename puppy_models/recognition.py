@@ -6,35 +6,22 @@ after every epoch holds a posterior over the grounds it may be on, from its
 own action-observation pairs.
 
 - **Models.** One :class:`~puppy_models.esmc.EsmcModel` per ground, learned
-  from epochs labelled with their ground (``ground_under``: single-ground
-  runs, or epochs of a mixed arena that did not cross an edge), each stretch
-  of a run its own history. The pairs are the epochs' gaits and their ten
-  features quantized at thresholds fitted, label-free, on all training
-  epochs (the medians, :class:`~puppy_models.quantizer.FeatureQuantizer`),
-  so a pair means the same under every ground's model.
+  from epochs labelled with their ground (``ground_under``) that did not
+  cross an edge, each stretch of a run its own history, the pairs quantized
+  at one set of label-free thresholds
+  (:class:`~puppy_models.quantizer.FeatureQuantizer`).
 - **Emission.** The likelihood of epoch t's pair under ground g's model given
-  the pairs before it (at most H), smoothed so that every pair has one
+  the pairs before it (at most H), smoothed
   (:class:`~puppy_models.esmc.smoothed.SmoothedEsmc`).
-- **Persistence prior.** The ground stays the same from one epoch to the
-  next with probability 1 - ``switch_rate`` and moves to each other ground
-  with ``switch_rate / (G - 1)``. The filter starts from a uniform belief.
+- **Persistence prior.** The ground stays with probability 1 - ``switch_rate``
+  and moves to each other ground with ``switch_rate / (G - 1)``.
 - **Forward filter.** b_t(g) is proportional to e_g(t) * sum over g' of
-  T(g' -> g) b_{t-1}(g'). Epochs that are discarded or lack complete
-  features only move the belief through the prior, and like a RESET they
-  break the history: no emission is conditioned across a tumble.
+  T(g' -> g) b_{t-1}(g'), from a uniform belief. Discarded epochs and those
+  without complete features move it through the prior only and, like a
+  RESET, break the history.
 
-The emission conditions on the recent pairs whatever ground they were
-walked on, so just after an edge the history mixes two grounds. With a
-switch rate of 0 the belief would be the product of every likelihood since
-the start, slow to follow an edge; the switch rate is what lets it move on.
-
-The file format (JSON, gzip-compressed when the name ends in ``.gz``)::
-
-    {"format": "puppy-ground-recognizer", "format_version": 1,
-     "params": {"switch_rate": s, "max_history": H, "alpha": a},
-     "grounds": [...], "gaits": [...], "thresholds": {feature: threshold},
-     "models": {ground: <an eSMC model document, puppy_models.esmc.modelfile>},
-     "trained_on": {"runs": [...], "epochs_per_ground": {ground: n}}}
+``docs/recognition.md`` ("The recogniser") explains each part, and its
+"Recogniser file format" section the JSON file :meth:`GroundRecognizer.save` writes.
 """
 
 from __future__ import annotations

@@ -10,32 +10,16 @@ selection. It knows nothing of the simulator: the online agent in
 :meth:`~EsmcLearner.observe`, so that a replay rebuilds exactly the model the
 agent held.
 
-Reading of the paper (see also ``docs/esmc.md``):
-
-- **Quantization** and **which epochs are learned**: as every one-bit
-  learner (:mod:`.onebit`): calibration over the first usable epochs, the
-  thresholds fixed afterwards, so a pair means the same thing for the whole
-  run; discarded and incomplete epochs break the history (no context spans
-  them), a RESET starts a new one. The tumbled epoch itself is learned, with
-  its low value; epochs of the wall reflex are learned with the gait the
-  reflex ran: that is what the robot did.
-- **Expected values** (Section 3.4): each action's mean recorded value in the
-  current context (:meth:`~puppy_models.esmc.EsmcModel.expected_values`), by
-  one of two readings of the text (``selection``): ``"per-context"``, the
-  default, the longest matching context that holds values decides alone;
-  ``"per-action"``, each action takes its value from the longest matching
-  context that tried it. Else, for the action of the last epoch, that
-  epoch's value v(t); else a random value, uniform over ``value_range`` (by
-  default the value function's range, [-1.5, 0]).
-  Random values are drawn afresh at every decision. At the end of a
-  discarded epoch there is no current context (the last usable epoch lies
-  before the break) and no last value: every action gets a random value.
-- **Choice.** The action with the highest expected value (ties: the first in
-  repertoire order) is executed with probability p = v + 1 clipped to
-  [0, 1]; otherwise one of the *other* actions, uniformly.
-- Every draw comes from one generator seeded at construction, in a fixed
-  order (the random values for all actions, then the coin, then the other
-  action), so the same epochs and seed give the same choices.
+Quantization and which epochs are learned are those of every one-bit learner
+(:mod:`.onebit`). An action's expected value is the model's, by the reading
+``selection`` (``"per-context"``, the default, or ``"per-action"``); else, for
+the last epoch's action, that epoch's value; else a random value, uniform over
+``value_range`` and drawn afresh at every decision. The best action (ties: the
+first in repertoire order) runs with probability v + 1 clipped to [0, 1], else
+one of the others, uniformly. Every draw comes from one generator seeded at
+construction, in a fixed order, so the same epochs and seed give the same
+choices. ``docs/esmc.md`` ("The agent: learning and action selection") gives
+the reading of the paper behind each rule.
 """
 
 from __future__ import annotations
