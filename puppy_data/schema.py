@@ -20,11 +20,11 @@ import numpy as np
 
 #: Version of the run files (MCAP schemas and metadata); the dataset's tables
 #: and manifest have their own, ``puppy_data.dataset.DATASET_VERSION``.
-#: Readers refuse files of another version instead of guessing. 1: until
-#: 2026-12-16; 2: GROUND events, the ground under the robot in each epoch of
-#: a run on a mixed arena (files of version 1 read as they are: they have none).
+#: Readers refuse files of a version they do not know instead of guessing
+#: (CHANGELOG.md lists what each version changed).
 SCHEMA_VERSION = 2
-#: The run-file versions this software reads.
+#: The run-file versions this software reads (a file of version 1 has no
+#: GROUND events and otherwise reads as one of version 2).
 READABLE_SCHEMA_VERSIONS = (1, 2)
 
 SAMPLE_RATE_HZ = 50

@@ -5,43 +5,25 @@
 computed from one 2-s epoch (100 samples at 50 Hz) as follows.
 
 ``tumbled`` (0 or 1)
-    1 when the mean of ``acc_z`` over the epoch's last second is below
-    0.15 g: upright the accelerometer reads about +1 g on Z, on its side
-    about 0, on its back about -1 g. This is the very test the simulator's
-    runner uses for its TUMBLE events (``collect.runner`` takes its defaults
-    from here), so with default settings ``tumbled`` equals the epoch's
-    tumble flag.
+    1 when the mean of ``acc_z`` over the epoch's last second is below 0.15 g
+    (upright about +1 g, on its side about 0): the very test of the runner's
+    TUMBLE events (``collect.runner`` takes its defaults from here).
 ``irregularity`` (in [0, 1])
-    From how much the knee pattern of the second gait period (samples
-    50..99) differs from that of the first (samples 0..49). With x1 and x2
-    the four knee angles over each period (4 x 50 values each) and m each
-    knee's mean over the whole epoch, the dissimilarity::
-
-        d = |x2 - x1| / (|x1 - m| + |x2 - m|)
-
-    (Euclidean norms) is 0 for identical periods and, by the triangle
-    inequality, never above 1 (reached when the second period mirrors the
-    first about the mean); it does not depend on the knees' amplitude.
-    Knees that do not move at all count as identical periods (d = 0).
-    The paper's words can be read two ways (``irregularity_reading``;
-    docs/esmc.md): ``"similarity"``, the default, irregularity = 1 - d,
-    "1 for identical patterns during both periods" as the postprint's
-    corrected Section 3.4 says; ``"dissimilarity"``, irregularity = d, 0
-    for identical periods (the only reading before the option existed).
+    From the four knee angles' patterns x1 and x2 over the first and the second
+    gait period (samples 0..49 and 50..99) and m, each knee's mean over the
+    epoch: the dissimilarity d = |x2 - x1| / (|x1 - m| + |x2 - m|) (Euclidean
+    norms), 0 for identical periods and for still knees. By the reading
+    ``irregularity_reading``, irregularity is 1 - d (``"similarity"``, the
+    default, the postprint's words) or d (``"dissimilarity"``).
 ``speed`` (in [0, 1])
-    The trunk's horizontal velocity from its global coordinates (the truth
-    channels ``pos_x``, ``pos_y``): the straight-line distance from the
-    epoch's first to its last sample over the 1.98 s between them, divided
-    by ``speed_max_m_s`` and clipped to 1. The default 0.25 m/s is about the
-    fastest this robot model walks: on foil the fastest gait
-    (``bound_forwards``) covers at most 0.24 m/s over an epoch.
+    The straight-line distance between the epoch's first and last sample of the
+    truth channels ``pos_x``, ``pos_y``, over the 1.98 s between them, divided
+    by ``speed_max_m_s`` and clipped to 1.
 
-So v lies in [-1.5, 0] under either reading, below -1 after a tumble. Under
-the default reading an upright epoch of identical periods scores -0.5
-standing still and -0.4 at full speed; under ``"dissimilarity"`` -0.1 and 0.
-
-Runs without global coordinates (most real-robot logs) have no speed and
-hence no value (NaN).
+So v lies in [-1.5, 0] under either reading. Runs without global coordinates
+(most real-robot logs) have no speed and hence no value (NaN).
+``docs/esmc.md`` ("The value of an epoch") gives the reading of the paper
+behind each term.
 """
 
 from __future__ import annotations
@@ -60,8 +42,8 @@ if TYPE_CHECKING:
     from puppy_data.dataset import Dataset
 
 #: Bump when the value's definition changes (this module's code, or a default of
-#: :class:`ValueFunction`): values a dataset cached under an older version are recomputed.
-#: 1: irregularity was the dissimilarity d; 2: the reading is an option, by default 1 - d.
+#: :class:`ValueFunction`): values a dataset cached under an older version are recomputed
+#: (CHANGELOG.md lists what each version changed).
 VALUE_VERSION = 2
 
 #: The readings of the irregularity term (the module docstring): the postprint's words first, the default.
