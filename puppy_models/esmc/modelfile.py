@@ -16,7 +16,12 @@ The document::
 
 Floats are written in their shortest exact decimal form, so loading gives
 back the very same sums. Reading checks every field and names the first
-problem in one :class:`~puppy_models.esmc.model.EsmcError`.
+problem in one :class:`~puppy_models.esmc.pairs.EsmcError`.
+
+This module knows the model only through :class:`ModelTables`, the learned
+attributes that :class:`~puppy_models.esmc.model.EsmcModel` documents, and
+the class it is given to build; the model imports this module for its
+``to_dict``, ``from_dict``, ``save`` and ``load``, never the other way.
 """
 
 from __future__ import annotations
@@ -25,13 +30,13 @@ import gzip
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import orjson
 
 from puppy_data.tempfiles import atomic_write
 
-from .model import AO, EsmcError, EsmcModel
+from .pairs import AO, Context, EsmcError, check_pair
 
 #: Written in every model file; a file of another name or version is refused.
 FORMAT_NAME = "puppy-esmc"
@@ -41,9 +46,32 @@ FORMAT_VERSION = 1
 _GZIP_MAGIC = b"\x1f\x8b"
 
 
-def to_document(model: EsmcModel) -> dict[str, Any]:
-    """The model as a JSON document of plain lists, ints, floats and str."""
-    model._ensure_state()
+class ModelTables(Protocol):
+    """What the format reads from a model and fills in: its parameters, tables and running state.
+
+    The attributes are those of :class:`~puppy_models.esmc.model.EsmcModel`;
+    ``fit([])`` gives a model whose parameters are checked and whose tables
+    are empty.
+    """
+
+    max_history: int
+    n_features: int
+    transitions_: list[dict[Context, dict[AO, int]]]
+    values_: list[dict[Context, dict[str, tuple[int, float]]]]
+    history_: tuple[AO, ...]
+    last_value_: float | None
+    n_updates_: int
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]: ...
+
+    def fit(self, aos: Any) -> Any: ...
+
+
+M = TypeVar("M", bound=ModelTables)
+
+
+def to_document(model: ModelTables) -> dict[str, Any]:
+    """The model (fitted, or at least fit on nothing) as a JSON document of plain lists, ints, floats and str."""
     index: dict[AO, int] = {}
 
     def ref(ao: AO) -> int:
@@ -73,9 +101,14 @@ def to_document(model: EsmcModel) -> dict[str, Any]:
     }
 
 
-def from_document(doc: Any, path: str | os.PathLike[str] | None = None,
-                  cls: type[EsmcModel] = EsmcModel) -> EsmcModel:
-    """The model from a document written by :func:`to_document`; :class:`EsmcError` if it is not one."""
+def from_document(doc: Any, path: str | os.PathLike[str] | None = None, cls: type[M] | None = None) -> M:
+    """The model of class ``cls`` from a document written by :func:`to_document`; :class:`EsmcError`
+    naming ``path`` (None: no file) if it is not one."""
+    if cls is None:
+        # Transitional: puppy_models/recognition.py still calls from_document(doc, path); once it
+        # calls EsmcModel.from_dict(doc, path), cls becomes required and this import goes.
+        from .model import EsmcModel
+        cls = EsmcModel  # type: ignore[assignment]
     try:
         return _Reader(path).model(doc, cls)
     except EsmcError:
@@ -85,7 +118,7 @@ def from_document(doc: Any, path: str | os.PathLike[str] | None = None,
         raise EsmcError(path, f"not a valid eSMC model file: {type(err).__name__}: {err}") from err
 
 
-def save(model: EsmcModel, path: str | os.PathLike[str]) -> Path:
+def save(model: ModelTables, path: str | os.PathLike[str]) -> Path:
     """Write the model to ``path`` (gzip-compressed when the name ends in ``.gz``), atomically.
 
     Returns the path written; :class:`EsmcError` when it cannot be written
@@ -103,7 +136,7 @@ def save(model: EsmcModel, path: str | os.PathLike[str]) -> Path:
     return path
 
 
-def load(path: str | os.PathLike[str], cls: type[EsmcModel] = EsmcModel) -> EsmcModel:
+def load(path: str | os.PathLike[str], cls: type[M]) -> M:
     """Read a model written by :func:`save` (plain or gzip-compressed JSON); :class:`EsmcError`
     when the file is missing, unreadable, of another format version, or malformed in any way."""
     try:
@@ -157,7 +190,7 @@ class _Reader:
             raise self.fail(f"pair index {i!r} out of range [0, {len(self.pairs)})")
         return self.pairs[i]
 
-    def model(self, doc: Any, cls: type[EsmcModel]) -> EsmcModel:
+    def model(self, doc: Any, cls: type[M]) -> M:
         self.check_header(doc)
         model = self.empty_model(doc, cls)
         self.read_pairs(doc, model)
@@ -181,28 +214,26 @@ class _Reader:
                             f"(this puppy-smc reads version {FORMAT_VERSION}); "
                             "rebuild the model from the run with EsmcModel.fit")
 
-    def empty_model(self, doc: dict, cls: type[EsmcModel]) -> EsmcModel:
+    def empty_model(self, doc: dict, cls: type[M]) -> M:
         params = self.field(doc, "params", dict, "the file")
         if set(params) != {"max_history", "n_features"}:
             raise self.fail(f"\"params\" must hold exactly max_history and n_features, got {params!r}")
-        model = cls(**params)
         try:
-            model._init_state()
+            return cls(**params).fit([])
         except EsmcError as err:
             raise self.fail(f"bad params: {err.problem}") from None
-        return model
 
-    def read_pairs(self, doc: dict, model: EsmcModel) -> None:
+    def read_pairs(self, doc: dict, model: ModelTables) -> None:
         for item in self.field(doc, "pairs", list, "the file"):
             self.entry(item, 2, "entry of \"pairs\" ([gait, bits])")
             try:
-                self.pairs.append(model._check_ao(tuple(item)))
+                self.pairs.append(check_pair(tuple(item), model.n_features))
             except EsmcError as err:
                 raise self.fail(f"bad pair {item!r}: {err.problem}") from None
         if len(set(self.pairs)) != len(self.pairs):
             raise self.fail("\"pairs\" lists a pair twice")
 
-    def read_context(self, model: EsmcModel, h: int, row: Any, where: str) -> None:
+    def read_context(self, model: ModelTables, h: int, row: Any, where: str) -> None:
         """One context of level h: its pairs, the counts of the pairs that followed, its value records."""
         if not isinstance(row, dict):
             raise self.fail(f"{where} must be an object {{context, next, values}}, got {row!r}")
@@ -234,7 +265,7 @@ class _Reader:
         if recs:
             model.values_[h][context] = recs
 
-    def read_state(self, doc: dict, model: EsmcModel) -> None:
+    def read_state(self, doc: dict, model: ModelTables) -> None:
         """The model's running state: its history, the last value and the number of updates."""
         history = tuple(self.deref(i) for i in self.field(doc, "history", list, "the file"))
         if len(history) > model.max_history + 1:
@@ -252,4 +283,4 @@ class _Reader:
         model.n_updates_ = n_updates
 
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "from_document", "load", "save", "to_document"]
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "ModelTables", "from_document", "load", "save", "to_document"]
