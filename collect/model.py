@@ -59,6 +59,20 @@ def robot_spec(robot_file: Path = ROBOT_FILE) -> mujoco.MjSpec:
     return spec
 
 
+def webots_acceleration(vel: np.ndarray, previous_vel: np.ndarray | None, gravity: np.ndarray) -> np.ndarray:
+    """What Webots' accelerometer (WbAccelerometer) reads at n consecutive samples, (n, 3) m/s^2 in the
+    world frame: the change of the sensor point's velocity ``vel`` (n, 3; m/s, world frame) since the
+    previous sample over the sample period (the period's mean acceleration), less ``gravity`` (3,).
+
+    ``previous_vel`` is the velocity at the sample before the first; None when there is none (the
+    robot was just put down, at rest), and the first sample then reads gravity alone. The simulator's
+    accelerometer (:meth:`PuppyModel.accelerometer`) reads by this rule.
+    """
+    vel = np.asarray(vel)
+    before = np.vstack([vel[:1] if previous_vel is None else np.asarray(previous_vel)[None], vel[:-1]])
+    return (vel - before) / (SAMPLE_PERIOD_NS * 1e-9) - gravity
+
+
 class PuppyModel:
     """A compiled model of Puppy on one ground or a mixed arena, and where to find things in it.
 
@@ -157,15 +171,11 @@ class PuppyModel:
         """Accelerometer channels (n, 3) in m/s^2, acc_x, _y, _z, from rows of sensordata of n consecutive
         samples, shape (n, nsensordata).
 
-        As the Webots model's accelerometer reads it (WbAccelerometer): the change of the imu site's
-        velocity (world frame) since the previous sample over the sample period, less gravity, in the
-        site's axes at the sample. ``previous_vel`` is the site's velocity (m/s, world frame) at the
-        sample before the first row; None when there is none (the robot was just put down, at rest),
-        and the first row then reads gravity alone.
+        :func:`webots_acceleration` of the imu site's velocity, in the site's axes at each sample.
+        ``previous_vel`` is the site's velocity (m/s, world frame) at the sample before the first row,
+        or None (see :func:`webots_acceleration`).
         """
-        vel = sensordata[:, self.velocity_columns]
-        before = np.vstack([vel[:1] if previous_vel is None else np.asarray(previous_vel)[None], vel[:-1]])
-        world = (vel - before) / (SAMPLE_PERIOD_NS * 1e-9) - self.model.opt.gravity
+        world = webots_acceleration(sensordata[:, self.velocity_columns], previous_vel, self.model.opt.gravity)
         # into the site's axes: rotate by the conjugate of its orientation (w, x, y, z)
         quat = sensordata[:, self._quat_columns]
         u = -quat[:, 1:]
