@@ -28,7 +28,7 @@ from collect.runner import PuppySim, run_epochs
 
 #: Start poses (x m, y m, heading rad, roll rad, pitch rad), away from the walls. Each is tilted
 #: a little: on a flat ground the place and the heading change nothing, and without the tilts
-#: every start would be the same trajectory (the first three were, before the tilts).
+#: every start would be the same trajectory.
 STARTS = ((0.0, 0.0, 0.0, 0.0, 0.0), (3.0, -2.0, 2.1, 0.02, -0.01), (-4.0, 5.0, -2.2, -0.02, 0.01),
           (1.0, 4.0, 0.7, 0.01, 0.02), (-3.0, -3.0, 2.8, -0.01, -0.02), (5.0, 1.0, -1.0, 0.03, 0.0))
 
