@@ -50,13 +50,15 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Iterable
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
 import scipy.sparse as sp
 from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
-from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold, cross_val_predict, cross_validate
+from sklearn.model_selection import (BaseCrossValidator, LeaveOneOut, StratifiedGroupKFold, StratifiedKFold,
+                                     cross_val_predict, cross_validate)
 from sklearn.naive_bayes import GaussianNB
 from sklearn.utils.multiclass import check_classification_targets, unique_labels
 from sklearn.utils.validation import check_array, check_is_fitted, column_or_1d
@@ -90,7 +92,6 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("ground|sensors+gait3", "ground", 3, True),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
-CV_SCHEMES = ("stratified", "grouped")
 #: How a per-key condition folds each key under the stratified scheme.
 PER_KEY_CV = ("kfold", "loo")
 #: Fewest examples of a key on every ground for the stratified per-key study:
@@ -322,20 +323,230 @@ def sequence_examples(feats: pd.DataFrame, n_epochs: int, *, block_epochs: int |
     return pd.DataFrame(out)
 
 
-def _cv_groups(examples: pd.DataFrame, scheme: str, n_splits: int, block_epochs: int,
-               runs_per_ground: int) -> tuple[np.ndarray, str]:
-    if scheme == "stratified":
-        return np.arange(len(examples)), "none"
-    if runs_per_ground >= n_splits:
-        return pd.factorize(examples["run_id"])[0], "run"
-    return pd.factorize(examples["run_id"].astype(str) + "/" + examples["block"].astype(str))[0], \
-        f"time block of {block_epochs} epochs"
+# -- the cross-validation schemes ----------------------------------------------------------------------------------
+Splits = list[tuple[np.ndarray, np.ndarray]]
 
 
-def _splitter(scheme: str, n_splits: int, seed: int):
-    if scheme == "stratified":
+@runtime_checkable
+class CVScheme(Protocol):
+    """How the study folds its examples: :class:`StratifiedCV` or :class:`GroupedCV`.
+
+    A scheme holds its own configuration; the number of folds and the seed
+    are the study's, shared by its schemes, and passed to each method.
+    """
+
+    #: The scheme's name, as the results' ``cv`` column records it.
+    name: str
+    #: Whether :func:`evaluate_condition` measures the label-permutation null of per-key conditions.
+    permutation_null: bool
+
+    def splitter(self, n_splits: int, seed: int) -> BaseCrossValidator:
+        """The scikit-learn splitter of a pooled condition's examples."""
+
+    def time_blocks(self, usable: pd.DataFrame, n_splits: int, path=None) -> int | None:
+        """Epochs per time block that the examples must keep within, or None for no blocks.
+
+        ``usable`` holds the usable epochs. Raises StudyError if they are too
+        few for ``n_splits`` folds under this scheme.
+        """
+
+    def groups(self, examples: pd.DataFrame, time_blocks: int | None) -> tuple[np.ndarray, str]:
+        """Each example's CV group, shape (n_examples,), and their description for the ``cv_groups`` column."""
+
+    def pooled_splits(self, y: np.ndarray, groups: np.ndarray, n_splits: int, seed: int) -> Splits:
+        """The folds of a condition with one classifier, stratified by ``y``."""
+
+    def per_key_splits(self, keys: np.ndarray, y: np.ndarray, groups: np.ndarray, n_splits: int,
+                       seed: int) -> tuple[np.ndarray, Splits]:
+        """The examples of the keys this scheme can fold (a boolean mask) and their folds (:func:`condition_splits`)."""
+
+    def folds(self, n_splits: int, per_key: bool) -> str:
+        """How the folds are described in the ``folds`` column."""
+
+
+def _per_key_support(keys: np.ndarray, y: np.ndarray, counted: np.ndarray) -> pd.DataFrame:
+    """Per key (rows) and class (columns, all of y's), the distinct values of ``counted`` among their examples."""
+    table = pd.DataFrame({"key": keys, "y": y, "counted": counted})
+    return (table.groupby(["key", "y"])["counted"].nunique().unstack(fill_value=0)
+            .reindex(columns=np.unique(y), fill_value=0))
+
+
+def _keys_with(support: pd.DataFrame, needed: int, keys: np.ndarray) -> np.ndarray:
+    """Whether each example's key has at least ``needed`` of ``support`` on every class."""
+    return pd.Series(keys).isin(support.index[(support >= needed).all(axis=1)]).to_numpy()
+
+
+@dataclass(frozen=True)
+class StratifiedCV:
+    """The paper's scheme: stratified k-fold over examples, neighbours on both sides of a split.
+
+    A per-key condition folds each key at its own sample size, k =
+    min(``n_splits``, the key's smallest per-class count), and skips a key
+    with fewer than :data:`MIN_PER_GROUND` examples of some class.
+
+    Parameters
+    ----------
+    leave_one_out : bool, default False
+        Fold each key of a per-key condition leave-one-out instead.
+    """
+
+    leave_one_out: bool = False
+    name: ClassVar[str] = "stratified"
+    permutation_null: ClassVar[bool] = True
+
+    def splitter(self, n_splits: int, seed: int) -> StratifiedKFold:
         return StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
-    return StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+
+    def time_blocks(self, usable: pd.DataFrame, n_splits: int, path=None) -> None:
+        return None
+
+    def groups(self, examples: pd.DataFrame, time_blocks: int | None) -> tuple[np.ndarray, str]:
+        return np.arange(len(examples)), "none"
+
+    def pooled_splits(self, y: np.ndarray, groups: np.ndarray, n_splits: int, seed: int) -> Splits:
+        # StratifiedKFold warns when given groups, which it ignores
+        return list(self.splitter(n_splits, seed).split(np.zeros((len(y), 1)), y))
+
+    def per_key_splits(self, keys: np.ndarray, y: np.ndarray, groups: np.ndarray, n_splits: int,
+                       seed: int) -> tuple[np.ndarray, Splits]:
+        support = _per_key_support(keys, y, np.arange(len(y)))  # examples per key and class
+        keep = _keys_with(support, MIN_PER_GROUND, keys)
+        if not keep.any():
+            return keep, []
+        return keep, self._merged_key_folds(keys[keep].astype(str), y[keep], support.min(axis=1), n_splits, seed)
+
+    def folds(self, n_splits: int, per_key: bool) -> str:
+        if not per_key:
+            return str(n_splits)
+        return "loo per key" if self.leave_one_out else f"min({n_splits}, smallest ground count) per key"
+
+    def _key_splitter(self, smallest: int, n_splits: int, seed: int) -> BaseCrossValidator:
+        if self.leave_one_out:
+            return LeaveOneOut()
+        return StratifiedKFold(int(min(n_splits, smallest)), shuffle=True, random_state=seed)
+
+    def _merged_key_folds(self, keys: np.ndarray, y: np.ndarray, smallest: pd.Series, n_splits: int,
+                          seed: int) -> Splits:
+        """Each key's own folds, merged fold by fold: fold j trains on the other rows of the keys it tests."""
+        fold = np.empty(len(keys), dtype=np.int64)
+        n_folds = np.empty(len(keys), dtype=np.int64)
+        for key, rows in pd.Series(np.arange(len(keys))).groupby(keys):
+            rows = rows.to_numpy()
+            splitter = self._key_splitter(smallest[key], n_splits, seed)
+            for j, (_, test) in enumerate(splitter.split(rows, y[rows])):
+                fold[rows[test]] = j
+            n_folds[rows] = splitter.get_n_splits(rows)
+        return [(np.flatnonzero((n_folds > j) & (fold != j)), np.flatnonzero(fold == j))
+                for j in range(n_folds.max())]
+
+
+@dataclass(frozen=True)
+class GroupedCV:
+    """Folds that keep neighbouring epochs together: :class:`~sklearn.model_selection.StratifiedGroupKFold`.
+
+    The groups are runs when every ground has at least ``n_splits`` runs,
+    else time blocks of ``block_epochs`` consecutive epochs of a run; with
+    time blocks the examples keep within one block and leave its last epoch
+    out (:func:`sequence_examples`), so that no test epoch is in, or next to
+    an epoch in, the training folds. A per-key condition skips a key with
+    fewer than ``n_splits`` groups of some class.
+
+    Parameters
+    ----------
+    block_epochs : int, default 60
+        Epochs per time block (60 epochs are 2 min).
+    """
+
+    block_epochs: int = 60
+    name: ClassVar[str] = "grouped"
+    permutation_null: ClassVar[bool] = False
+
+    def __post_init__(self):
+        if self.block_epochs < 1:
+            raise StudyError(None, f"block_epochs must be at least 1, got {self.block_epochs}")
+
+    def splitter(self, n_splits: int, seed: int) -> StratifiedGroupKFold:
+        return StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+
+    def time_blocks(self, usable: pd.DataFrame, n_splits: int, path=None) -> int | None:
+        per_ground = usable.groupby(usable["ground"].astype(str))
+        runs_per_ground = int(per_ground["run_id"].nunique().min())
+        if runs_per_ground >= n_splits:
+            return None
+        blocks = per_ground.apply(lambda g: (g["run_id"].astype(str) + "/" +
+                                             (g["epoch"] // self.block_epochs).astype(str)).nunique(),
+                                  include_groups=False)
+        if blocks.min() < n_splits:
+            raise StudyError(path, f"grouped CV: ground {blocks.idxmin()} has only {blocks.min()} time blocks of "
+                                   f"{self.block_epochs} epochs (and {runs_per_ground} run(s)), fewer than the "
+                                   f"{n_splits} folds; use shorter blocks or more epochs")
+        return self.block_epochs
+
+    def groups(self, examples: pd.DataFrame, time_blocks: int | None) -> tuple[np.ndarray, str]:
+        if time_blocks is None:
+            return pd.factorize(examples["run_id"])[0], "run"
+        return (pd.factorize(examples["run_id"].astype(str) + "/" + examples["block"].astype(str))[0],
+                f"time block of {time_blocks} epochs")
+
+    def pooled_splits(self, y: np.ndarray, groups: np.ndarray, n_splits: int, seed: int) -> Splits:
+        return list(self.splitter(n_splits, seed).split(np.zeros((len(y), 1)), y, groups))
+
+    def per_key_splits(self, keys: np.ndarray, y: np.ndarray, groups: np.ndarray, n_splits: int,
+                       seed: int) -> tuple[np.ndarray, Splits]:
+        keep = _keys_with(_per_key_support(keys, y, groups), n_splits, keys)  # the leakage check
+        if not keep.any():
+            return keep, []
+        # stratified by key and class, so that every key's classes spread over the folds
+        strata = np.char.add(np.char.add(keys[keep].astype(str), "|"), y[keep].astype(str))
+        return keep, list(self.splitter(n_splits, seed).split(np.zeros((keep.sum(), 1)), strata, groups[keep]))
+
+    def folds(self, n_splits: int, per_key: bool) -> str:
+        return str(n_splits)
+
+
+#: The schemes' names, as the results' ``cv`` column records them.
+CV_SCHEMES = (StratifiedCV.name, GroupedCV.name)
+
+
+def cv_schemes(cv: str | CVScheme | Iterable[CVScheme] = "both", *, block_epochs: int = 60,
+               per_key_cv: str = "kfold") -> tuple[CVScheme, ...]:
+    """The CV schemes that ``cv`` names, or ``cv``'s scheme objects as given.
+
+    Parameters
+    ----------
+    cv : {"stratified", "grouped", "both"}, CVScheme or iterable of CVScheme
+    block_epochs : int, default 60
+        :class:`GroupedCV`'s, when ``cv`` is a name.
+    per_key_cv : {"kfold", "loo"}, default "kfold"
+        :class:`StratifiedCV`'s folds of each key ("loo": leave-one-out), when ``cv`` is a name.
+
+    Raises
+    ------
+    StudyError
+        For an unknown name or an object that is not a :class:`CVScheme`.
+    """
+    if isinstance(cv, str):
+        if per_key_cv not in PER_KEY_CV:
+            raise StudyError(None, f"unknown per-key cv {per_key_cv!r}: choose {' or '.join(PER_KEY_CV)}")
+        build = {StratifiedCV.name: lambda: StratifiedCV(leave_one_out=per_key_cv == "loo"),
+                 GroupedCV.name: lambda: GroupedCV(block_epochs)}
+        names = CV_SCHEMES if cv == "both" else (cv,)
+        if any(n not in build for n in names):
+            raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
+        return tuple(build[n]() for n in names)
+    schemes = (cv,) if isinstance(cv, CVScheme) else tuple(cv)
+    wrong = [s for s in schemes if not isinstance(s, CVScheme)]
+    if wrong or not schemes:
+        raise StudyError(None, f"not a CV scheme: {wrong[0] if wrong else 'none given'!r}")
+    return schemes
+
+
+def _one_scheme(scheme: str | CVScheme, per_key_cv: str) -> CVScheme:
+    """The one scheme a single condition is evaluated under."""
+    if scheme == "both":
+        raise StudyError(None, "a condition is evaluated under one scheme: stratified or grouped")
+    (found,) = cv_schemes(scheme, per_key_cv=per_key_cv)
+    return found
 
 
 def _one_classifier(mean: float, std: float, n_examples: int, chance: float) -> dict[str, Any]:
@@ -351,70 +562,38 @@ def _majority_share(y: pd.Series | np.ndarray) -> float:
 
 
 # -- one condition -----------------------------------------------------------------------------------------------
-def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
+def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: str | CVScheme, groups: np.ndarray,
                      n_splits: int = 10, seed: int = 0,
                      per_key_cv: str = "kfold") -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """The examples a condition uses and its folds.
 
     Parameters
     ----------
+    scheme : {"stratified", "grouped"} or CVScheme
+    groups : ndarray of shape (n_examples,)
+        Each example's CV group (the scheme's :meth:`CVScheme.groups`).
     per_key_cv : {"kfold", "loo"}, default "kfold"
-        How the stratified scheme folds each key of a per-key condition:
-        stratified k-fold with k = min(``n_splits``, the key's smallest
-        per-ground count), or leave-one-out.
+        How a ``scheme="stratified"`` named folds each key of a per-key
+        condition: stratified k-fold with k = min(``n_splits``, the key's
+        smallest per-ground count), or leave-one-out.
 
     Returns
     -------
     keep : ndarray of bool, shape (n_examples,)
         The examples used: all, or for a per-key condition those of the keys
         with enough examples on every ground: :data:`MIN_PER_GROUND` under
-        ``scheme="stratified"``, ``n_splits`` CV groups under ``"grouped"``.
+        :class:`StratifiedCV`, ``n_splits`` CV groups under :class:`GroupedCV`.
     splits : list of (train, test) index arrays into ``examples[keep]``
         Stratified by the target. Per key and stratified: fold j holds fold j
         of every key that has one, and its training rows are the other rows
         of those keys (the only ones the per-key classifier uses). Per key and
         grouped: folds stratified by key and target, no group on both sides.
     """
-    if per_key_cv not in PER_KEY_CV:
-        raise StudyError(None, f"unknown per-key cv {per_key_cv!r}: choose {' or '.join(PER_KEY_CV)}")
+    scheme = _one_scheme(scheme, per_key_cv)
     y = examples[condition.target].astype(str).to_numpy()
-    cv = _splitter(scheme, n_splits, seed)
-    use_groups = None if scheme == "stratified" else groups
     if not condition.per_key:
-        return np.ones(len(y), dtype=bool), list(cv.split(np.zeros((len(y), 1)), y, use_groups))
-    classes = np.unique(y)
-    table = pd.DataFrame({"key": examples["key"].to_numpy(), "y": y, "g": groups})
-    per_class = (table.groupby(["key", "y"]).size() if scheme == "stratified" else
-                 table.groupby(["key", "y"])["g"].nunique()).unstack(fill_value=0).reindex(columns=classes,
-                                                                                          fill_value=0)
-    needed = MIN_PER_GROUND if scheme == "stratified" else n_splits
-    kept_keys = per_class.index[(per_class >= needed).all(axis=1)]
-    keep = table["key"].isin(kept_keys).to_numpy()
-    if not keep.any():
-        return keep, []
-    keys, yk = table["key"].to_numpy()[keep].astype(str), y[keep]
-    if scheme == "stratified":
-        return keep, _per_key_splits(keys, yk, per_class.min(axis=1), n_splits=n_splits, per_key_cv=per_key_cv,
-                                     seed=seed)
-    strata = np.char.add(np.char.add(keys, "|"), yk.astype(str))
-    return keep, list(cv.split(np.zeros((len(yk), 1)), strata, use_groups[keep]))
-
-
-def _per_key_splits(keys: np.ndarray, y: np.ndarray, smallest: pd.Series, *, n_splits: int, per_key_cv: str,
-                    seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Each key's own stratified folds, merged fold by fold (see :func:`condition_splits`)."""
-    fold = np.empty(len(keys), dtype=np.int64)
-    n_folds = np.empty(len(keys), dtype=np.int64)
-    for key, rows in pd.Series(np.arange(len(keys))).groupby(keys):
-        rows = rows.to_numpy()
-        if per_key_cv == "loo":
-            fold[rows], n_folds[rows] = np.arange(len(rows)), len(rows)
-            continue
-        k = int(min(n_splits, smallest[key]))
-        for j, (_, test) in enumerate(StratifiedKFold(k, shuffle=True, random_state=seed).split(rows, y[rows])):
-            fold[rows[test]] = j
-        n_folds[rows] = k
-    return [(np.flatnonzero((n_folds > j) & (fold != j)), np.flatnonzero(fold == j)) for j in range(n_folds.max())]
+        return np.ones(len(y), dtype=bool), scheme.pooled_splits(y, groups, n_splits, seed)
+    return scheme.per_key_splits(examples["key"].to_numpy(), y, groups, n_splits, seed)
 
 
 def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.ndarray,
@@ -487,8 +666,8 @@ def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.
     return np.concatenate(accuracy)
 
 
-def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str, groups: np.ndarray,
-                       n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None,
+def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str | CVScheme,
+                       groups: np.ndarray, n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None,
                        per_key_cv: str = "kfold", n_permutations: int = 0) -> dict[str, Any]:
     """Cross-validate one condition on prepared examples (see :func:`sequence_examples`).
 
@@ -506,13 +685,14 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
     Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
     bookkeeping (cv, cv_groups, seed) filled by the caller.
     """
+    scheme = _one_scheme(scheme, per_key_cv)
     base = GaussianNB() if estimator is None else estimator
     features = [c for c in examples.columns if c.split("@")[0] in FEATURE_NAMES]
     y = examples[condition.target].astype(str).to_numpy()
-    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed,
-                                    per_key_cv=per_key_cv)
+    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed)
     reflex = examples["reflex"].to_numpy(bool) if "reflex" in examples.columns else np.zeros(len(y), dtype=bool)
-    row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits, "folds": str(n_splits),
+    row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits,
+                           "folds": scheme.folds(n_splits, condition.per_key),
                            "n_permutations": 0, **dict.fromkeys(("null_mean_low", "null_mean_high", "null_best_low",
                                                                  "null_best_high", "p_mean", "p_best"), np.nan)}
     if not condition.per_key:
@@ -522,8 +702,6 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
                    n_reflex_examples=int(reflex.sum()), best_n_reflex=int(reflex.sum()))
         return row
 
-    if scheme == "stratified":
-        row["folds"] = "loo per key" if per_key_cv == "loo" else f"min({n_splits}, smallest ground count) per key"
     n_keys = examples["key"].nunique()
     n_kept = examples.loc[keep, "key"].nunique()
     row.update(n_groups=n_kept, n_skipped=n_keys - n_kept)
@@ -546,7 +724,7 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
                best_accuracy=float(per_key.loc[best, "mean"]), best_n_examples=int(per_key.loc[best, "size"]),
                chance=float(chance.mean()), n_examples=int(keep.sum()), n_reflex_examples=int(reflex.sum()),
                best_n_reflex=int(reflex[keys == best].sum()))
-    if scheme == "stratified" and n_permutations > 0:
+    if scheme.permutation_null and n_permutations > 0:
         if type(base) is not GaussianNB or base.priors is not None:
             raise StudyError(None, "the permutation null is computed for GaussianNB without fixed priors only; "
                                    "pass n_permutations=0 for another estimator")
@@ -572,12 +750,8 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 
 
 # -- the study -----------------------------------------------------------------------------------------------------
-def _study_arguments(cv: str, conditions: Iterable[str] | None, n_splits: int,
-                     n_permutations: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The study's CV schemes and condition names; StudyError for arguments it cannot use."""
-    schemes = CV_SCHEMES if cv == "both" else (cv,)
-    if any(s not in CV_SCHEMES for s in schemes):
-        raise StudyError(None, f"unknown cv scheme {cv!r}: choose stratified, grouped or both")
+def _study_arguments(conditions: Iterable[str] | None, n_splits: int, n_permutations: int) -> tuple[str, ...]:
+    """The study's condition names; StudyError for arguments it cannot use."""
     names = CONDITION_NAMES if conditions is None else tuple(conditions)
     unknown = [n for n in names if n not in CONDITION_NAMES]
     if unknown:
@@ -586,12 +760,11 @@ def _study_arguments(cv: str, conditions: Iterable[str] | None, n_splits: int,
         raise StudyError(None, f"n_splits must be at least 2, got {n_splits}")
     if n_permutations < 0:
         raise StudyError(None, f"n_permutations must be at least 0, got {n_permutations}")
-    return schemes, names
+    return names
 
 
-def _check_study_data(feats: pd.DataFrame, path, schemes: tuple[str, ...], n_splits: int,
-                      block_epochs: int) -> int:
-    """Refuse data the study cannot fold (StudyError naming what is short); returns the fewest runs of a ground."""
+def _usable_study_data(feats: pd.DataFrame, path, n_splits: int) -> pd.DataFrame:
+    """The usable epochs, after refusing data the study cannot fold (StudyError naming what is short)."""
     if feats.empty:
         raise StudyError(path, "the dataset holds no epochs")
     usable = feats.loc[usable_epochs(feats)]
@@ -607,31 +780,43 @@ def _check_study_data(feats: pd.DataFrame, path, schemes: tuple[str, ...], n_spl
     if len(too_few):
         raise StudyError(path, f"ground {too_few.index[0]} has only {too_few.iloc[0]} usable epochs, fewer than "
                                f"the {n_splits} folds")
-    runs_per_ground = int(per_ground["run_id"].nunique().min())
-    if "grouped" in schemes and runs_per_ground < n_splits:
-        blocks = per_ground.apply(lambda g: (g["run_id"].astype(str) + "/" + (g["epoch"] // block_epochs).astype(str))
-                                  .nunique(), include_groups=False)
-        if blocks.min() < n_splits:
-            raise StudyError(path, f"grouped CV: ground {blocks.idxmin()} has only {blocks.min()} time blocks of "
-                                   f"{block_epochs} epochs (and {runs_per_ground} run(s)), fewer than the "
-                                   f"{n_splits} folds; use shorter blocks or more epochs")
-    return runs_per_ground
+    return usable
 
 
-def _esmc_rows(feats: pd.DataFrame, lengths: tuple[int, ...], n_splits: int, block_epochs: int,
+def _esmc_rows(feats: pd.DataFrame, lengths: tuple[int, ...], n_splits: int, scheme: GroupedCV,
                seed: int) -> list[dict[str, Any]]:
     """The study's rows of the eSMC model's own ground discrimination (grouped folds, beyond the paper)."""
-    found = esmc_ground_discrimination(feats, lengths=lengths, n_splits=n_splits, block_epochs=block_epochs,
+    found = esmc_ground_discrimination(feats, lengths=lengths, n_splits=n_splits, block_epochs=scheme.block_epochs,
                                        seed=seed)
-    return [{"condition": r.condition, "target": "ground", "cv": "grouped",
-             "cv_groups": f"time block of {block_epochs} epochs", "n_splits": n_splits,
+    return [{"condition": r.condition, "target": "ground", "cv": scheme.name,
+             "cv_groups": f"time block of {scheme.block_epochs} epochs", "n_splits": n_splits,
              "folds": str(n_splits), "n_permutations": 0,
              "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed,
              **_one_classifier(r.accuracy_mean, r.accuracy_std, r.n_examples, r.chance)}
             for r in found.itertuples()]
 
 
-def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, cv: str = "both", *,
+def _scheme_rows(feats: pd.DataFrame, scheme: CVScheme, time_blocks: int | None, chosen: list[Condition], bar, *,
+                 n_splits: int, seed: int, n_permutations: int, n_jobs: int | None) -> list[dict[str, Any]]:
+    """The study's rows of the chosen conditions under one scheme."""
+    rows, cache = [], {}
+    for condition in chosen:
+        bar.set_postfix_str(f"{scheme.name} {condition.name}")
+        if condition.n_epochs not in cache:
+            cache[condition.n_epochs] = sequence_examples(feats, condition.n_epochs, block_epochs=time_blocks)
+        examples = cache[condition.n_epochs]
+        groups, described = scheme.groups(examples, time_blocks)
+        row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed,
+                                 n_jobs=n_jobs, n_permutations=n_permutations)
+        row.update(condition=condition.name, target=condition.target, cv=scheme.name, cv_groups=described,
+                   seed=seed)
+        rows.append(row)
+        bar.update()
+    return rows
+
+
+def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
+                         cv: str | CVScheme | Iterable[CVScheme] = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
                          block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
                          per_key_cv: str = "kfold", n_permutations: int = 200,
@@ -642,38 +827,36 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
     ----------
     data : Dataset, path or DataFrame
         A dataset, or a feature table as ``Dataset.epochs(derived=[EPOCH_FEATURES])`` returns.
-    cv : {"stratified", "grouped", "both"}
+    cv : {"stratified", "grouped", "both"}, CVScheme or iterable of CVScheme, default "both"
+        The schemes, by name (with ``block_epochs`` and ``per_key_cv``) or
+        as objects (:func:`cv_schemes`).
     conditions : names from :data:`CONDITION_NAMES`, default all
     n_splits : int, default 10
     seed : int, default 0
-        Seeds the fold shuffling (GaussianNB itself is deterministic).
+        Seeds the fold shuffling and the permutations (GaussianNB itself is deterministic).
     block_epochs : int, default 60
-        Length of a time block (2 min) for grouped folds when runs are too
-        few to group by.
+        Epochs per time block (2 min) of :class:`GroupedCV` named by ``cv``.
     esmc_lengths : iterable of int, default (1, 2, 3)
-        With grouped folds, also the eSMC model's own ground discrimination
-        (:func:`analyses.esmc_discrimination.esmc_ground_discrimination`,
-        beyond the paper) for sequences of these lengths, as rows
+        Under each :class:`GroupedCV`, also the eSMC model's own ground
+        discrimination (:func:`analyses.esmc_discrimination.esmc_ground_discrimination`,
+        beyond the paper) of sequences of these lengths, epochs, as rows
         ``ground|esmc-likelihood L``; empty for none.
     per_key_cv : {"kfold", "loo"}, default "kfold"
-        How the stratified scheme folds each gait (sequence) of a per-key
-        condition: k = min(``n_splits``, its smallest per-ground count), or
-        leave-one-out (:func:`condition_splits`).
+        How :class:`StratifiedCV` named by ``cv`` folds each key of a per-key condition.
     n_permutations : int, default 200
         Size of the label-permutation null of the stratified per-key
-        conditions (:func:`evaluate_condition`): the band is the 2.5 and
-        97.5 percentiles of this many shuffled studies. 0 for none.
+        conditions (:func:`evaluate_condition`); 0 for none.
     progress : bool
         Show a progress bar (on a terminal).
     n_jobs : int, optional
-        Folds evaluated in parallel through joblib (scikit-learn's ``n_jobs``);
-        :func:`puppy_data.executor.joblib_backend` picks local processes or
-        Dask. The results do not depend on it.
+        Folds evaluated in parallel through joblib (scikit-learn's
+        ``n_jobs``; :func:`puppy_data.executor.joblib_backend` picks local
+        processes or Dask). The results do not depend on it.
 
     Returns
     -------
     DataFrame
-        One row per condition and CV scheme, columns :data:`RESULT_COLUMNS`;
+        One row per condition and scheme, columns :data:`RESULT_COLUMNS`;
         accuracies and chance as fractions in [0, 1].
 
     Raises
@@ -682,43 +865,32 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame, 
         If the data hold no usable epochs, fewer than two grounds or gaits,
         or an unknown condition or scheme is asked for.
     """
-    schemes, names = _study_arguments(cv, conditions, n_splits, n_permutations)
+    schemes = cv_schemes(cv, block_epochs=block_epochs, per_key_cv=per_key_cv)
+    names = _study_arguments(conditions, n_splits, n_permutations)
     path = None if isinstance(data, pd.DataFrame) else getattr(data, "path", data)
     feats = _as_features(data)
-    runs_per_ground = _check_study_data(feats, path, schemes, n_splits, block_epochs)
-
+    usable = _usable_study_data(feats, path, n_splits)
+    blocks = [scheme.time_blocks(usable, n_splits, path) for scheme in schemes]
     chosen = [c for c in CONDITIONS if c.name in names]
+    lengths = tuple(esmc_lengths)
     rows = []
     bar = progress_bar(len(chosen) * len(schemes), desc="classify", unit="condition", enabled=progress, leave=False)
     with bar, warnings.catch_warnings():
         # Small per-key subsets make StratifiedGroupKFold warn that it cannot
         # balance them exactly; the skip rule already guards the folds.
         warnings.filterwarnings("ignore", message=".*least populated class.*")
-        for scheme in schemes:
-            block = None if scheme == "stratified" or runs_per_ground >= n_splits else block_epochs
-            cache: dict[int, pd.DataFrame] = {}
-            for condition in chosen:
-                bar.set_postfix_str(f"{scheme} {condition.name}")
-                if condition.n_epochs not in cache:
-                    cache[condition.n_epochs] = sequence_examples(feats, condition.n_epochs, block_epochs=block)
-                examples = cache[condition.n_epochs]
-                groups, described = _cv_groups(examples, scheme, n_splits, block_epochs, runs_per_ground)
-                row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits,
-                                         seed=seed, n_jobs=n_jobs, per_key_cv=per_key_cv,
-                                         n_permutations=n_permutations)
-                row.update(condition=condition.name, target=condition.target, cv=scheme, cv_groups=described,
-                           seed=seed)
-                rows.append(row)
-                bar.update()
-        lengths = tuple(esmc_lengths)
-        if "grouped" in schemes and lengths:
-            bar.set_postfix_str("grouped eSMC likelihood")
-            rows += _esmc_rows(feats, lengths, n_splits, block_epochs, seed)
+        for scheme, time_blocks in zip(schemes, blocks):
+            rows += _scheme_rows(feats, scheme, time_blocks, chosen, bar, n_splits=n_splits, seed=seed,
+                                 n_permutations=n_permutations, n_jobs=n_jobs)
+        for scheme in (s for s in schemes if isinstance(s, GroupedCV) and lengths):
+            bar.set_postfix_str(f"{scheme.name} eSMC likelihood")
+            rows += _esmc_rows(feats, lengths, n_splits, scheme, seed)
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
+
 def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[str] | None = None,
-                      cv: str = "stratified", *, agent: str = "random",
+                      cv: str | CVScheme | Iterable[CVScheme] = "stratified", *, agent: str = "random",
                       **study: Any) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The classification study on each collection of a dataset, and its spread over them.
 
@@ -734,7 +906,7 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
         The runs to group by seed; default those of ``agent``.
     agent : str, default "random"
         The agent whose runs are grouped when ``runs`` is not given (the paper's random gaits).
-    cv : {"stratified", "grouped", "both"}, default "stratified"
+    cv : {"stratified", "grouped", "both"}, CVScheme or iterable of CVScheme, default "stratified"
     **study
         Passed to :func:`classification_study` (``n_splits``, ``seed`` of the
         folds, ``block_epochs``, ...); the eSMC-likelihood rows and the
@@ -791,7 +963,7 @@ def confusion_matrices(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *,
         if condition.n_epochs != 1:
             raise StudyError(None, f"confusion matrices are for single-epoch conditions, not {condition.name}")
         y = examples[condition.target].astype(str).to_numpy()
-        keep, splits = condition_splits(examples, condition, scheme="stratified", groups=np.arange(len(y)),
+        keep, splits = condition_splits(examples, condition, scheme=StratifiedCV(), groups=np.arange(len(y)),
                                         n_splits=n_splits, seed=seed)
         X = examples.loc[keep, (["key"] if condition.per_key else []) + list(FEATURE_NAMES)].reset_index(drop=True)
         model = PerKeyClassifier(GaussianNB(), key="key") if condition.per_key else GaussianNB()
@@ -860,7 +1032,7 @@ def gait_diagnostics(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *, n
             "mirrors_merged": merged}
 
 
-__all__ = ["CONDITIONS", "CONDITION_NAMES", "CV_SCHEMES", "Condition", "MIN_PER_GROUND", "PER_KEY_CV",
-           "PerKeyClassifier", "RESULT_COLUMNS",
-           "StudyError", "classification_study", "condition_splits", "confusion_matrices", "evaluate_condition",
+__all__ = ["CONDITIONS", "CONDITION_NAMES", "CVScheme", "CV_SCHEMES", "Condition", "GroupedCV", "MIN_PER_GROUND",
+           "PER_KEY_CV", "PerKeyClassifier", "RESULT_COLUMNS", "StratifiedCV", "StudyError", "classification_study",
+           "collection_spread", "condition_splits", "confusion_matrices", "cv_schemes", "evaluate_condition",
            "gait_diagnostics", "mirror_pairs", "sequence_examples"]

@@ -12,11 +12,15 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from analyses.classification import (
     CONDITIONS,
+    CVScheme,
+    GroupedCV,
     PerKeyClassifier,
+    StratifiedCV,
     StudyError,
     _gaussian_nb_null,
     classification_study,
     condition_splits,
+    cv_schemes,
     gait_diagnostics,
     mirror_pairs,
     sequence_examples,
@@ -265,6 +269,33 @@ def test_the_study_is_seeded():
     pd.testing.assert_frame_equal(a, classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1))
 
 
+def test_the_schemes_are_parsed_from_their_names_once():
+    assert cv_schemes("both", block_epochs=20, per_key_cv="loo") == (StratifiedCV(leave_one_out=True),
+                                                                     GroupedCV(block_epochs=20))
+    assert cv_schemes("grouped") == (GroupedCV(60),) and cv_schemes(StratifiedCV()) == (StratifiedCV(),)
+    assert all(isinstance(s, CVScheme) for s in cv_schemes("both"))
+    assert [s.name for s in cv_schemes("both")] == ["stratified", "grouped"]
+    for wrong, message in (("loo", "unknown cv scheme 'loo'"), ([], "not a CV scheme"),
+                           ([StratifiedCV(), "grouped"], "not a CV scheme: 'grouped'")):
+        with pytest.raises(StudyError, match=message):
+            cv_schemes(wrong)
+    with pytest.raises(StudyError, match="unknown per-key cv 'kfold10'"):
+        cv_schemes("grouped", per_key_cv="kfold10")
+    with pytest.raises(StudyError, match="block_epochs must be at least 1"):
+        GroupedCV(0)
+
+
+def test_the_study_takes_scheme_objects_as_it_takes_their_names():
+    feats = synthetic_features(200, seed=11)
+    named = classification_study(feats, "both", n_splits=4, block_epochs=20, per_key_cv="loo", n_permutations=5,
+                                 esmc_lengths=(1,))
+    given = classification_study(feats, [StratifiedCV(leave_one_out=True), GroupedCV(block_epochs=20)], n_splits=4,
+                                 n_permutations=5, esmc_lengths=(1,))
+    pd.testing.assert_frame_equal(named, given)
+    assert list(given["cv"].unique()) == ["stratified", "grouped"]
+    assert set(given.loc[given["cv"] == "stratified", "folds"]) == {"4", "loo per key"}
+
+
 def test_the_study_refuses_a_single_ground_and_an_empty_dataset(tmp_path):
     with pytest.raises(StudyError, match="two grounds"):
         classification_study(synthetic_features(100, grounds=("foil",)), n_splits=5)
@@ -311,7 +342,7 @@ def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path
 
 
 def test_many_runs_are_counted_per_ground_not_listed(tmp_path, capsys):
-    from analyses.cli import MAX_RUNS_LISTED, study_runs
+    from analyses.studies.classify import MAX_RUNS_LISTED, study_runs
 
     ds = Dataset(tmp_path / "ds", create=True)
     for i in range(MAX_RUNS_LISTED + 1):
