@@ -301,8 +301,9 @@ def _matched_gaits(path: Path, key: str, rows: np.ndarray, row_of: np.ndarray, g
 
 
 def _start_time(group) -> dict[str, Any]:
-    """``start_time_ns`` and ``pupy_time`` from the group's ``time`` (see the module docstring), and
-    ``ignored_attributes`` naming a time attribute that could not be read."""
+    """``start_time_ns`` and ``pupy_time`` from the group's ``time`` (``time.ctime()`` read as UTC, or
+    Unix seconds; an exact ``start_time_ns`` attribute, as an export writes, wins), and
+    ``ignored_attributes`` naming a time attribute that could not be read (docs/importing.md)."""
     found: dict[str, Any] = {}
     ignored = []
     if "time" in group.attrs:
