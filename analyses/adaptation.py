@@ -1,51 +1,33 @@
 """The adaptation study (the paper's Section 4.2 and Fig. 3): does the eSMC agent learn to walk better?
 
-For each ground, the value v and the gait-selection frequencies of the
-adaptive (eSMC) agent's runs over their epochs, smoothed as in the paper,
-beside a random-agent run of the same ground as the baseline; and the mean
-value over the first and the last ``window`` epochs of each with bootstrap
-95% confidence intervals. The eSMC runs are told apart by the reading of the
-action selection they ran (:data:`puppy_models.esmc.SELECTIONS`) and of the
-value's irregularity (:data:`puppy_models.value.IRREGULARITY_READINGS`), each
-an *arm* of the study (:func:`run_arm`), so that every reading is reported
-beside random; for each, also the share of decisions whose chosen action
-had a random value.
+For each ground, the value v and the gait-selection frequencies of each
+learning agent's runs over their epochs, smoothed as in the paper
+(:func:`loess`), beside a random-agent run of the same ground as the
+baseline; and the mean value over the first and the last ``window`` epochs
+of each with circular-block-bootstrap 95% confidence intervals
+(:func:`block_bootstrap_ci`); for an agent that logs its decisions, also the
+share of decisions whose chosen action had a random value.
 
-Choices the paper leaves open, as made here:
+Runs are told apart by :class:`Arm`, built once from a run's parameters: the
+agent, its learner's variant (for the eSMC agent the reading of the action
+selection, :data:`puppy_models.esmc.SELECTIONS`) and the reading of the
+value's irregularity (:data:`puppy_models.value.IRREGULARITY_READINGS`).
+``str(arm)`` (``esmc:per-context``, ``esmc:per-context:dissimilarity``,
+``random``) keys the summary and is what ``--agents`` takes. Each arm is
+compared with the baseline valued by its own reading.
 
-- **Epochs.** DISCARDED epochs (the two after a tumble's reset) are left
-  out of every curve and mean: the agent does not learn from them either.
-  The tumbled epoch itself counts, with its value below -1.
-- **Selection** is the agent's choice, not the gait run: where the wall
-  reflex overrode the choice, the REFLEX event's ``agent_gait`` is used.
-- **Smoothing**: :func:`loess` -- at each epoch a quadratic fitted by
-  weighted least squares to the epochs of a centred window of ``span``
-  epochs with tricube weights (MATLAB's ``smooth(..., 'loess')``, which the
-  paper's caption describes); near the ends the window is cut off rather
-  than shifted. Left-out epochs have weight 0.
-- **Windows.** The first and the last ``window`` epochs (paper: 5,000) of
-  each run, or each half of a run shorter than two windows (a random run
-  need not be long: its value does not drift).
-- **Confidence intervals**: consecutive epochs are not independent (an
-  agent keeps a gait, a robot stays on a bad patch), so the bootstrap
-  resamples blocks of consecutive epochs that wrap around the window's end
-  (a circular block bootstrap, :func:`block_bootstrap_ci`) and takes the 2.5
-  and 97.5 percentiles of the resampled means. The block is ``block``
-  epochs for a 5,000-epoch window and scales as the window's cube root
-  (:func:`scaled_block`).
-- **Span**: a ``span`` longer than a run is cut to the run's length (the
-  CLI says so); smoothed selection frequencies are clipped to [0, 1].
-- **Baseline per reading**: values of two readings of the irregularity lie
-  on other scales, so an arm is compared with the baseline valued by its
-  own value function. Without a baseline run of that reading the
-  baseline's run is valued again by it (its gaits do not depend on the
-  value), as the arm ``random:<reading>`` (``revalued`` names its source).
+Contract: :func:`adaptation_study` returns a JSON-ready summary and, per
+ground and arm, the smoothed curves (:func:`run_curves`); it reads the
+dataset only. The choices the paper leaves open (which epochs count, the
+smoothing, the windows, the bootstrap's blocks, the baseline per reading)
+are set out in ``docs/adaptation.md``.
 """
 
 from __future__ import annotations
 
 import zlib
 from collections.abc import Iterable
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -55,7 +37,8 @@ from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, reflex_overrides, run_agent
 from puppy_models.baselines import baseline_variant
-from puppy_models.esmc.learner import DEFAULT_SELECTION, SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
+from puppy_models.esmc import DEFAULT_SELECTION, SELECTIONS
+from puppy_models.esmc.learner import SOURCE_CALIBRATING, SOURCE_RANDOM, learner_variant
 from puppy_models.value import (
     EPOCH_VALUES,
     IRREGULARITY_READINGS,
@@ -64,7 +47,8 @@ from puppy_models.value import (
     recorded_value_function,
 )
 
-#: The name runs of the paper's eSMC agent record (collect.agents.AGENTS); its arms are named by reading.
+#: The name runs of the paper's eSMC agent record (collect.agents.AGENTS). The study tells eSMC arms
+#: by the learner a run records (:attr:`Arm.selection`), not by this name.
 ESMC_AGENT = "esmc"
 
 #: The paper's smoothing window and comparison window, epochs.
@@ -268,47 +252,103 @@ def window_summary(curves: pd.DataFrame, window: int, *, block: int, n_boot: int
     return out
 
 
+@dataclass(frozen=True)
+class Arm:
+    """One arm of the study: the runs of one agent, learner variant and reading of the value.
+
+    Built from a run's parameters (:meth:`of_run`); ``str(arm)`` is its name, the key of the
+    study's summary and what ``--agents`` takes: the fields that are not empty, joined by ``:``
+    (``esmc:per-context``, ``esmc:per-context:dissimilarity``, ``qlearning:alpha0.3``,
+    ``random:dissimilarity``, ``random``).
+    """
+
+    #: Who chose the gaits (:func:`puppy_data.schema.run_agent`: ``esmc``, ``random``, ...).
+    agent: str
+    #: The recorded learner's variant: an eSMC learner's reading of the action selection, then
+    #: ``:rv<low>_<high>`` for an unusual range of its random values
+    #: (:func:`puppy_models.esmc.learner.learner_variant`); a baseline's hyper-parameters that
+    #: differ from its defaults (:func:`puppy_models.baselines.baseline_variant`); else "".
+    learner: str = ""
+    #: The reading of the value's irregularity when not the default
+    #: (:attr:`puppy_models.value.ValueFunction.variant`, ``dissimilarity``), else "".
+    reading: str = ""
+    #: The eSMC learner's reading of the action selection (:data:`puppy_models.esmc.SELECTIONS`);
+    #: "" when the run records no eSMC learner.
+    selection: str = ""
+
+    @classmethod
+    def of_run(cls, parameters: dict[str, Any]) -> Arm:
+        """The arm of a run, from its recorded ``parameters`` (``agent``, ``learner``, ``value_function``;
+        a run recorded before the reading of the value was an option reads ``dissimilarity``)."""
+        value_function = recorded_value_function(parameters)  # the run's own
+        learner = parameters.get("learner")
+        if learner is None:
+            return cls(run_agent(parameters), reading=value_function.variant)
+        esmc = learner_variant(learner, value_function.bounds)  # "" for a learner of another kind
+        # learner_variant puts the selection first, then ":" and the rest
+        return cls(run_agent(parameters), esmc or baseline_variant(learner), value_function.variant,
+                   esmc.split(":", 1)[0])
+
+    @classmethod
+    def parse(cls, name: str) -> Arm:
+        """The arm named ``name`` (``str(arm)``, e.g. a key of a written summary or ``--baseline``): the
+        one place a name is taken apart. A learner variant that starts with a reading of the action
+        selection is an eSMC learner's; a last part that is a reading of the irregularity, the reading."""
+        agent, *rest = name.split(":")
+        reading = rest.pop() if rest and rest[-1] in IRREGULARITY_READINGS else ""
+        selection = rest[0] if rest and rest[0] in SELECTIONS else ""
+        return cls(agent, ":".join(rest), reading, selection)
+
+    def __str__(self) -> str:
+        return ":".join(part for part in (self.agent, self.learner, self.reading) if part)
+
+    @property
+    def label(self) -> str:
+        """An eSMC arm's variant and reading (``per-context:dissimilarity``), else the arm's name."""
+        # what the run records (an eSMC learner), not the agent's name: the figures label by the learner
+        return ":".join(p for p in (self.learner, self.reading) if p) if self.selection else str(self)
+
+    def with_reading(self, value_function: ValueFunction) -> Arm:
+        """The same arm valued by ``value_function``'s reading of the irregularity."""
+        return replace(self, reading=value_function.variant)
+
+    def sort_key(self) -> tuple:
+        """The eSMC arms (those that record an eSMC learner) first; within each group those of the
+        value's default reading first, then the default reading of the action selection; then by name."""
+        default_selection = self.selection == DEFAULT_SELECTION
+        return (not self.selection, bool(self.reading), not default_selection, str(self))
+
+
+def _as_arm(arm: Arm | str) -> Arm:
+    return arm if isinstance(arm, Arm) else Arm.parse(arm)
+
+
 def run_arm(parameters: dict[str, Any]) -> str:
-    """The study arm of a run, from its parameters: the agent's name (``parameters["agent"]``), and for
-    an agent that records a learner (``parameters["learner"]``) ``:`` and the learner's variant
-    (:func:`puppy_models.esmc.learner.learner_variant`, e.g. ``esmc:per-context``; for a baseline its
-    hyper-parameters that differ from the defaults, :func:`puppy_models.baselines.baseline_variant`, e.g.
-    ``qlearning:alpha0.3``); then, for a run valued by the other reading of the irregularity, ``:`` and
-    that reading (:attr:`puppy_models.value.ValueFunction.variant`, e.g. ``esmc:per-context:dissimilarity``,
-    ``random:dissimilarity``; a run recorded before the reading was an option is ``dissimilarity``)."""
-    value_function = recorded_value_function(parameters)  # the run's own
-    parts = [run_agent(parameters)]
-    learner = parameters.get("learner")
-    if learner is not None:
-        parts.append(learner_variant(learner, value_function.bounds) or baseline_variant(learner))
-    parts.append(value_function.variant)
-    return ":".join(part for part in parts if part)
+    """The name of a run's arm, from its parameters: ``str(Arm.of_run(parameters))``."""
+    return str(Arm.of_run(parameters))
 
 
-def with_reading(arm: str, value_function: ValueFunction) -> str:
-    """``arm`` (of the default reading) named for the reading of ``value_function``, as :func:`run_arm` names it."""
-    return f"{arm}:{value_function.variant}" if value_function.variant else arm
+def with_reading(arm: Arm | str, value_function: ValueFunction) -> str:
+    """The name of ``arm`` valued by the reading of ``value_function`` (:meth:`Arm.with_reading`)."""
+    return str(_as_arm(arm).with_reading(value_function))
 
 
-def arm_variant(arm: str) -> str:
-    """An eSMC arm's reading (``per-context`` of ``esmc:per-context``), else the arm's name."""
-    agent, _, variant = arm.partition(":")
-    return variant if agent == ESMC_AGENT and variant else arm
+def arm_variant(arm: Arm | str) -> str:
+    """An eSMC arm's reading (``per-context`` of ``esmc:per-context``), else the arm's name (:attr:`Arm.label`)."""
+    return _as_arm(arm).label
 
 
-def arm_order(arm: str) -> tuple:
-    """The eSMC arms first (named by their reading), those of the value's default reading first, the default
-    reading of the action selection before the other, then the rest."""
-    other_value = arm.rpartition(":")[2] in IRREGULARITY_READINGS  # named by the other reading of the value
-    selection = arm_variant(arm).partition(":")[0]  # per-context of esmc:per-context:dissimilarity
-    return (arm.partition(":")[0] != ESMC_AGENT, other_value, selection != DEFAULT_SELECTION, arm)
+def arm_order(arm: Arm | str) -> tuple:
+    """The sort key of an arm or an arm's name (:meth:`Arm.sort_key`)."""
+    return _as_arm(arm).sort_key()
 
 
 def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
-                 grounds: Iterable[str] | None = None) -> dict[str, dict[str, str]]:
-    """Per ground (of ``grounds`` if given), per arm (:func:`run_arm`), the longest run whose gaits an agent
-    chose and recorded (``parameters["agent"]``: not an imported log; ties: the first run id). ``agents``
-    names agents (``esmc``: both readings) or arms (``esmc:per-action``: one); only their runs are taken.
+                 grounds: Iterable[str] | None = None) -> dict[str, dict[Arm, str]]:
+    """Per ground (of ``grounds`` if given), per arm, the longest run whose gaits an agent chose and
+    recorded (``parameters["agent"]``: not an imported log; ties: the first run id), in arm order.
+    ``agents`` names agents (``esmc``: both readings) or arms (``esmc:per-action``: one); only their
+    runs are taken.
 
     Raises
     ------
@@ -324,26 +364,30 @@ def _runs_by_arm(dataset: Dataset, agents: Iterable[str] | None = None,
                                              f"{', '.join(sorted(set(runs['ground'])))}")
         runs = runs[runs["ground"].isin(grounds)]
     wanted = None if agents is None else set(agents)
-    chosen: dict[str, dict[str, str]] = {}
+    chosen: dict[str, dict[Arm, str]] = {}
     seen: set[str] = set()
-    arms: set[str] = set()
+    arms: set[Arm] = set()
     for r in runs.itertuples():
         parameters = dataset.run_meta(r.run_id).parameters
         agent = parameters.get("agent")
         if not isinstance(agent, str):
             continue  # an imported log: no agent chose its gaits
-        arm = run_arm(parameters)
+        arm = Arm.of_run(parameters)
         seen.add(agent)
         arms.add(arm)
-        if wanted is None or agent in wanted or arm in wanted:
+        if wanted is None or agent in wanted or str(arm) in wanted:
             chosen.setdefault(r.ground, {}).setdefault(arm, r.run_id)
-    absent = set() if wanted is None else wanted - seen - arms
+    absent = set() if wanted is None else wanted - seen - {str(arm) for arm in arms}
     if absent:
         where = "" if grounds is None else f" on {', '.join(grounds)}"
         raise DatasetError(dataset.path, f"no run of agent or arm {', '.join(sorted(absent))}{where}; its "
                                          f"agents{where}: {', '.join(sorted(seen)) or 'none'} (arms: "
-                                         f"{', '.join(sorted(arms, key=arm_order)) or 'none'})")
-    return {g: dict(sorted(by.items(), key=lambda item: arm_order(item[0]))) for g, by in sorted(chosen.items())}
+                                         f"{', '.join(map(str, sorted(arms, key=Arm.sort_key))) or 'none'})")
+    return {g: _in_arm_order(by) for g, by in sorted(chosen.items())}
+
+
+def _in_arm_order(by_arm: dict[Arm, Any]) -> dict[Arm, Any]:
+    return dict(sorted(by_arm.items(), key=lambda item: item[0].sort_key()))
 
 
 def learning_arms(summary: dict[str, Any]) -> list[str]:
@@ -357,6 +401,7 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
                      grounds: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
     """The study over every ground that has a run of a learning agent (one that records a learner).
 
+    ``span``, ``window``, ``block``: epochs; ``n_boot`` bootstrap resamples.
     ``baseline`` is the arm the learning arms are compared with: the paper's
     random gait selection. ``agents``: only the runs of these agents or arms (``esmc``, or
     ``esmc:per-action``; default all); ``grounds``: only the runs on these grounds (default all, mixed
@@ -366,11 +411,11 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
     -------
     summary : dict
         ``parameters`` (``baseline`` among them), and per ground: the run ids
-        used per arm (:func:`run_arm`), ``learning`` (the arms whose runs
+        used per arm (keyed by ``str(Arm)``), ``learning`` (the arms whose runs
         learned), per arm :func:`window_summary` and its values'
         ``irregularity_reading``; ``baselines``: per learning arm, the
         baseline arm valued by its reading; ``revalued``: per baseline arm
-        made by valuing another's run again (module docstring), that arm;
+        made by valuing another's run again (docs/adaptation.md), that arm;
         and ``above_random``: per learning arm, whether its last-window mean
         lies above its baseline's with non-overlapping 95% intervals.
     curves : dict
@@ -390,48 +435,57 @@ def adaptation_study(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = 
                                          "dataset: collect one with 'puppy collect sim --agent esmc ...'")
     gaits = sorted({g for ground in grounds for rid in runs[ground].values()
                     for g in dataset.run_meta(rid).gaits})
+    options = {"span": span, "window": window, "block": block, "n_boot": n_boot, "seed": seed}
     summary: dict[str, Any] = {"parameters": {"span_epochs": span, "window_epochs": window, "block_epochs": block,
                                               "n_bootstrap": n_boot, "seed": seed, "baseline": baseline},
                                "grounds": {}}
     curves: dict[str, dict[str, pd.DataFrame]] = {}
     for ground in grounds:
-        by_arm = dict(runs[ground])
-        functions = {arm: recorded_value_function(dataset.run_meta(rid).parameters) for arm, rid in by_arm.items()}
-        baselines, revalued = _baselines(by_arm, functions, learning[ground], baseline)
-        for arm, source in revalued.items():
-            by_arm[arm] = by_arm[source]
-        by_arm = dict(sorted(by_arm.items(), key=lambda item: arm_order(item[0])))
-        entry: dict[str, Any] = {"runs": by_arm, "learning": learning[ground], "baselines": baselines,
-                                 "revalued": revalued}
-        curves[ground] = {}
-        for arm, run_id in by_arm.items():
-            c = run_curves(dataset, run_id, gaits, span=span,
-                           value_function=functions[arm] if arm in revalued else None)
-            curves[ground][arm] = c
-            # each arm its own generator: its intervals do not depend on which other runs the dataset holds
-            rng = np.random.default_rng([seed, zlib.crc32(ground.encode()), zlib.crc32(arm.encode())])
-            entry[arm] = {**window_summary(c, window, block=block, n_boot=n_boot, rng=rng),
-                          "span_epochs": min(span, len(c)), "irregularity_reading": functions[arm].irregularity_reading}
-        if baselines:
-            entry["above_random"] = {arm: bool(entry[arm]["last_ci95"][0] > entry[baselines[arm]]["last_ci95"][1])
-                                     for arm in learning[ground] if arm in baselines}
-        summary["grounds"][ground] = entry
+        summary["grounds"][ground], curves[ground] = _ground_study(
+            dataset, ground, runs[ground], learning[ground], Arm.parse(baseline), gaits, **options)
     return summary, curves
 
 
-def _baselines(by_arm: dict[str, str], functions: dict[str, ValueFunction], learning: list[str],
-               baseline: str) -> tuple[dict[str, str], dict[str, str]]:
+def _ground_study(dataset: Dataset, ground: str, runs: dict[Arm, str], learning: list[Arm], baseline: Arm,
+                  gaits: list[str], *, span: int, window: int, block: int, n_boot: int,
+                  seed: int) -> tuple[dict[str, Any], dict[str, pd.DataFrame]]:
+    """One ground's summary entry and curves (:func:`adaptation_study`), keyed by the arms' names."""
+    functions = {arm: recorded_value_function(dataset.run_meta(rid).parameters) for arm, rid in runs.items()}
+    baselines, revalued = _baselines(runs, functions, learning, baseline)
+    by_arm = _in_arm_order({**runs, **{arm: runs[source] for arm, source in revalued.items()}})
+    entry: dict[str, Any] = {"runs": {str(arm): rid for arm, rid in by_arm.items()},
+                             "learning": [str(arm) for arm in learning],
+                             "baselines": {str(arm): str(base) for arm, base in baselines.items()},
+                             "revalued": {str(arm): str(source) for arm, source in revalued.items()}}
+    curves: dict[str, pd.DataFrame] = {}
+    for arm, run_id in by_arm.items():
+        name = str(arm)
+        curves[name] = run_curves(dataset, run_id, gaits, span=span,
+                                  value_function=functions[arm] if arm in revalued else None)
+        # each arm its own generator: its intervals do not depend on which other runs the dataset holds
+        rng = np.random.default_rng([seed, zlib.crc32(ground.encode()), zlib.crc32(name.encode())])
+        entry[name] = {**window_summary(curves[name], window, block=block, n_boot=n_boot, rng=rng),
+                       "span_epochs": min(span, len(curves[name])),
+                       "irregularity_reading": functions[arm].irregularity_reading}
+    if baselines:
+        entry["above_random"] = {str(arm): bool(entry[str(arm)]["last_ci95"][0] > entry[str(base)]["last_ci95"][1])
+                                 for arm, base in baselines.items()}
+    return entry, curves
+
+
+def _baselines(by_arm: dict[Arm, str], functions: dict[Arm, ValueFunction], learning: list[Arm],
+               baseline: Arm) -> tuple[dict[Arm, Arm], dict[Arm, Arm]]:
     """Per learning arm, the baseline arm valued by its value function; and the baseline arms to make by
     valuing another reading's baseline run again (arm -> the arm whose run it values), which add to
     ``functions`` their function. A ground without a baseline run gives none."""
-    readings = [with_reading(baseline, ValueFunction(irregularity_reading=r)) for r in IRREGULARITY_READINGS]
+    readings = [baseline.with_reading(ValueFunction(irregularity_reading=r)) for r in IRREGULARITY_READINGS]
     present = [arm for arm in readings if arm in by_arm]
-    baselines: dict[str, str] = {}
-    revalued: dict[str, str] = {}
+    baselines: dict[Arm, Arm] = {}
+    revalued: dict[Arm, Arm] = {}
     if not present:
         return baselines, revalued
     for arm in learning:
-        target = with_reading(baseline, functions[arm])
+        target = baseline.with_reading(functions[arm])
         if target not in by_arm and target not in revalued:
             revalued[target] = present[0]  # the default reading's run when there is one
             functions[target] = functions[arm]
@@ -439,6 +493,6 @@ def _baselines(by_arm: dict[str, str], functions: dict[str, ValueFunction], lear
     return baselines, revalued
 
 
-__all__ = ["ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
-           "block_bootstrap_ci", "block_bootstrap_means", "percentile_interval", "learning_arms", "loess", "random_valued", "run_arm", "run_curves", "scaled_block",
-           "window_summary", "with_reading"]
+__all__ = ["Arm", "ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
+           "block_bootstrap_ci", "block_bootstrap_means", "learning_arms", "loess", "percentile_interval",
+           "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary", "with_reading"]

@@ -6,7 +6,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from analyses.adaptation import adaptation_study, block_bootstrap_ci, loess, random_valued, run_arm, scaled_block
+from analyses.adaptation import (
+    Arm,
+    adaptation_study,
+    block_bootstrap_ci,
+    learning_arms,
+    loess,
+    random_valued,
+    run_arm,
+    scaled_block,
+)
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.run import Run
@@ -201,6 +210,35 @@ def test_runs_of_the_other_reading_of_the_irregularity_are_arms_of_their_own():
         "esmc:per-context:dissimilarity"  # recorded before the reading was an option
     assert run_arm({"agent": "random", "value_function": other}) == "random:dissimilarity"
     assert run_arm({"agent": "random"}) == "random"  # no function recorded: the default
+
+
+def test_an_arm_is_a_value_whose_name_parses_back_to_it():
+    other = ValueFunction(irregularity_reading="dissimilarity").to_dict()
+    runs = [{"agent": "random"}, {"agent": "random", "value_function": other}, {"agent": "esmc", "learner": {}},
+            {"agent": "esmc", "learner": {"selection": "per-context", "value_range": [-1.0, 0.0]},
+             "value_function": other},
+            {"agent": "qlearning", "learner": {"kind": "qlearning", "alpha": 0.3, "gamma": 0.2, "epsilon": 0.005}},
+            {"agent": "esmc-aware", "learner": {"kind": "esmc-aware", "selection": "per-context"}}]
+    for parameters in runs:
+        arm = Arm.of_run(parameters)
+        assert str(arm) == run_arm(parameters) and Arm.parse(str(arm)) == arm
+    arm = Arm.of_run(runs[3])
+    assert (arm.agent, arm.learner, arm.reading, arm.selection) == ("esmc", "per-context:rv-1_0", "dissimilarity",
+                                                                    "per-context")
+    assert arm.label == "per-context:rv-1_0:dissimilarity" and Arm.of_run(runs[1]).label == "random:dissimilarity"
+    assert Arm.of_run(runs[5]) == Arm("esmc-aware")  # a learner of another kind: no eSMC variant
+    assert Arm("random").with_reading(ValueFunction(irregularity_reading="dissimilarity")) == Arm.of_run(runs[1])
+
+
+def test_the_arms_that_record_an_esmc_learner_come_first_whatever_the_agent_is_called():
+    names = ["random", "random:dissimilarity", "qlearning", "esmc:per-action:dissimilarity", "esmc:per-action",
+             "esmc:per-context", "mine:per-action", "esmc-aware"]
+    ordered = [str(a) for a in sorted(map(Arm.parse, names), key=Arm.sort_key)]
+    assert ordered == ["esmc:per-context", "esmc:per-action", "mine:per-action", "esmc:per-action:dissimilarity",
+                       "esmc-aware", "qlearning", "random", "random:dissimilarity"]
+    summary = {"grounds": {"foil": {"learning": ["qlearning", "esmc:per-action"]},
+                           "rubber": {"learning": ["esmc:per-context"]}}}
+    assert learning_arms(summary) == ["esmc:per-context", "esmc:per-action", "qlearning"]
 
 
 def test_an_arm_of_the_other_reading_is_compared_with_random_valued_by_it(tmp_path):
