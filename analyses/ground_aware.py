@@ -28,6 +28,7 @@ learner seed. Measured, in the adaptation study's terms
 from __future__ import annotations
 
 import zlib
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -37,14 +38,25 @@ from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
 from puppy_data.schema import EventKind, layout_tile
 from puppy_models.esmc.learner import DEFAULT_SELECTION
-from puppy_models.value import EPOCH_VALUES, recorded_value_function
+from puppy_models.value import EPOCH_VALUES, ValueFunction, recorded_value_function
 
-from .adaptation import PAPER_SPAN, agent_choices, block_bootstrap_means, loess, percentile_interval, run_arm, \
-    scaled_block, with_reading
+from .adaptation import (
+    ESMC_AGENT,
+    PAPER_SPAN,
+    Arm,
+    agent_choices,
+    block_bootstrap_means,
+    loess,
+    percentile_interval,
+    scaled_block,
+)
 from .recognition import epoch_positions, is_mixed
 
-BLIND_ARM = f"esmc:{DEFAULT_SELECTION}"
-AWARE_ARM = "esmc-aware"
+#: The arms paired, of the value's default reading: the paper's agent and the ground-aware one.
+BLIND_ARM = Arm(ESMC_AGENT, DEFAULT_SELECTION, selection=DEFAULT_SELECTION)
+AWARE_ARM = Arm("esmc-aware")
+#: The two agents of a pair, as the summary and the tables name them.
+PAIR = ("blind", "aware")
 
 
 def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
@@ -54,13 +66,13 @@ def _paired_runs(dataset: Dataset) -> dict[str, list[dict[str, Any]]]:
 
     A comparison is named by its arena; where one arena has several, the name adds what tells them apart.
     """
-    found: dict[tuple, dict[int, dict[str, str]]] = {}
+    found: dict[tuple, dict[int, dict[Arm, list[tuple[str | None, str]]]]] = {}
     for r in dataset.runs().sort_values("run_id").itertuples():
         meta = dataset.run_meta(r.run_id)
         value_function = recorded_value_function(meta.parameters)
-        # the arms of either reading of the value, paired only with their own reading's
-        arm = {with_reading(a, value_function): a for a in (BLIND_ARM, AWARE_ARM)}.get(run_arm(meta.parameters))
-        if not is_mixed(meta) or meta.seed is None or arm is None:
+        # the arms of either reading of the value, paired only with their own reading's (in ``base``)
+        arm = Arm.of_run(meta.parameters).with_reading(ValueFunction())
+        if not is_mixed(meta) or meta.seed is None or arm not in (BLIND_ARM, AWARE_ARM):
             continue
         learner = meta.parameters.get("learner", {})
         if learner.get("selection", DEFAULT_SELECTION) != DEFAULT_SELECTION:
@@ -120,13 +132,16 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
                        block: int = 100, n_boot: int = 2000, seed: int = 0) -> tuple[dict[str, Any], dict]:
     """The study over every mixed arena with paired blind and aware runs (see the module docstring).
 
+    ``window``, ``last``, ``span``, ``block``: epochs; ``n_boot`` bootstrap resamples.
+
     Returns
     -------
     summary : dict
         Per arena: ``pairs``, ``windows`` (per agent, per window of
         ``window`` epochs: start epoch, seed-averaged mean, ci95),
         ``last`` (per agent; per seed the difference), ``by_ground``,
-        ``recognition`` (the aware agent's belief against the ground).
+        ``tiles`` and ``by_tile``, ``recognition`` (the aware agent's
+        belief against the ground).
     tables : dict
         Per arena, per agent, the runs' epoch tables (value, chosen,
         ground_under, belief) with ``value_smooth`` (loess over ``span``).
@@ -145,63 +160,106 @@ def ground_aware_study(dataset: Dataset, *, window: int = 2500, last: int = PAPE
                                "arenas": {}}
     tables: dict[str, dict[str, list[pd.DataFrame]]] = {}
     for arena, matched in pairs.items():
+        tables[arena] = {agent: [_smoothed(_run_table(dataset, p[agent]), span) for p in matched]
+                         for agent in PAIR}
+        # one generator per arena, drawn from in a fixed order: windows and last window per agent,
+        # the per-seed differences, then the grounds
         rng = np.random.default_rng([seed, zlib.crc32(arena.encode())])
-        runs = {agent: [_run_table(dataset, p[agent]) for p in matched] for agent in ("blind", "aware")}
-        for tabs in runs.values():
-            for t in tabs:
-                t["value_smooth"] = loess(t["value"].to_numpy(), min(span, len(t)))
-        tables[arena] = runs
-        n = matched[0]["n_epochs"]  # every pair of a comparison has the same length
-        w_last = min(last, n // 2)
-        tails = {agent: [t.iloc[n - w_last:] for t in tabs] for agent, tabs in runs.items()}  # the last windows
-        entry: dict[str, Any] = {"pairs": matched, "n_epochs": n, "windows": {}, "last": {}, "by_ground": {}}
-        for agent, tabs in runs.items():
-            entry["windows"][agent] = [
-                {"start_epoch": start, **_seed_average([t["value"].to_numpy()[start:start + window] for t in tabs],
-                                                       block=block, n_boot=n_boot, rng=rng)}
-                for start in range(0, n - window + 1, window)]
-            entry["last"][agent] = _seed_average([t["value"].to_numpy() for t in tails[agent]], block=block,
-                                                 n_boot=n_boot, rng=rng)
-        per_seed = []
-        for p, blind, aware in zip(matched, tails["blind"], tails["aware"]):
-            b, a = (t["value"].to_numpy() for t in (blind, aware))
-            b, a = b[np.isfinite(b)], a[np.isfinite(a)]
-            draws = (block_bootstrap_means(a, block=scaled_block(block, a.size), n_boot=n_boot, rng=rng)
-                     - block_bootstrap_means(b, block=scaled_block(block, b.size), n_boot=n_boot, rng=rng))
-            low, high = percentile_interval(draws)
-            per_seed.append({"seed": p["seed"], "difference": float(a.mean() - b.mean()), "ci95": [low, high]})
-        entry["last"]["per_seed"] = per_seed
-        entry["last"]["seeds_favouring_aware"] = sum(d["ci95"][0] > 0 for d in per_seed)
-        entry["last"]["seeds_favouring_blind"] = sum(d["ci95"][1] < 0 for d in per_seed)
-        grounds = sorted({g for tabs in runs.values() for t in tabs for g in t["ground_under"].unique()})
-        for ground in grounds:
-            row: dict[str, Any] = {}
-            for agent, parts in tails.items():
-                here = [p[p["ground_under"] == ground] for p in parts]
-                row[agent] = _seed_average([h["value"].to_numpy() for h in here], block=block, n_boot=n_boot, rng=rng)
-                row[agent]["share_of_epochs"] = float(sum(len(h) for h in here) / sum(len(p) for p in parts))
-                chosen = pd.concat([h.loc[h["value"].notna(), "chosen"] for h in here])
-                freq = chosen.value_counts(normalize=True)
-                row[agent]["most_chosen_gaits"] = {g: round(float(f), 3) for g, f in freq.iloc[:3].items()}
-            if row["blind"]["mean"] is not None and row["aware"]["mean"] is not None:
-                row["difference"] = row["aware"]["mean"] - row["blind"]["mean"]
-            entry["by_ground"][ground] = row
-        layout = dataset.run_meta(matched[0]["blind"]).parameters["ground"]
-        entry["tiles"] = layout["tiles"]
-        entry["by_tile"] = []
-        pooled = {agent: pd.concat(parts) for agent, parts in tails.items()}
-        for (r, c), ground in np.ndenumerate(np.array(layout["tiles"], dtype=object)):
-            cell: dict[str, Any] = {"row": r, "col": c, "ground": ground}
-            for agent, here in pooled.items():
-                here = here[(here["tile_row"] == r) & (here["tile_col"] == c)]["value"].dropna()
-                cell[agent] = {"mean": float(here.mean()) if len(here) else None, "n_epochs": int(len(here))}
-            entry["by_tile"].append(cell)
-        aware = pd.concat(runs["aware"], ignore_index=True)
-        judged = aware[aware["belief"].notna()]
-        entry["recognition"] = {
-            "belief_right": float((judged["belief"] == judged["ground_under"]).mean()) if len(judged) else None}
-        summary["arenas"][arena] = entry
+        summary["arenas"][arena] = _arena_entry(dataset, matched, tables[arena], window=window, last=last,
+                                                boot=_Bootstrap(block, n_boot, rng))
     return summary, tables
+
+
+@dataclass(frozen=True)
+class _Bootstrap:
+    """How the study resamples: ``block`` epochs at a 5,000-epoch window (scaled), ``n_boot`` draws."""
+
+    block: int
+    n_boot: int
+    rng: np.random.Generator
+
+    def means(self, values: np.ndarray) -> np.ndarray:
+        return block_bootstrap_means(values, block=scaled_block(self.block, values.size), n_boot=self.n_boot,
+                                     rng=self.rng)
+
+    def seed_average(self, parts: list[np.ndarray]) -> dict[str, Any]:
+        return _seed_average(parts, block=self.block, n_boot=self.n_boot, rng=self.rng)
+
+
+def _smoothed(table: pd.DataFrame, span: int) -> pd.DataFrame:
+    """``table`` with ``value_smooth``: its value smoothed by :func:`~analyses.adaptation.loess` over ``span``."""
+    table["value_smooth"] = loess(table["value"].to_numpy(), min(span, len(table)))
+    return table
+
+
+def _arena_entry(dataset: Dataset, matched: list[dict[str, Any]], runs: dict[str, list[pd.DataFrame]], *,
+                 window: int, last: int, boot: _Bootstrap) -> dict[str, Any]:
+    """One arena's summary entry (:func:`ground_aware_study`) from its pairs and their runs' tables."""
+    n = matched[0]["n_epochs"]  # every pair of a comparison has the same length
+    w_last = min(last, n // 2)
+    tails = {agent: [t.iloc[n - w_last:] for t in tabs] for agent, tabs in runs.items()}  # the last windows
+    entry: dict[str, Any] = {"pairs": matched, "n_epochs": n, "windows": {}, "last": {}, "by_ground": {}}
+    for agent, tabs in runs.items():
+        entry["windows"][agent] = [
+            {"start_epoch": start, **boot.seed_average([t["value"].to_numpy()[start:start + window] for t in tabs])}
+            for start in range(0, n - window + 1, window)]
+        entry["last"][agent] = boot.seed_average([t["value"].to_numpy() for t in tails[agent]])
+    per_seed = _per_seed_differences(matched, tails, boot)
+    entry["last"]["per_seed"] = per_seed
+    entry["last"]["seeds_favouring_aware"] = sum(d["ci95"][0] > 0 for d in per_seed)
+    entry["last"]["seeds_favouring_blind"] = sum(d["ci95"][1] < 0 for d in per_seed)
+    grounds = sorted({g for tabs in runs.values() for t in tabs for g in t["ground_under"].unique()})
+    entry["by_ground"] = {ground: _ground_row(tails, ground, boot) for ground in grounds}
+    layout = dataset.run_meta(matched[0]["blind"]).parameters["ground"]
+    entry["tiles"] = layout["tiles"]
+    entry["by_tile"] = _by_tile(layout["tiles"], tails)
+    aware = pd.concat(runs["aware"], ignore_index=True)
+    judged = aware[aware["belief"].notna()]
+    entry["recognition"] = {
+        "belief_right": float((judged["belief"] == judged["ground_under"]).mean()) if len(judged) else None}
+    return entry
+
+
+def _per_seed_differences(matched: list[dict[str, Any]], tails: dict[str, list[pd.DataFrame]],
+                          boot: _Bootstrap) -> list[dict[str, Any]]:
+    """Per pair, the last window's mean value aware - blind with its 95% interval (the runs resampled apart)."""
+    per_seed = []
+    for p, blind, aware in zip(matched, tails["blind"], tails["aware"]):
+        b, a = (t["value"].to_numpy() for t in (blind, aware))
+        b, a = b[np.isfinite(b)], a[np.isfinite(a)]
+        low, high = percentile_interval(boot.means(a) - boot.means(b))
+        per_seed.append({"seed": p["seed"], "difference": float(a.mean() - b.mean()), "ci95": [low, high]})
+    return per_seed
+
+
+def _ground_row(tails: dict[str, list[pd.DataFrame]], ground: str, boot: _Bootstrap) -> dict[str, Any]:
+    """Over the last windows, on ``ground`` under the robot: per agent the seed-averaged mean value, the
+    share of the epochs and the most chosen gaits; and the difference aware - blind."""
+    row: dict[str, Any] = {}
+    for agent, parts in tails.items():
+        here = [p[p["ground_under"] == ground] for p in parts]
+        row[agent] = boot.seed_average([h["value"].to_numpy() for h in here])
+        row[agent]["share_of_epochs"] = float(sum(len(h) for h in here) / sum(len(p) for p in parts))
+        chosen = pd.concat([h.loc[h["value"].notna(), "chosen"] for h in here])
+        freq = chosen.value_counts(normalize=True)
+        row[agent]["most_chosen_gaits"] = {g: round(float(f), 3) for g, f in freq.iloc[:3].items()}
+    if row["blind"]["mean"] is not None and row["aware"]["mean"] is not None:
+        row["difference"] = row["aware"]["mean"] - row["blind"]["mean"]
+    return row
+
+
+def _by_tile(tiles: list[list[str]], tails: dict[str, list[pd.DataFrame]]) -> list[dict[str, Any]]:
+    """Per tile of the layout (rows north to south), per agent, the last windows' mean value there and
+    how many valued epochs."""
+    pooled = {agent: pd.concat(parts) for agent, parts in tails.items()}
+    cells = []
+    for (r, c), ground in np.ndenumerate(np.array(tiles, dtype=object)):
+        cell: dict[str, Any] = {"row": r, "col": c, "ground": ground}
+        for agent, here in pooled.items():
+            here = here[(here["tile_row"] == r) & (here["tile_col"] == c)]["value"].dropna()
+            cell[agent] = {"mean": float(here.mean()) if len(here) else None, "n_epochs": int(len(here))}
+        cells.append(cell)
+    return cells
 
 
 __all__ = ["AWARE_ARM", "BLIND_ARM", "ground_aware_study"]
