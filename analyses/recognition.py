@@ -25,11 +25,12 @@ import numpy as np
 import pandas as pd
 
 from puppy_data.dataset import Dataset
+from puppy_data.errors import PuppyError
 from puppy_models.features import EPOCH_FEATURES, usable_epochs
 from puppy_models.recognition import GroundRecognizer
 
 
-class RecognitionError(ValueError):
+class RecognitionError(PuppyError):
     """The runs or the models cannot be used for recognition."""
 
 
@@ -43,8 +44,8 @@ def train_recognizer(models: Dataset, *, agent: str | None = None, **params: Any
     runs = [r for r in models.run_ids if not is_mixed(models.run_meta(r))
             and (agent is None or models.run_meta(r).agent == agent)]
     if not runs:
-        raise RecognitionError(f"{models.path}: no run on one ground{f' by agent {agent}' if agent else ''} "
-                               "to learn the grounds from")
+        raise RecognitionError(models.path, f"no run on one ground{f' by agent {agent}' if agent else ''} "
+                                            "to learn the grounds from")
     return GroundRecognizer(**params).fit(models.epochs(run=runs, derived=[EPOCH_FEATURES]))
 
 
@@ -60,14 +61,14 @@ def recognize(dataset: Dataset, recognizer: GroundRecognizer, *, runs: list[str]
     if runs is None:
         runs = [r for r in dataset.run_ids if is_mixed(dataset.run_meta(r))]
         if not runs:
-            raise RecognitionError(f"{dataset.path}: no run on a mixed arena (collect one with "
-                                   "puppy collect sim --arena NAME)")
+            raise RecognitionError(dataset.path, "no run on a mixed arena (collect one with "
+                                                 "puppy collect sim --arena NAME)")
     epochs = dataset.epochs(run=runs, derived=[EPOCH_FEATURES]).sort_values(["run_id", "epoch"], kind="stable")
     epochs = epochs.reset_index(drop=True)
     unknown = sorted(set(epochs["ground_under"].astype(str)) - set(recognizer.grounds_))
     if unknown:
-        raise RecognitionError(f"the runs walked {', '.join(unknown)}, which the recognizer has no model of "
-                               f"(it knows {', '.join(recognizer.grounds_)})")
+        raise RecognitionError(None, f"the runs walked {', '.join(unknown)}, which the recognizer has no model "
+                                     f"of (it knows {', '.join(recognizer.grounds_)})")
     proba = recognizer.predict_proba(epochs)
     out = epochs[["run_id", "epoch", "ground", "ground_under", "ground_changed"]].copy()
     out["usable"] = usable_epochs(epochs)

@@ -1,6 +1,6 @@
 """The layers import only what they may: puppy_data at the bottom, the models (puppy_models) above it,
-collect and analyses above both and never each other; analyses never import MuJoCo; the data layer and the
-collector (what its worker processes import) no scikit-learn."""
+collect and analyses above both and never each other, reproduce above all; analyses never import MuJoCo; the
+data layer and the collector (what its worker processes import) no scikit-learn."""
 
 import subprocess
 import sys
@@ -26,10 +26,10 @@ def imported_by(names: list[str]) -> set[str]:
 
 
 @pytest.mark.parametrize("package, forbidden", [
-    ("puppy_data", {"puppy_models", "collect", "analyses", "mujoco", "sklearn"}),
-    ("puppy_models", {"collect", "analyses", "mujoco"}),
-    ("collect", {"analyses"}),
-    ("analyses", {"collect", "mujoco"}),
+    ("puppy_data", {"puppy_models", "collect", "analyses", "reproduce", "mujoco", "sklearn"}),
+    ("puppy_models", {"collect", "analyses", "reproduce", "mujoco"}),
+    ("collect", {"analyses", "reproduce"}),
+    ("analyses", {"collect", "reproduce", "mujoco"}),
 ])
 def test_a_package_imports_no_layer_above_it_nor_beside_it(package, forbidden):
     assert imported_by(modules(package)) & forbidden == set()

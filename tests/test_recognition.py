@@ -175,7 +175,7 @@ def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path)
                  ("--arena", "stripes", "--grounds", grounds, "--epochs", "30")):
         result = puppy("collect", "sim", *args, "--out", tmp_path / "ds", "--quiet", "--jobs", "2")
         assert result.returncode == 0, result.stderr
-    from analyses.cli import study_runs
+    from analyses.studies.classify import study_runs
     from puppy_data.dataset import Dataset
 
     studied, _ = study_runs(Dataset(tmp_path / "ds"), "random", None)  # classify: an arena is no ground class

@@ -1,0 +1,154 @@
+"""``puppy analyze adaptation``: value and gait selection of the eSMC agent over time (the paper's Fig. 3)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+
+from ..study import AnalysisError, Section, Study, at_least, names
+
+
+@dataclass(frozen=True)
+class WindowOptions:
+    """The smoothing and windows of a study of values over time, in epochs, and its bootstrap."""
+
+    span: int = 5000  #: smoothing window (the paper's)
+    window: int = 5000  #: epochs of the first and last windows compared
+    block: int = 100  #: bootstrap block for a 5,000-epoch window, scaled as the cube root
+    bootstrap: int = 2000  #: resamples
+    seed: int = 0
+    agents: tuple[str, ...] | None = None  #: only these agents or arms
+    grounds: tuple[str, ...] | None = None  #: only these grounds
+    baseline: str = "random"  #: the arm the learning arms are compared with
+
+
+def add_window_arguments(p: argparse.ArgumentParser) -> None:
+    """The run selection, smoothing and window options the adaptation study and the agents' comparison share."""
+    p.add_argument("--agents", type=names, metavar="NAME,...",
+                   help="only the runs of these agents, as recorded (puppy info lists them; e.g. random,esmc), "
+                        "or arms (e.g. esmc:per-action, one reading); default every agent")
+    p.add_argument("--grounds", type=names, metavar="NAME,...", help="only the runs on these grounds; default all")
+    p.add_argument("--span", type=int, default=5000, metavar="N",
+                   help="smoothing window in epochs (default 5000, the paper's)")
+    p.add_argument("--window", type=int, default=5000, metavar="N",
+                   help="epochs of the first and last windows compared (default 5000)")
+    p.add_argument("--block", type=int, default=100, metavar="N",
+                   help="block length of the circular block bootstrap for a 5,000-epoch window, epochs; "
+                        "scaled as the cube root of shorter or longer windows (default 100)")
+    p.add_argument("--bootstrap", type=int, default=2000, metavar="B", help="bootstrap resamples (default 2000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the bootstrap (default 0)")
+
+
+def window_options(args: argparse.Namespace) -> WindowOptions:
+    at_least(args, 1, "span", "window", "block", "bootstrap")
+    return WindowOptions(span=args.span, window=args.window, block=args.block, bootstrap=args.bootstrap,
+                         seed=args.seed, agents=None if args.agents is None else tuple(args.agents),
+                         grounds=None if args.grounds is None else tuple(args.grounds))
+
+
+@dataclass
+class CurvesResult:
+    """A study of values over time: its JSON summary and, per ground and arm, the smoothed curves."""
+
+    summary: dict[str, Any]
+    curves: dict[str, dict[str, pd.DataFrame]]
+
+
+class Adaptation(Study):
+    name = "adaptation"
+    help = "value and gait selection of the eSMC agent over time (Fig. 3)"
+    files = ("adaptation.json", "fig3.png", "random_valued.png")
+
+    def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        add_window_arguments(p)
+
+    def options(self, args: argparse.Namespace) -> WindowOptions:
+        return window_options(args)
+
+    def run(self, dataset: Dataset, options: WindowOptions) -> CurvesResult:
+        from ..adaptation import adaptation_study
+
+        summary, curves = adaptation_study(dataset, span=options.span, window=options.window, block=options.block,
+                                           n_boot=options.bootstrap, seed=options.seed, baseline=options.baseline,
+                                           agents=options.agents, grounds=options.grounds)
+        return CurvesResult(summary, curves)
+
+    def write(self, result: CurvesResult, out: Path, *, figures: Path | None = None) -> list[Path]:
+        from ..figures import plot_fig3, plot_random_valued
+        from ..report import write_json
+
+        figures = figures or out
+        write_json(out / "adaptation.json", result.summary)
+        plot_fig3(result.summary, result.curves, figures / "fig3.png")
+        plot_random_valued(result.summary, result.curves, figures / "random_valued.png")
+        return [out / "adaptation.json", figures / "fig3.png", figures / "random_valued.png"]
+
+    def summary(self, result: CurvesResult) -> list[str]:
+        lines = []
+        span = result.summary["parameters"]["span_epochs"]
+        for ground, entry in result.summary["grounds"].items():
+            for arm, run_id in entry["runs"].items():
+                s = entry[arm]
+                if s["span_epochs"] < span:
+                    print(f"note: {run_id} has {s['n_epochs']} epochs, fewer than --span {span}: "
+                          "smoothed over the whole run", file=sys.stderr)
+                share = "" if "last_random_valued_share" not in s else \
+                    f"; chosen action random-valued in {100 * s['last_random_valued_share']:.0f}% of the last window"
+                lines.append(f"{ground:>10} {arm:>16}: {s['n_epochs']:6d} epochs, value first "
+                             f"{s['first_mean_value']:.3f} [{s['first_ci95'][0]:.3f}, {s['first_ci95'][1]:.3f}], "
+                             f"last {s['last_mean_value']:.3f} [{s['last_ci95'][0]:.3f}, {s['last_ci95'][1]:.3f}] "
+                             f"(windows of {s['window_epochs']}); most selected: "
+                             f"{', '.join(s['most_selected_gaits'])}{share}")
+            for arm, above in entry.get("above_random", {}).items():
+                lines.append(f"{ground:>10}: {arm} above random in the last window: {'yes' if above else 'NO'}")
+        return lines
+
+    def report(self, result: CurvesResult, figures: Path) -> list[Section]:
+        from ..paper_results import load_paper_preferences
+        from ..report import image_tag, table_html
+
+        return [Section("Fig. 3: value and gait selection of the eSMC agent",
+                        image_tag(figures / "fig3.png", "Fig. 3")
+                        + table_html(_fig3_table(result.summary, load_paper_preferences()))
+                        + _READINGS_HTML + image_tag(figures / "random_valued.png", "random-valued decisions"))]
+
+
+_READINGS_HTML = (
+    "<p>Both readings of the paper's action selection (docs/esmc.md): <i>per-context</i>, the longest matching "
+    "context decides alone and its untried actions get random values; <i>per-action</i>, each action takes its "
+    "value from the longest context that tried it. Both under the postprint's reading of the value's "
+    "irregularity, 1 for identical gait periods; the default selection also under the other, "
+    "<i>dissimilarity</i>, 0 for identical periods (arms <code>:dissimilarity</code>). The two readings' values "
+    "lie on other scales: each arm is compared with the random runs valued by its own reading (the same runs, "
+    "valued again: <code>random:dissimilarity</code>). How often the chosen gait had a random value:</p>")
+
+
+def _fig3_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
+    paper = preferences.set_index("ground")["gaits"].to_dict()
+    rows = []
+    for ground, entry in summary["grounds"].items():
+        above = entry.get("above_random", {})
+        for arm in entry["runs"]:
+            e = entry[arm]
+            agent = f"{arm} (valued again)" if arm in entry.get("revalued", {}) else arm
+            rows.append({"ground": ground, "agent": agent, "irregularity": e.get("irregularity_reading", ""),
+                         "epochs": e["n_epochs"], "window": e["window_epochs"],
+                         "first mean value": e["first_mean_value"],
+                         "first 95% CI": "[{:.3f}, {:.3f}]".format(*e["first_ci95"]),
+                         "last mean value": e["last_mean_value"],
+                         "last 95% CI": "[{:.3f}, {:.3f}]".format(*e["last_ci95"]),
+                         "most selected (last window)": ", ".join(e["most_selected_gaits"]),
+                         "chosen random-valued, last window": e.get("last_random_valued_share"),
+                         "paper prefers": ", ".join(paper.get(ground, [])) if arm in entry["learning"] else "",
+                         "above random": ("yes" if above[arm] else "no") if arm in above else ""})
+    return pd.DataFrame(rows)
+
+
+STUDY = Adaptation()

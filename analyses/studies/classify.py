@@ -1,0 +1,284 @@
+"""``puppy analyze classify``: gait and ground classification with action context (the paper's Fig. 2)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+
+from ..study import AnalysisError, Section, Study, at_least, split_names
+
+#: Up to this many runs, the study prints their ids; beyond, counts per agent and ground.
+MAX_RUNS_LISTED = 12
+
+
+@dataclass(frozen=True)
+class ClassifyOptions:
+    """How the study is run: the cross-validation, the chance band, the runs (see ``puppy analyze classify -h``)."""
+
+    cv: str = "both"
+    folds: int = 10
+    block_epochs: int = 60  #: epochs per time block of the grouped folds (2 min)
+    seed: int = 0
+    per_key_cv: str = "kfold"
+    permutations: int = 200
+    jobs: int = 1
+    backend: str = "local"
+    address: str | None = None
+    agent: str | None = None  #: the runs of this agent (default random), or "all"
+    runs: tuple[str, ...] | None = None  #: these runs instead
+    progress: bool = True
+
+
+@dataclass
+class ClassifyResult:
+    """The study's table (one row per condition and scheme, the paper's figures beside), its gait
+    diagnostics, the runs it used and the feature table it read."""
+
+    table: pd.DataFrame
+    diagnostics: dict[str, Any]
+    runs: pd.DataFrame
+    agent: str | None
+    features: pd.DataFrame
+    options: ClassifyOptions
+
+
+class Classify(Study):
+    name = "classify"
+    help = "gait and ground classification with action context (Fig. 2)"
+    files = ("classification.json", "classification.csv", "fig2.png", "diagnostics.json", "gait_confusion.csv",
+             "runs.json")
+
+    def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        p.add_argument("--cv", choices=("stratified", "grouped", "both"), default="both",
+                       help="cross-validation: the paper's stratified folds, folds grouped by run or time block, "
+                            "or both (default)")
+        p.add_argument("--folds", type=int, default=10, metavar="K", help="number of folds (default 10)")
+        p.add_argument("--block-epochs", type=int, default=60, metavar="N",
+                       help="epochs per time block for grouped folds (default 60, i.e. 2 min)")
+        p.add_argument("--seed", type=int, default=0, metavar="S",
+                       help="seed of the fold shuffling and of the permutations (default 0)")
+        p.add_argument("--per-key-cv", choices=("kfold", "loo"), default="kfold",
+                       help="stratified folds of each gait (sequence): k = min(K, its smallest per-ground count), "
+                            "the default, or leave-one-out (minutes at paper scale)")
+        p.add_argument("--permutations", type=int, default=200, metavar="N",
+                       help="label permutations for the chance band of the gait (sequence) conditions, stratified "
+                            "folds (default 200; 0 for none)")
+        p.add_argument("--jobs", type=int, default=1, metavar="J", help="folds evaluated in parallel (default 1)")
+        p.add_argument("--backend", choices=("local", "dask"), default="local",
+                       help="local processes (default) or a Dask cluster for the folds (docs/cluster.md)")
+        p.add_argument("--address", metavar="tcp://HOST:PORT", help="a running Dask scheduler (with --backend dask)")
+        p.add_argument("--agent", metavar="NAME|all",
+                       help="study the runs of this agent (puppy info lists them; imported logs are 'imported'), "
+                            "or all runs; default random, the random-gait runs, as the paper did")
+        p.add_argument("--runs", metavar="ID,...", help="study these runs (comma-separated ids) instead")
+
+    def options(self, args: argparse.Namespace) -> ClassifyOptions:
+        at_least(args, 2, "folds")
+        at_least(args, 1, "block_epochs", "jobs")
+        at_least(args, 0, "permutations")
+        if args.address is not None and args.backend != "dask":
+            raise AnalysisError(None, "--address names a Dask scheduler: use it with --backend dask")
+        runs = None
+        if args.runs is not None:
+            runs = tuple(split_names(args.runs))
+            if not runs:
+                raise AnalysisError(None, "--runs names no run")
+        return ClassifyOptions(cv=args.cv, folds=args.folds, block_epochs=args.block_epochs, seed=args.seed,
+                               per_key_cv=args.per_key_cv, permutations=args.permutations, jobs=args.jobs,
+                               backend=args.backend, address=args.address, agent=args.agent, runs=runs)
+
+    def run(self, dataset: Dataset, options: ClassifyOptions) -> ClassifyResult:
+        from puppy_data.executor import joblib_backend
+        from puppy_models.features import EPOCH_FEATURES
+
+        from ..classification import StudyError, classification_study, gait_diagnostics
+        from ..paper_results import load_paper_results
+
+        if not dataset.run_ids:
+            raise AnalysisError(dataset.path, "the dataset holds no runs")
+        runs, agent = study_runs(dataset, options.agent, options.runs)
+        features = dataset.epochs(run=list(runs["run_id"]), derived=[EPOCH_FEATURES])
+        try:
+            with joblib_backend(options.backend, workers=options.jobs, address=options.address) as n_jobs:
+                table = classification_study(features, options.cv, n_splits=options.folds, seed=options.seed,
+                                             block_epochs=options.block_epochs, per_key_cv=options.per_key_cv,
+                                             n_permutations=options.permutations, progress=options.progress,
+                                             n_jobs=None if n_jobs == 1 else n_jobs)
+            diagnostics = gait_diagnostics(features, n_splits=options.folds, seed=options.seed)
+        except StudyError as err:  # about the chosen runs' epochs, i.e. the dataset
+            if err.path is not None:
+                raise
+            raise StudyError(dataset.path, err.problem) from err
+        # The paper's simulator figures beside ours, for the reader of the files.
+        paper = load_paper_results("sim").drop(columns="robot")
+        table = table.merge(paper.rename(columns={"accuracy_mean": "paper_accuracy_mean",
+                                                  "best_accuracy": "paper_best_accuracy"}),
+                            on="condition", how="left")
+        return ClassifyResult(table, diagnostics, runs, agent, features, options)
+
+    def write(self, result: ClassifyResult, out: Path, *, figures: Path | None = None) -> list[Path]:
+        from ..figures import plot_fig2
+        from ..paper_results import load_paper_results
+        from ..report import write_csv, write_json
+
+        figures = figures or out
+        rows = json_records(result.table)
+        write_json(out / "classification.json", rows)
+        write_csv(out / "classification.csv", result.table, index=False)
+        plot_fig2(result.table, load_paper_results("sim"), figures / "fig2.png")
+        write_json(out / "diagnostics.json", diagnostics_record(result.diagnostics))
+        write_csv(out / "gait_confusion.csv", result.diagnostics["confusion"], index_label="true gait")
+        # which runs the figures rest on: the agent asked for (none with --runs alone) and each run
+        columns = ["run_id", "agent", "ground", "source", "n_epochs"]
+        write_json(out / "runs.json", {"agent": result.agent, "runs": json_records(result.runs[columns])})
+        return [out / f for f in self.files if f != "fig2.png"] + [figures / "fig2.png"]
+
+    def summary(self, result: ClassifyResult) -> list[str]:
+        lines = []
+        for r in result.table.itertuples():
+            best = "" if r.best_group == "all" else \
+                f", best {r.best_group} {100 * r.best_accuracy:.1f}% (n={r.best_n_examples})"
+            groups = "" if r.best_group == "all" else f", {r.n_groups} groups used, {r.n_skipped} skipped"
+            null = "" if not r.n_permutations else \
+                (f"; shuffled grounds, 95%: mean {100 * r.null_mean_low:.1f}-{100 * r.null_mean_high:.1f}, "
+                 f"best {100 * r.null_best_low:.1f}-{100 * r.null_best_high:.1f}")
+            lines.append(f"{r.cv:>10}  {r.condition:<26} {100 * r.accuracy_mean:5.1f}% +- "
+                         f"{100 * r.accuracy_std:4.1f} (chance {100 * r.chance:.1f}%{groups}{best}{null})")
+        d = result.diagnostics
+        lines.append(f"diagnostics (not in the paper): gait|sensors {100 * d['accuracy']:.1f}%; within one ground: "
+                     + ", ".join(f"{r.ground} {100 * r.accuracy:.1f}%" for r in d["per_ground"].itertuples())
+                     + "".join(f"; {pair} merged {100 * acc:.1f}%" for pair, acc in d["mirrors_merged"].items()))
+        return lines
+
+    def report(self, result: ClassifyResult, figures: Path) -> list[Section]:
+        from ..classification import confusion_matrices
+        from ..figures import plot_confusion, plot_feature_distributions
+        from ..report import image_tag, table_html
+
+        table, o = result.table, result.options
+        plot_confusion(confusion_matrices(result.features, n_splits=o.folds, seed=o.seed), figures / "confusion.png")
+        per_gait = table[(table["condition"] == "ground|sensors+gait") & (table["cv"] == "stratified")]
+        gait = per_gait["best_group"].iloc[0] if len(per_gait) and per_gait["best_group"].iloc[0] else "pace"
+        plot_feature_distributions(result.features, gait, figures / "features.png")
+        return [Section("Fig. 2: ground classification with action context",
+                        image_tag(figures / "fig2.png", "Fig. 2") + table_html(_fig2_table(table))),
+                Section("Gait (sequence) conditions against chance (not in the paper)", _sequence_null_html(table)),
+                Section("Confusion matrices", image_tag(figures / "confusion.png", "confusion matrices")),
+                Section("Diagnostics (not in the paper): the gait classes", _diagnostics_html(result.diagnostics)),
+                Section(f"Feature distributions per ground (gait {gait})",
+                        image_tag(figures / "features.png", "features"))]
+
+
+def study_runs(dataset: Dataset, agent: str | None, run_ids: str | tuple[str, ...] | None):
+    """The runs a study uses, as :meth:`Dataset.runs` rows, and the agent they were chosen by.
+
+    ``run_ids`` (ids, or one comma-separated string) if given, narrowed to ``agent`` if that is given too; else the
+    runs of ``agent``, by default ``random``; ``all`` takes every run. Runs on
+    a mixed arena are left out: their ``ground`` names the arena, not a ground
+    to classify. Prints which runs on stdout, and a note on stderr when they
+    mix agents.
+    """
+    from ..recognition import is_mixed
+
+    known = dataset.runs()
+    known = known[[not is_mixed(dataset.run_meta(r)) for r in known["run_id"]]]
+    if run_ids is None:
+        agent = agent or "random"
+        chosen = known
+    else:
+        chosen = dataset.runs(run=split_names(run_ids) if isinstance(run_ids, str) else list(run_ids))  # an unknown id is a one-line DatasetError naming the known ones
+    if agent not in (None, "all"):
+        chosen = chosen[chosen["agent"] == agent]
+    if chosen.empty:
+        counts = ", ".join(f"{a} ({n})" for a, n in known["agent"].value_counts().sort_index().items())
+        raise AnalysisError(dataset.path, f"no runs of agent {agent!r} among those chosen; the dataset's runs "
+                                          f"are of {counts}: choose with --agent NAME or --agent all")
+    agents = ", ".join(f"{a}: {n}" for a, n in chosen["agent"].value_counts().sort_index().items())
+    if len(chosen) <= MAX_RUNS_LISTED:
+        print(f"studying {len(chosen)} runs ({agents}): " + ", ".join(chosen["run_id"]))
+    else:  # hundreds of ids on one line say less than a count per ground; runs.json lists them
+        grounds = ", ".join(f"{g}: {n}" for g, n in chosen["ground"].value_counts().sort_index().items())
+        print(f"studying {len(chosen)} runs ({agents}; per ground {grounds}), listed in runs.json")
+    if chosen["agent"].nunique() > 1:
+        print(f"note: the runs mix agents ({agents}); their gaits follow different policies, so the figures are "
+              "not the paper's random-gait protocol", file=sys.stderr)
+    return chosen.reset_index(drop=True), agent
+
+
+def json_records(table: pd.DataFrame) -> list[dict]:
+    """A DataFrame's rows as JSON-ready dicts, NaN as null."""
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+            for row in table.to_dict("records")]
+
+
+def diagnostics_record(diagnostics: dict) -> dict:
+    """:func:`analyses.classification.gait_diagnostics` as plain JSON data (NaN as null)."""
+    confusion = diagnostics["confusion"]
+    return {"note": "diagnostics of the gait classes, not conditions of the paper",
+            "gait_accuracy": diagnostics["accuracy"],
+            "gait_accuracy_per_ground": json_records(diagnostics["per_ground"]),
+            "gait_accuracy_mirrors_merged": diagnostics["mirrors_merged"],
+            "gait_confusion": {"labels": list(confusion.index), "counts": confusion.to_numpy().tolist()}}
+
+
+def _fig2_table(results: pd.DataFrame) -> pd.DataFrame:
+    table = results[["condition", "cv", "accuracy_mean", "accuracy_std", "best_group", "best_accuracy", "chance",
+                     "n_examples", "paper_accuracy_mean", "paper_best_accuracy"]].copy()
+    for c in ("accuracy_mean", "accuracy_std", "best_accuracy", "chance", "paper_accuracy_mean", "paper_best_accuracy"):
+        table[c] = 100 * table[c]
+    return table.rename(columns={c: c + " (%)" for c in table.columns if "accuracy" in c or c == "chance"})
+
+
+def _sequence_null_html(results: pd.DataFrame) -> str:
+    """The per-key conditions under stratified folds beside their label-permutation null, as a table (percent)."""
+    from ..report import table_html
+
+    rows = results[(results["cv"] == "stratified") & results["condition"].str.startswith("ground|sensors+gait")]
+
+    def band(what: str) -> list[str]:
+        return [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows[f"null_{what}_low"], rows[f"null_{what}_high"])]
+    table = pd.DataFrame({
+        "condition": rows["condition"], "folds": rows["folds"], "used": rows["n_groups"], "skipped": rows["n_skipped"],
+        "mean (%)": 100 * rows["accuracy_mean"], "weighted (%)": 100 * rows["accuracy_weighted"],
+        "null mean 95% (%)": band("mean"),
+        "best": rows["best_group"], "best (%)": 100 * rows["best_accuracy"], "best n": rows["best_n_examples"],
+        "best n with reflex": rows["best_n_reflex"],
+        "null best 95% (%)": band("best"),
+        "p mean": rows["p_mean"], "p best": rows["p_best"],
+        "examples with reflex": rows["n_reflex_examples"], "examples": rows["n_examples"]})
+    n = int(rows["n_permutations"].max()) if len(rows) else 0
+    return ("<p>One classifier per gait (pair, triple), each folded at its own sample size (k = the smaller of "
+            "the folds and its smallest per-ground count; at least two examples per ground). <i>mean</i> is the "
+            "paper's average over gaits (sequences), <i>weighted</i> the average over examples. The null is the "
+            f"same study with the grounds shuffled within each gait (sequence), {n} times: the best of many small "
+            "classifiers is high by chance alone. p: the share of shuffles at least as high (one-sided, "
+            "1/(n+1) at least). Examples with reflex: sequences holding a wall-reflex epoch, whose gait the "
+            "reflex chose.</p>" + table_html(table, floatfmt="{:.3g}"))
+
+
+def _diagnostics_html(diagnostics: dict) -> str:
+    """The gait diagnostics (:func:`analyses.classification.gait_diagnostics`) as a paragraph and two tables."""
+    from ..report import table_html
+
+    per_ground = diagnostics["per_ground"].assign(accuracy=lambda t: 100 * t["accuracy"],
+                                                  chance=lambda t: 100 * t["chance"])
+    merged = pd.DataFrame([{"merged": pair, "gait accuracy (%)": 100 * acc}
+                           for pair, acc in diagnostics["mirrors_merged"].items()])
+    return (f"<p>Diagnostics of the gait classes, beside the paper's conditions: gait|sensors is "
+            f"{100 * diagnostics['accuracy']:.1f}% over all grounds (its confusion matrix is the first panel "
+            "above). Within one ground (a gait classifier trained and tested on that ground's epochs):</p>"
+            + table_html(per_ground.rename(columns={"accuracy": "gait accuracy (%)", "chance": "chance (%)"}),
+                         floatfmt="{:.1f}")
+            + ("<p>With the mirror images (left/right) of a pair counted as one gait:</p>"
+               + table_html(merged, floatfmt="{:.1f}") if len(merged) else ""))
+
+
+STUDY = Classify()

@@ -1,0 +1,84 @@
+"""``puppy analyze compare-agents``: every agent of a dataset against the others (beyond the paper)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+
+from puppy_data.dataset import Dataset
+
+from ..study import Section, Study
+from .adaptation import CurvesResult, WindowOptions, add_window_arguments, window_options
+
+
+class CompareAgents(Study):
+    name = "compare-agents"
+    help = ("every agent of the dataset against the others: value over time per ground, last-window means, "
+            "time to 90%% (beyond the paper)")
+    files = ("compare_agents.json", "compare_agents.png")
+
+    def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        add_window_arguments(p)
+
+    def options(self, args: argparse.Namespace) -> WindowOptions:
+        return window_options(args)
+
+    def run(self, dataset: Dataset, options: WindowOptions) -> CurvesResult:
+        from ..compare_agents import compare_agents
+
+        summary, curves = compare_agents(dataset, span=options.span, window=options.window, block=options.block,
+                                         n_boot=options.bootstrap, seed=options.seed, baseline=options.baseline,
+                                         agents=options.agents, grounds=options.grounds)
+        return CurvesResult(summary, curves)
+
+    def write(self, result: CurvesResult, out: Path, *, figures: Path | None = None) -> list[Path]:
+        from ..figures import plot_agents
+        from ..report import write_json
+
+        figures = figures or out
+        write_json(out / "compare_agents.json", result.summary)
+        plot_agents(result.summary, result.curves, figures / "compare_agents.png")
+        return [out / "compare_agents.json", figures / "compare_agents.png"]
+
+    def summary(self, result: CurvesResult) -> list[str]:
+        lines = []
+        for ground, entry in result.summary["grounds"].items():
+            for rank in entry["ranking"]:
+                s = entry[rank["arm"]]
+                low, high = rank["last_ci95"]
+                lines.append(f"{ground:>10} {rank['arm']:>18}: last-window value {rank['last_mean_value']:.3f} "
+                             f"[{low:.3f}, {high:.3f}], 90% of the way after epoch {s['epochs_to_90']}, "
+                             f"most selected {', '.join(s['most_selected_gaits'])}"
+                             + (" (above the next)" if rank["above_next"] else ""))
+        return lines
+
+    def report(self, result: CurvesResult, figures: Path) -> list[Section]:
+        from ..report import image_tag, table_html
+
+        return [Section("Every agent against the others (not in the paper)",
+                        "<p>The eSMC agent in each reading, random gaits, and two learning baselines that see what "
+                        "the eSMC agent sees and earn its value (tabular Q-learning and a UCB bandit over its "
+                        "contexts, their parameters chosen by a small search on one ground and one seed, then "
+                        "frozen; docs/environments.md), each as long as the eSMC runs; ranked within each reading "
+                        "of the irregularity:</p>" + image_tag(figures / "compare_agents.png", "every agent")
+                        + table_html(_ranking_table(result.summary)))]
+
+
+def _ranking_table(comparison: dict) -> pd.DataFrame:
+    rows = []
+    for ground, entry in comparison["grounds"].items():
+        for rank in entry["ranking"]:
+            e = entry[rank["arm"]]
+            rows.append({"ground": ground, "agent": rank["arm"], "irregularity": rank.get("irregularity_reading", ""),
+                         "last mean value": rank["last_mean_value"],
+                         "last 95% CI": "[{:.3f}, {:.3f}]".format(*rank["last_ci95"]),
+                         "above the next": "" if rank["above_next"] is None else
+                         ("yes" if rank["above_next"] else "no"),
+                         "epochs to 90%": e["epochs_to_90"] if e["epochs_to_90"] is not None else "",
+                         "most selected (last window)": ", ".join(e["most_selected_gaits"])})
+    return pd.DataFrame(rows)
+
+
+STUDY = CompareAgents()
