@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from puppy_data.errors import PuppyError
+from puppy_data.executor import BACKENDS, backend_from
 from puppy_models.esmc.model import SELECTIONS
 from puppy_models.value import DEFAULT_IRREGULARITY_READING, IRREGULARITY_READINGS
 
@@ -42,7 +43,7 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="collection seed (default 0)")
     p.add_argument("--jobs", type=int, default=1, metavar="J",
                    help="runs simulated in parallel (default 1): local processes, or local Dask workers")
-    p.add_argument("--backend", choices=("local", "dask"), default="local",
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="local",
                    help="where runs go: local processes (default) or a Dask cluster (docs/cluster.md)")
     p.add_argument("--address", metavar="tcp://HOST:PORT",
                    help="a running Dask scheduler (with --backend dask; default: a local cluster of --jobs workers)")
@@ -197,6 +198,7 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
         raise CollectError(None, f"--jobs must be at least 1, got {args.jobs}")
     if args.seed < 0:
         raise CollectError(None, f"--seed must be 0 or more, got {args.seed}")
+    backend = backend_from(args.backend, workers=args.jobs, address=args.address)
     per_ground = agent_options(args)
     noise = parse_noise(args.noise)
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
@@ -205,10 +207,7 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
                         gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
                         grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
              for g in grounds for options in per_ground]
-    if args.address is not None and args.backend != "dask":
-        raise CollectError(None, "--address names a Dask scheduler: use it with --backend dask")
-    results = collect_sim(args.out, specs, jobs=args.jobs, progress=not args.quiet, backend=args.backend,
-                          address=args.address, resume=args.resume)
+    results = collect_sim(args.out, specs, progress=not args.quiet, backend=backend, resume=args.resume)
     for run_id, added in results:
         print(f"{args.out}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")
     summary = Dataset(args.out).summary()

@@ -28,7 +28,7 @@ import numpy as np
 from puppy_data import __version__
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError, RunFileError
-from puppy_data.executor import executor
+from puppy_data.executor import Backend, LocalProcesses
 from puppy_data.progress import progress_bar
 from puppy_data.run import Run
 from puppy_data.runfile import RunFile, RunWriter, file_sha256, open_run_file
@@ -428,17 +428,22 @@ def _worker(spec: SimRunSpec, dataset_path: str, resume: bool) -> tuple[str, boo
 
 
 def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *, jobs: int = 1,
-                progress: bool = True, backend: str = "local", address: str | None = None,
-                resume: bool = False) -> list[tuple[str, bool]]:
+                progress: bool = True, backend: Backend | None = None, resume: bool = False) -> list[tuple[str, bool]]:
     """Collect every run of ``specs`` into the dataset, ``jobs`` runs at a time.
 
     Returns (run id, added) per spec, in the order of ``specs``. Shows a
     progress bar over all epochs unless ``progress`` is False. ``backend``
-    and ``address`` choose where the runs go (``puppy_data.executor``): local
-    processes, or Dask workers, which must see the dataset's folder at the
-    same path (a shared filesystem). The samples do not depend on either.
-    ``resume`` continues interrupted runs (see :func:`collect_run`).
+    chooses where the runs go (:func:`puppy_data.executor.backend_from`):
+    local processes, or Dask workers, which must see the dataset's folder at
+    the same path (a shared filesystem); without it, ``jobs`` local
+    processes (with it, its own workers: ``jobs`` must stay 1). The samples
+    depend on neither. ``resume`` continues interrupted runs (see
+    :func:`collect_run`).
     """
+    if backend is None:
+        backend = LocalProcesses(workers=jobs)
+    elif jobs != 1:
+        raise ValueError(f"jobs={jobs} and a backend: give the workers in the backend ({backend!r})")
     dataset = Dataset(dataset_path, create=True)
     results: dict[int, tuple[str, bool]] = {}
     for i, spec in enumerate(specs):  # before any run starts: a refusal then costs nothing
@@ -456,36 +461,52 @@ def collect_sim(dataset_path: str | os.PathLike[str], specs: list[SimRunSpec], *
     order = sorted((i for i in range(len(specs)) if i not in results), key=lambda i: -cost[i])
     with progress_bar(total, desc="collect", unit="epoch", enabled=progress, smoothing=0.05) as bar:
         bar.update(sum(specs[i].n_epochs for i in results))
-        if backend == "local" and (jobs <= 1 or len(order) <= 1):  # nothing, or one run: no worker to start
-            for i in order:
-                results[i] = collect_run(specs[i], dataset_path, on_epochs=bar.update, resume=resume)
-        elif backend == "local":
-            # Each worker builds its own MuJoCo model from the data files;
-            # nothing but the spec and a progress queue crosses over. The
-            # queue goes in at the workers' start: a plain multiprocessing
-            # queue costs no manager process (about 1.5 s of start-up).
-            updates = get_context("spawn").Queue()
-            try:
-                with executor("local", workers=jobs, initializer=_init_worker, initargs=(updates,)) as pool:
-                    pending = {pool.submit(_worker, specs[i], str(dataset_path), resume): i for i in order}
-                    while pending:
-                        done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-                        _drain(updates, bar)
-                        for future in done:
-                            results[pending.pop(future)] = future.result()
-                _drain(updates, bar)  # the workers have exited, so their last updates are in
-            finally:
-                updates.close()
+        todo = [specs[i] for i in order]
+        if backend.runs_inline(len(todo)):
+            done = [collect_run(spec, dataset_path, on_epochs=bar.update, resume=resume) for spec in todo]
+        elif backend.supports_initializer:
+            done = _collect_reporting_epochs(backend, todo, dataset_path, resume, bar)
         else:
-            # Remote workers report when a run is done (a queue cannot reach them).
-            with executor(backend, workers=jobs, address=address) as pool:
-                pending = {pool.submit(collect_run, specs[i], str(dataset_path), resume=resume): i for i in order}
-                while pending:
-                    done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        i = pending.pop(future)
-                        results[i] = future.result()
-                        bar.update(specs[i].n_epochs)
+            done = _collect_reporting_runs(backend, todo, dataset_path, resume, bar)
+        results.update(zip(order, done))
+    return [results[i] for i in range(len(specs))]
+
+
+def _collect_reporting_epochs(backend: Backend, specs: list[SimRunSpec], dataset_path: Path, resume: bool,
+                              bar) -> list[tuple[str, bool]]:
+    """The runs on workers started with a progress queue, which report every epoch."""
+    # Each worker builds its own MuJoCo model from the data files; nothing but
+    # the spec and a progress queue crosses over. The queue goes in at the
+    # workers' start: a plain multiprocessing queue costs no manager process
+    # (about 1.5 s of start-up).
+    results: dict[int, tuple[str, bool]] = {}
+    updates = get_context("spawn").Queue()
+    try:
+        with backend.executor(initializer=_init_worker, initargs=(updates,)) as pool:
+            pending = {pool.submit(_worker, spec, str(dataset_path), resume): i for i, spec in enumerate(specs)}
+            while pending:
+                done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+                _drain(updates, bar)
+                for future in done:
+                    results[pending.pop(future)] = future.result()
+        _drain(updates, bar)  # the workers have exited, so their last updates are in
+    finally:
+        updates.close()
+    return [results[i] for i in range(len(specs))]
+
+
+def _collect_reporting_runs(backend: Backend, specs: list[SimRunSpec], dataset_path: Path, resume: bool,
+                            bar) -> list[tuple[str, bool]]:
+    """The runs on workers a queue cannot reach (a Dask cluster's), which report when a run is done."""
+    results: dict[int, tuple[str, bool]] = {}
+    with backend.executor() as pool:
+        pending = {pool.submit(collect_run, spec, str(dataset_path), resume=resume): i for i, spec in enumerate(specs)}
+        while pending:
+            done, _ = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
+            for future in done:
+                i = pending.pop(future)
+                results[i] = future.result()
+                bar.update(specs[i].n_epochs)
     return [results[i] for i in range(len(specs))]
 
 

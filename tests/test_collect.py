@@ -228,12 +228,12 @@ def test_an_interrupted_run_is_not_resumed_on_another_platform_and_the_error_say
 
 
 def test_stored_runs_are_reused_without_starting_a_worker(tmp_path, monkeypatch):
-    from collect import collector
     from collect.collector import SimRunSpec, collect_sim
+    from puppy_data.executor import LocalProcesses
 
     specs = [SimRunSpec("foil", 3, seed=0), SimRunSpec("rubber", 3, seed=0)]
     assert collect_sim(tmp_path / "ds", specs, jobs=2, progress=False) == [(s.run_id, True) for s in specs]
-    monkeypatch.setattr(collector, "executor", lambda *a, **k: pytest.fail("a worker pool was started"))
+    monkeypatch.setattr(LocalProcesses, "executor", lambda *a, **k: pytest.fail("a worker pool was started"))
     new = SimRunSpec("cardboard", 3, seed=0)
     assert collect_sim(tmp_path / "ds", [specs[0], new, specs[1]], jobs=2, progress=False) == \
         [(specs[0].run_id, False), (new.run_id, True), (specs[1].run_id, False)]

@@ -7,7 +7,7 @@ from analyses.classification import classification_study
 from collect.collector import SimRunSpec, collect_sim
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.executor import ExecutorError, executor, joblib_backend
+from puppy_data.executor import DaskCluster, ExecutorError, LocalProcesses, backend_from, executor, joblib_backend
 from puppy_models.features import EPOCH_FEATURES
 from signals import make_run
 
@@ -29,7 +29,7 @@ def sequential(tmp_path_factory):
 @pytest.mark.parametrize("backend, jobs", [("local", 2), ("dask", 1), ("dask", 2)])
 def test_collection_gives_the_same_samples_on_every_backend_and_worker_count(sequential, tmp_path, backend, jobs):
     path = tmp_path / "ds"
-    results = collect_sim(path, SPECS, jobs=jobs, progress=False, backend=backend)
+    results = collect_sim(path, SPECS, progress=False, backend=backend_from(backend, workers=jobs))
     assert [r for r, _ in results] == [s.run_id for s in SPECS]
     got = samples(path)
     assert got.keys() == sequential.keys()
@@ -43,7 +43,7 @@ def test_the_classification_study_gives_the_same_results_on_dask_as_locally(tmp_
         dataset.add_run(make_run(40, run_id=f"r-{ground}", ground=ground, seed=i))
     feats = dataset.epochs(derived=[EPOCH_FEATURES])
     plain = classification_study(feats, "stratified", n_splits=3, esmc_lengths=())
-    with joblib_backend("dask", workers=2) as n_jobs:
+    with backend_from("dask", workers=2).joblib() as n_jobs:
         spread = classification_study(feats, "stratified", n_splits=3, esmc_lengths=(), n_jobs=n_jobs)
     pd.testing.assert_frame_equal(plain, spread)
 
@@ -53,6 +53,24 @@ def test_a_dataset_can_be_named_by_a_file_uri_and_other_schemes_are_refused(tmp_
     assert Dataset((tmp_path / "ds").as_uri()).run_ids == ["test-run"]
     with pytest.raises(DatasetError, match="mount the bucket"):
         Dataset("s3://some-bucket/ds")
+
+
+def test_the_backend_is_chosen_once_from_the_command_lines_choices():
+    assert backend_from() == LocalProcesses(workers=1)
+    assert backend_from("local", workers=3) == LocalProcesses(workers=3)
+    assert backend_from("dask", workers=2, address="tcp://h:8786") == DaskCluster(workers=2, address="tcp://h:8786")
+    assert LocalProcesses(workers=1).runs_inline(5) and LocalProcesses(workers=2).runs_inline(1)
+    assert not LocalProcesses(workers=2).runs_inline(2) and not DaskCluster(workers=1).runs_inline(1)
+    for name, kwargs, message in (("ray", {}, "unknown backend 'ray'; choose from local, dask"),
+                                  ("local", {"workers": 0}, "workers must be at least 1, got 0"),
+                                  ("local", {"address": "tcp://h:1"}, "use it with --backend dask")):
+        with pytest.raises(ExecutorError, match=message):
+            backend_from(name, **kwargs)
+    with pytest.raises(ExecutorError, match="initializer is only supported by the local backend"):
+        with DaskCluster().executor(initializer=print):
+            pass
+    with pytest.raises(ValueError, match="give the workers in the backend"):
+        collect_sim("unused", SPECS, jobs=2, backend=LocalProcesses(workers=2))
 
 
 def test_bad_backend_choices_are_refused():
