@@ -596,6 +596,33 @@ def condition_splits(examples: pd.DataFrame, condition: Condition, *, scheme: st
     return scheme.per_key_splits(examples["key"].to_numpy(), y, groups, n_splits, seed)
 
 
+class _FoldLayout(NamedTuple):
+    """Where each fold's and class's rows are, shared by every permutation of :func:`_gaussian_nb_null`."""
+
+    c: np.ndarray  #: each row's class index, shape (n,)
+    n_train: np.ndarray  #: training rows per fold and class, shape (k, C)
+    log_prior: np.ndarray  #: GaussianNB's class priors of each fold, shape (k, C)
+    by_fold: np.ndarray  #: the rows ordered by fold, shape (n,)
+    bounds: np.ndarray  #: fold j's rows are ``by_fold[bounds[j]:bounds[j + 1]]``, shape (k + 1,)
+    order: np.ndarray  #: the rows ordered by (fold, class) cell, shape (n,)
+    present: np.ndarray  #: the cells (fold * C + class) that hold test rows
+    starts: np.ndarray  #: where each present cell's rows begin in ``order``
+
+
+def _fold_layout(y: np.ndarray, fold: np.ndarray) -> _FoldLayout:
+    _, c = np.unique(y, return_inverse=True)
+    n_classes, n_folds = c.max() + 1, fold.max() + 1
+    cell = fold * n_classes + c
+    n_test = np.bincount(cell, minlength=n_folds * n_classes).reshape(n_folds, n_classes)
+    n_train = np.bincount(c, minlength=n_classes) - n_test
+    log_prior = np.log(n_train / n_train.sum(axis=1, keepdims=True))
+    by_fold = np.argsort(fold, kind="stable")
+    bounds = np.searchsorted(fold[by_fold], np.arange(n_folds + 1))
+    order = np.argsort(cell, kind="stable")
+    present = np.flatnonzero(n_test.ravel())
+    return _FoldLayout(c, n_train, log_prior, by_fold, bounds, order, present, np.searchsorted(cell[order], present))
+
+
 def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.ndarray,
                       var_smoothing: float) -> np.ndarray:
     """Out-of-fold accuracy of :class:`~sklearn.naive_bayes.GaussianNB` with the rows of X permuted.
@@ -604,11 +631,10 @@ def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.
     every fold of ``X[perms[p]]`` against the unchanged labels ``y`` and
     folds ``fold`` and predicts the fold's test rows, as cross_val_predict
     would; permuting the rows against fixed, stratified labels is a label
-    permutation that keeps the folds stratified. Sklearn refitted for 200
-    permutations of some 700 sequence keys takes a quarter of an hour; here
-    all permutations of a key are one array computation (the class sums of
-    every fold from those of the whole key), and
-    ``tests/test_classification.py`` checks it against GaussianNB itself.
+    permutation that keeps the folds stratified. Rather than refitting, all
+    permutations of a key are one array computation (the class sums of
+    every fold from those of the whole key); ``tests/test_classification.py``
+    checks it against GaussianNB itself.
 
     Parameters
     ----------
@@ -628,42 +654,99 @@ def _gaussian_nb_null(X: np.ndarray, y: np.ndarray, fold: np.ndarray, perms: np.
     """
     X = X - X.mean(axis=0)  # a shift changes no prediction and keeps the variances below exact in float64
     n, d = X.shape
-    _, c = np.unique(y, return_inverse=True)
-    n_classes, n_folds = c.max() + 1, fold.max() + 1
-    cell = fold * n_classes + c
-    n_test = np.bincount(cell, minlength=n_folds * n_classes).reshape(n_folds, n_classes)
-    n_train = np.bincount(c, minlength=n_classes) - n_test  # (k, C)
-    log_prior = np.log(n_train / n_train.sum(axis=1, keepdims=True))  # (k, C)
-    by_fold = np.argsort(fold, kind="stable")
-    bounds = np.searchsorted(fold[by_fold], np.arange(n_folds + 1))
-    order = np.argsort(cell, kind="stable")
-    present = np.flatnonzero(n_test.ravel())
-    starts = np.searchsorted(cell[order], present)
-    accuracy = []
-    chunk = max(1, 4_000_000 // (n * n_classes * d))  # permutations per array pass: about 32 MB
-    for at in range(0, len(perms), chunk):
-        Xp = X[perms[at:at + chunk]]  # (p, n, d)
-        p = len(Xp)
-        test = np.zeros((p, n_folds * n_classes, 2, d))
-        test[:, present, 0] = np.add.reduceat(Xp[:, order], starts, axis=1)
-        test[:, present, 1] = np.add.reduceat(Xp[:, order] ** 2, starts, axis=1)
-        test = test.reshape(p, n_folds, n_classes, 2, d)
-        train = test.sum(axis=1, keepdims=True) - test  # (p, k, C, 2, d): sums over each fold's training rows
-        mean = train[..., 0, :] / n_train[..., None]
-        var = train[..., 1, :] / n_train[..., None] - mean ** 2
-        pooled = train.sum(axis=2) / n_train.sum(axis=1)[None, :, None, None]  # (p, k, 2, d)
-        var += var_smoothing * (pooled[..., 1, :] - pooled[..., 0, :] ** 2).max(axis=-1)[..., None, None]
-        # sum over features of (x - mean)^2 / var, expanded into two matrix products per fold
-        w = 1.0 / var
-        const = log_prior - 0.5 * (np.log(2 * np.pi * var).sum(-1) + (mean ** 2 * w).sum(-1))  # (p, k, C)
-        right = np.zeros(p)
-        for j in range(n_folds):
-            rows = by_fold[bounds[j]:bounds[j + 1]]
-            x = Xp[:, rows]  # (p, n_j, d)
-            jll = const[:, j, None] - 0.5 * (x ** 2 @ w[:, j].swapaxes(1, 2)) + x @ (mean * w)[:, j].swapaxes(1, 2)
-            right += (jll.argmax(-1) == c[rows]).sum(axis=1)
-        accuracy.append(right / n)
-    return np.concatenate(accuracy)
+    layout = _fold_layout(y, fold)
+    chunk = max(1, 4_000_000 // (n * layout.n_train.shape[1] * d))  # permutations per array pass: about 32 MB
+    return np.concatenate([_permuted_accuracy(X[perms[at:at + chunk]], layout, var_smoothing)
+                           for at in range(0, len(perms), chunk)])
+
+
+def _permuted_accuracy(Xp: np.ndarray, layout: _FoldLayout, var_smoothing: float) -> np.ndarray:
+    """:func:`_gaussian_nb_null` of the permuted copies ``Xp``, shape (p, n, d): the share right of each copy."""
+    c, n_train, log_prior, by_fold, bounds, order, present, starts = layout
+    (p, n, d), (n_folds, n_classes) = Xp.shape, n_train.shape
+    test = np.zeros((p, n_folds * n_classes, 2, d))
+    test[:, present, 0] = np.add.reduceat(Xp[:, order], starts, axis=1)
+    test[:, present, 1] = np.add.reduceat(Xp[:, order] ** 2, starts, axis=1)
+    test = test.reshape(p, n_folds, n_classes, 2, d)
+    train = test.sum(axis=1, keepdims=True) - test  # (p, k, C, 2, d): sums over each fold's training rows
+    mean = train[..., 0, :] / n_train[..., None]
+    var = train[..., 1, :] / n_train[..., None] - mean ** 2
+    pooled = train.sum(axis=2) / n_train.sum(axis=1)[None, :, None, None]  # (p, k, 2, d)
+    var += var_smoothing * (pooled[..., 1, :] - pooled[..., 0, :] ** 2).max(axis=-1)[..., None, None]
+    # sum over features of (x - mean)^2 / var, expanded into two matrix products per fold
+    w = 1.0 / var
+    const = log_prior - 0.5 * (np.log(2 * np.pi * var).sum(-1) + (mean ** 2 * w).sum(-1))  # (p, k, C)
+    right = np.zeros(p)
+    for j in range(n_folds):
+        rows = by_fold[bounds[j]:bounds[j + 1]]
+        x = Xp[:, rows]  # (p, n_j, d)
+        jll = const[:, j, None] - 0.5 * (x ** 2 @ w[:, j].swapaxes(1, 2)) + x @ (mean * w)[:, j].swapaxes(1, 2)
+        right += (jll.argmax(-1) == c[rows]).sum(axis=1)
+    return right / n
+
+
+def _pooled_columns(base, X: np.ndarray, y: np.ndarray, splits: Splits, reflex: np.ndarray,
+                    n_jobs: int | None) -> dict[str, Any]:
+    """The result columns of a condition with one classifier."""
+    scores = cross_validate(clone(base), X, y, cv=splits, scoring="accuracy", n_jobs=n_jobs)["test_score"]
+    return {**_one_classifier(float(scores.mean()), float(scores.std()), len(y), _majority_share(y)),
+            "n_reflex_examples": int(reflex.sum()), "best_n_reflex": int(reflex.sum())}
+
+
+#: The accuracy columns of a per-key condition that no key could be folded for.
+_NO_KEY_COLUMNS = {"accuracy_mean": np.nan, "accuracy_weighted": np.nan, "accuracy_std": np.nan,
+                   "spread_over": "groups", "fold_accuracy_std": np.nan, "best_group": "", "best_accuracy": np.nan,
+                   "best_n_examples": 0, "chance": np.nan, "n_examples": 0, "n_reflex_examples": 0,
+                   "best_n_reflex": 0}
+
+
+def _per_key_columns(base, X: pd.DataFrame, y: np.ndarray, keys: np.ndarray, reflex: np.ndarray, splits: Splits,
+                     n_jobs: int | None) -> dict[str, Any]:
+    """The accuracy columns of a per-key condition: the mean over keys (the paper's), the best key, the spread."""
+    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, y, cv=splits, n_jobs=n_jobs)
+    correct = pd.Series(pred == y)
+    per_key = correct.groupby(keys).agg(["mean", "size"])
+    chance = pd.Series(y).groupby(keys).agg(_majority_share)
+    fold_scores = np.array([correct.iloc[test].mean() for _, test in splits])
+    best = per_key.sort_values(["mean", "size"], ascending=False).index[0]
+    return {"accuracy_mean": float(per_key["mean"].mean()), "accuracy_weighted": float(correct.mean()),
+            "accuracy_std": float(per_key["mean"].std(ddof=0)), "spread_over": "groups",
+            "fold_accuracy_std": float(fold_scores.std()), "best_group": str(best),
+            "best_accuracy": float(per_key.loc[best, "mean"]), "best_n_examples": int(per_key.loc[best, "size"]),
+            "chance": float(chance.mean()), "n_examples": len(y), "n_reflex_examples": int(reflex.sum()),
+            "best_n_reflex": int(reflex[keys == best].sum())}
+
+
+def _permutation_null(base, X: np.ndarray, y: np.ndarray, keys: np.ndarray, splits: Splits, n_permutations: int,
+                      seed: int) -> np.ndarray:
+    """Each key's accuracy (rows, keys sorted) under each label permutation (columns) within the key."""
+    if type(base) is not GaussianNB or base.priors is not None:
+        raise StudyError(None, "the permutation null is computed for GaussianNB without fixed priors only; "
+                               "pass n_permutations=0 for another estimator")
+    fold = np.empty(len(y), dtype=np.int64)
+    for j, (_, test) in enumerate(splits):
+        fold[test] = j
+    by_key = pd.Series(np.arange(len(y))).groupby(keys)
+    null = np.empty((by_key.ngroups, n_permutations))
+    for i, (_, rows) in enumerate(by_key):
+        rows = rows.to_numpy()
+        rng = np.random.default_rng([seed, i])
+        perms = rng.permuted(np.tile(np.arange(len(rows)), (n_permutations, 1)), axis=1)
+        null[i] = _gaussian_nb_null(X[rows], y[rows], fold[rows], perms, base.var_smoothing)
+    return null
+
+
+def _null_columns(null: np.ndarray, accuracy_mean: float, best_accuracy: float) -> dict[str, Any]:
+    """The null's 95% bands of the mean and the best key and the one-sided p-values of the observed ones."""
+    n_permutations = null.shape[1]
+    null_mean, null_best = null.mean(axis=0), null.max(axis=0)
+    return {"n_permutations": n_permutations,
+            "null_mean_low": float(np.quantile(null_mean, 0.025)),
+            "null_mean_high": float(np.quantile(null_mean, 0.975)),
+            "null_best_low": float(np.quantile(null_best, 0.025)),
+            "null_best_high": float(np.quantile(null_best, 0.975)),
+            "p_mean": float((1 + (null_mean >= accuracy_mean).sum()) / (1 + n_permutations)),
+            "p_best": float((1 + (null_best >= best_accuracy).sum()) / (1 + n_permutations))}
 
 
 def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str | CVScheme,
@@ -673,14 +756,15 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
 
     Parameters
     ----------
-    per_key_cv : {"kfold", "loo"}
+    scheme, groups, per_key_cv
         See :func:`condition_splits`.
     n_permutations : int, default 0
-        For a per-key condition under the stratified scheme, the size of the
-        label-permutation null: the same study with the grounds shuffled
-        within each key, this many times (GaussianNB only). Its 95% band of
-        the mean and of the best key, and one-sided p-values
-        (1 + #null >= observed) / (1 + n_permutations), are in the row.
+        For a per-key condition under a scheme with ``permutation_null``
+        (:class:`StratifiedCV`), the size of the label-permutation null: the
+        same study with the grounds shuffled within each key, this many times
+        (GaussianNB only). Its 95% band of the mean and of the best key, and
+        one-sided p-values (1 + #null >= observed) / (1 + n_permutations),
+        are in the row.
 
     Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
     bookkeeping (cv, cv_groups, seed) filled by the caller.
@@ -696,56 +780,19 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
                            "n_permutations": 0, **dict.fromkeys(("null_mean_low", "null_mean_high", "null_best_low",
                                                                  "null_best_high", "p_mean", "p_best"), np.nan)}
     if not condition.per_key:
-        scores = cross_validate(clone(base), examples[features].to_numpy(np.float64), y, cv=splits,
-                                scoring="accuracy", n_jobs=n_jobs)["test_score"]
-        row.update(_one_classifier(float(scores.mean()), float(scores.std()), len(y), _majority_share(y)),
-                   n_reflex_examples=int(reflex.sum()), best_n_reflex=int(reflex.sum()))
+        row.update(_pooled_columns(base, examples[features].to_numpy(np.float64), y, splits, reflex, n_jobs))
         return row
-
-    n_keys = examples["key"].nunique()
     n_kept = examples.loc[keep, "key"].nunique()
-    row.update(n_groups=n_kept, n_skipped=n_keys - n_kept)
+    row.update(n_groups=n_kept, n_skipped=examples["key"].nunique() - n_kept)
     if not n_kept:
-        row.update(accuracy_mean=np.nan, accuracy_weighted=np.nan, accuracy_std=np.nan, spread_over="groups",
-                   fold_accuracy_std=np.nan, best_group="", best_accuracy=np.nan, best_n_examples=0, chance=np.nan,
-                   n_examples=0, n_reflex_examples=0, best_n_reflex=0)
+        row.update(_NO_KEY_COLUMNS)
         return row
     X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
-    yk, keys, reflex = y[keep], X["key"].to_numpy(), reflex[keep]
-    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, yk, cv=splits, n_jobs=n_jobs)
-    correct = pd.Series(pred == yk)
-    per_key = correct.groupby(keys).agg(["mean", "size"])
-    chance = pd.Series(yk).groupby(keys).agg(_majority_share)
-    fold_scores = np.array([correct.iloc[test].mean() for _, test in splits])
-    best = per_key.sort_values(["mean", "size"], ascending=False).index[0]
-    row.update(accuracy_mean=float(per_key["mean"].mean()), accuracy_weighted=float(correct.mean()),
-               accuracy_std=float(per_key["mean"].std(ddof=0)), spread_over="groups",
-               fold_accuracy_std=float(fold_scores.std()), best_group=str(best),
-               best_accuracy=float(per_key.loc[best, "mean"]), best_n_examples=int(per_key.loc[best, "size"]),
-               chance=float(chance.mean()), n_examples=int(keep.sum()), n_reflex_examples=int(reflex.sum()),
-               best_n_reflex=int(reflex[keys == best].sum()))
+    yk, keys = y[keep], X["key"].to_numpy()
+    row.update(_per_key_columns(base, X, yk, keys, reflex[keep], splits, n_jobs))
     if scheme.permutation_null and n_permutations > 0:
-        if type(base) is not GaussianNB or base.priors is not None:
-            raise StudyError(None, "the permutation null is computed for GaussianNB without fixed priors only; "
-                                   "pass n_permutations=0 for another estimator")
-        fold = np.empty(len(yk), dtype=np.int64)
-        for j, (_, test) in enumerate(splits):
-            fold[test] = j
-        values = X[features].to_numpy(np.float64)
-        null = np.empty((len(per_key), n_permutations))  # per key (in per_key's order) x permutation
-        for i, rows in enumerate(pd.Series(np.arange(len(yk))).groupby(keys)):
-            rows = rows[1].to_numpy()
-            rng = np.random.default_rng([seed, i])
-            perms = rng.permuted(np.tile(np.arange(len(rows)), (n_permutations, 1)), axis=1)
-            null[i] = _gaussian_nb_null(values[rows], yk[rows], fold[rows], perms, base.var_smoothing)
-        null_mean, null_best = null.mean(axis=0), null.max(axis=0)
-        row.update(n_permutations=n_permutations,
-                   null_mean_low=float(np.quantile(null_mean, 0.025)),
-                   null_mean_high=float(np.quantile(null_mean, 0.975)),
-                   null_best_low=float(np.quantile(null_best, 0.025)),
-                   null_best_high=float(np.quantile(null_best, 0.975)),
-                   p_mean=float((1 + (null_mean >= row["accuracy_mean"]).sum()) / (1 + n_permutations)),
-                   p_best=float((1 + (null_best >= row["best_accuracy"]).sum()) / (1 + n_permutations)))
+        null = _permutation_null(base, X[features].to_numpy(np.float64), yk, keys, splits, n_permutations, seed)
+        row.update(_null_columns(null, row["accuracy_mean"], row["best_accuracy"]))
     return row
 
 
@@ -815,6 +862,26 @@ def _scheme_rows(feats: pd.DataFrame, scheme: CVScheme, time_blocks: int | None,
     return rows
 
 
+def _study_rows(feats: pd.DataFrame, schemes: list[tuple[CVScheme, int | None]], chosen: list[Condition],
+                lengths: tuple[int, ...], *, progress: bool, n_splits: int, seed: int, n_permutations: int,
+                n_jobs: int | None) -> list[dict[str, Any]]:
+    """The study's rows under each (scheme, its time blocks), then the eSMC likelihood's under grouped folds."""
+    rows = []
+    bar = progress_bar(len(chosen) * len(schemes), desc="classify", unit="condition", enabled=progress, leave=False)
+    with bar, warnings.catch_warnings():
+        # Small per-key subsets make StratifiedGroupKFold warn that it cannot
+        # balance them exactly; the skip rule already guards the folds.
+        warnings.filterwarnings("ignore", message=".*least populated class.*")
+        for scheme, time_blocks in schemes:
+            rows += _scheme_rows(feats, scheme, time_blocks, chosen, bar, n_splits=n_splits, seed=seed,
+                                 n_permutations=n_permutations, n_jobs=n_jobs)
+        for scheme, _ in schemes:
+            if isinstance(scheme, GroupedCV) and lengths:
+                bar.set_postfix_str(f"{scheme.name} eSMC likelihood")
+                rows += _esmc_rows(feats, lengths, n_splits, scheme, seed)
+    return rows
+
+
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
                          cv: str | CVScheme | Iterable[CVScheme] = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
@@ -872,19 +939,8 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
     usable = _usable_study_data(feats, path, n_splits)
     blocks = [scheme.time_blocks(usable, n_splits, path) for scheme in schemes]
     chosen = [c for c in CONDITIONS if c.name in names]
-    lengths = tuple(esmc_lengths)
-    rows = []
-    bar = progress_bar(len(chosen) * len(schemes), desc="classify", unit="condition", enabled=progress, leave=False)
-    with bar, warnings.catch_warnings():
-        # Small per-key subsets make StratifiedGroupKFold warn that it cannot
-        # balance them exactly; the skip rule already guards the folds.
-        warnings.filterwarnings("ignore", message=".*least populated class.*")
-        for scheme, time_blocks in zip(schemes, blocks):
-            rows += _scheme_rows(feats, scheme, time_blocks, chosen, bar, n_splits=n_splits, seed=seed,
-                                 n_permutations=n_permutations, n_jobs=n_jobs)
-        for scheme in (s for s in schemes if isinstance(s, GroupedCV) and lengths):
-            bar.set_postfix_str(f"{scheme.name} eSMC likelihood")
-            rows += _esmc_rows(feats, lengths, n_splits, scheme, seed)
+    rows = _study_rows(feats, list(zip(schemes, blocks)), chosen, tuple(esmc_lengths), progress=progress,
+                       n_splits=n_splits, seed=seed, n_permutations=n_permutations, n_jobs=n_jobs)
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
