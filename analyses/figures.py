@@ -1,4 +1,12 @@
-"""Figures of the studies, drawn with matplotlib's Agg backend (no display needed)."""
+"""Figures of the studies, drawn with matplotlib's Agg backend (no display needed).
+
+Each ``plot_*`` function takes what a study returns (its summary, curves or
+tables, as the function's docstring names them) and a path, and writes one
+PNG there through the atomic write (a reader never sees half an image); it
+draws from the result only, never reads a dataset. Panels are labelled with
+the names the results use: the arms' names (:class:`analyses.adaptation.Arm`)
+and the grounds'.
+"""
 
 from __future__ import annotations
 
@@ -61,50 +69,14 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     series = schemes + ["paper"]
     height = 0.8 / len(series)
     fig, ax = plt.subplots(figsize=(8.5, 1.6 + 1.0 * len(conditions)))
-    labelled: set[str] = set()
-
-    def once(label: str) -> str | None:
-        if label in labelled:
-            return None
-        labelled.add(label)
-        return label
+    once = _first_use()
     for i, condition in enumerate(conditions):
         for j, name in enumerate(series):
             y = i + (j - (len(series) - 1) / 2) * height
-            if name == "paper":
-                rows = paper[paper["condition"] == condition]
-                if rows.empty:
-                    note = "not in the paper" if "esmc" in condition else "not stated in the paper's text"
-                    ax.text(0.01, y, note, va="center", fontsize=7, color="0.4")
-                    continue
-                mean, spread, best = rows["accuracy_mean"].iloc[0], None, rows["best_accuracy"].iloc[0]
-                chance = np.nan
-            else:
-                rows = results[(results["condition"] == condition) & (results["cv"] == name)]
-                if rows.empty:
-                    continue
-                r = rows.iloc[0]
-                mean, spread, best, chance = r["accuracy_mean"], r["accuracy_std"], r["best_accuracy"], r["chance"]
-                if r["best_group"] == "all":
-                    best = np.nan
-                for what, colour, label in (("mean", "crimson", "mean with shuffled grounds (95%)"),
-                                            ("best", "k", "best with shuffled grounds (95%)")):
-                    low, high = r.get(f"null_{what}_low", np.nan), r.get(f"null_{what}_high", np.nan)
-                    if np.isfinite(low) and np.isfinite(high):
-                        ax.plot([low, high], [y + height * 0.25] * 2, color=colour, lw=1.2, marker="|",
-                                markersize=7, label=once(label))
-            err = spread if spread is not None and np.isfinite(spread) else 0.0
-            if np.isfinite(mean):
-                ax.barh(y, mean, height=height * 0.9, color=_COLOURS[name],
-                        label=once("paper (simulator)" if name == "paper" else f"ours, {name} CV"),
-                        xerr=err or None, error_kw={"elinewidth": 0.8, "capsize": 2})
-                ax.text(min(mean + err, 1.0) + 0.01, y, f"{100 * mean:.1f}%", va="center", fontsize=7)
-            if np.isfinite(best):
-                ax.plot(best, y, marker="D", color="k", markersize=4, linestyle="none",
-                        label=once("best gait (sequence)"))
-            if np.isfinite(chance):
-                ax.plot([chance, chance], [y - height / 2, y + height / 2], color="crimson", lw=1.2,
-                        label=once("chance (majority class)"))
+            bar = (_fig2_paper(ax, paper, condition, y) if name == "paper"
+                   else _fig2_ours(ax, results, condition, name, y, height, once))
+            if bar is not None:
+                _fig2_bar(ax, name, y, height, once, *bar)
     ax.set_yticks(range(len(conditions)), [_LABELS[c] for c in conditions], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlim(0, 1.08)
@@ -116,15 +88,73 @@ def plot_fig2(results: pd.DataFrame, paper: pd.DataFrame, path: str | os.PathLik
     _save(fig, path, dpi=120)
 
 
+def _first_use():
+    """A function that gives a legend label the first time it is asked for it, then None (one entry each)."""
+    used: set[str] = set()
+
+    def once(label: str) -> str | None:
+        if label in used:
+            return None
+        used.add(label)
+        return label
+    return once
+
+
+def _fig2_paper(ax, paper: pd.DataFrame, condition: str, y: float) -> tuple | None:
+    """The paper's (mean, spread, best, chance) accuracy of ``condition``; None, with a note drawn at ``y``,
+    when the paper does not give it."""
+    rows = paper[paper["condition"] == condition]
+    if rows.empty:
+        note = "not in the paper" if "esmc" in condition else "not stated in the paper's text"
+        ax.text(0.01, y, note, va="center", fontsize=7, color="0.4")
+        return None
+    return rows["accuracy_mean"].iloc[0], None, rows["best_accuracy"].iloc[0], np.nan
+
+
+def _fig2_ours(ax, results: pd.DataFrame, condition: str, scheme: str, y: float, height: float,
+               once) -> tuple | None:
+    """Our (mean, spread, best, chance) accuracy of ``condition`` under the CV ``scheme`` (None without a row),
+    after drawing at ``y`` the permutation null's 95% ranges of the mean and of the best where the row has them."""
+    rows = results[(results["condition"] == condition) & (results["cv"] == scheme)]
+    if rows.empty:
+        return None
+    r = rows.iloc[0]
+    best = np.nan if r["best_group"] == "all" else r["best_accuracy"]  # one group: no best to mark
+    for what, colour, label in (("mean", "crimson", "mean with shuffled grounds (95%)"),
+                                ("best", "k", "best with shuffled grounds (95%)")):
+        low, high = r.get(f"null_{what}_low", np.nan), r.get(f"null_{what}_high", np.nan)
+        if np.isfinite(low) and np.isfinite(high):
+            ax.plot([low, high], [y + height * 0.25] * 2, color=colour, lw=1.2, marker="|",
+                    markersize=7, label=once(label))
+    return r["accuracy_mean"], r["accuracy_std"], best, r["chance"]
+
+
+def _fig2_bar(ax, name: str, y: float, height: float, once, mean: float, spread: float | None, best: float,
+              chance: float) -> None:
+    """One bar of Fig. 2 at ``y`` (accuracies as shares): the mean with its spread, the best, the chance level."""
+    err = spread if spread is not None and np.isfinite(spread) else 0.0
+    if np.isfinite(mean):
+        ax.barh(y, mean, height=height * 0.9, color=_COLOURS[name],
+                label=once("paper (simulator)" if name == "paper" else f"ours, {name} CV"),
+                xerr=err or None, error_kw={"elinewidth": 0.8, "capsize": 2})
+        ax.text(min(mean + err, 1.0) + 0.01, y, f"{100 * mean:.1f}%", va="center", fontsize=7)
+    if np.isfinite(best):
+        ax.plot(best, y, marker="D", color="k", markersize=4, linestyle="none",
+                label=once("best gait (sequence)"))
+    if np.isfinite(chance):
+        ax.plot([chance, chance], [y - height / 2, y + height / 2], color="crimson", lw=1.2,
+                label=once("chance (majority class)"))
+
+
 def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
               title: str = "Value and gait selection over time (cf. the paper's Fig. 3, simulator)") -> None:
-    """One panel per ground and eSMC arm: smoothed gait-selection frequencies above the abscissa, the value below.
+    """One panel per ground and learning arm: smoothed gait-selection frequencies above the abscissa, the value below.
 
     As the paper's Fig. 3: coloured frequency curves of the eSMC agent's
     choices, its value in black under the axis; here also the random agent's
     value on the same ground (grey, dashed) as the baseline, valued by the
     arm's own reading of the irregularity. A row per ground, a column per
-    reading (:func:`analyses.adaptation.run_arm`). The value axis is clipped at the
+    arm (:class:`analyses.adaptation.Arm`). The value axis is clipped at the
     eSMC curve's level after its first smoothing window, as the paper clips
     the initially low values.
 
@@ -137,47 +167,53 @@ def plot_fig3(summary: dict, curves: dict, path: str | os.PathLike[str], *,
     """
     grounds = list(curves)
     arms = learning_arms(summary)
-    baseline = summary["parameters"]["baseline"]
     fig, axes = plt.subplots(len(grounds), len(arms), figsize=(6.2 * len(arms), 3.4 * len(grounds)), squeeze=False)
     gaits = sorted({c.removeprefix("freq_") for by in curves.values() for df in by.values()
                     for c in df.columns if c.startswith("freq_")})
     colours = _colours(gaits)
-    span = summary["parameters"]["span_epochs"]
     for row, ground in zip(axes, grounds):
         for ax, arm in zip(row, arms):
-            esmc = curves[ground].get(arm)
-            if esmc is None:
+            if arm in curves[ground]:
+                _fig3_panel(ax, summary, curves[ground], ground, arm, gaits, colours)
+            else:
                 ax.axis("off")
-                continue
-            x = esmc["epoch"].to_numpy()
-            for gait in gaits:
-                ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
-            ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
-            entry = summary["grounds"][ground]
-            base = entry.get("baselines", {}).get(arm, baseline)  # valued by the arm's reading
-            random = curves[ground].get(base)
-            if random is not None:
-                ax.plot(random["epoch"].to_numpy(), random["value_smooth"], color="0.5", lw=1.4, ls="--",
-                        label=f"value ({baseline} agent)")
-            ax.axhline(0, color="0.3", lw=0.6)
-            settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
-            low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
-            if random is not None and np.isfinite(random["value_smooth"]).any():
-                low = min(low, float(np.nanmin(random["value_smooth"])))
-            ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
-            ax.set_xlim(0, x.max() if len(x) else 1)
-            ax.set_title(f"{ground}, {arm_variant(arm)}: last-window value "
-                         f"{entry[arm]['last_mean_value']:.3f}"
-                         + (f" ({baseline} {entry[base]['last_mean_value']:.3f})" if base in entry else ""),
-                         fontsize=9)
-            ax.set_xlabel("epoch")
-            ax.set_ylabel("selection frequency / value")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(3 * len(arms), len(labels)), fontsize=8,
                frameon=False)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0.06, 1, 0.97))
     _save(fig, path, dpi=110)
+
+
+def _fig3_panel(ax, summary: dict, curves: dict, ground: str, arm: str, gaits: list[str], colours: dict) -> None:
+    """One panel of Fig. 3: ``arm``'s gait frequencies and value on ``ground`` (``curves``: that ground's),
+    and its baseline's value."""
+    baseline = summary["parameters"]["baseline"]
+    span = summary["parameters"]["span_epochs"]
+    esmc = curves[arm]
+    x = esmc["epoch"].to_numpy()
+    for gait in gaits:
+        ax.plot(x, esmc[f"freq_{gait}"], color=colours[gait], lw=1.2, label=gait.replace("_", " "))
+    ax.plot(x, esmc["value_smooth"], color="black", lw=1.8, label="value (eSMC agent)")
+    entry = summary["grounds"][ground]
+    base = entry.get("baselines", {}).get(arm, baseline)  # valued by the arm's reading
+    random = curves.get(base)
+    if random is not None:
+        ax.plot(random["epoch"].to_numpy(), random["value_smooth"], color="0.5", lw=1.4, ls="--",
+                label=f"value ({baseline} agent)")
+    ax.axhline(0, color="0.3", lw=0.6)
+    settled = esmc["value_smooth"].to_numpy()[min(span // 2, len(esmc) - 1):]
+    low = np.nanmin(settled) if np.isfinite(settled).any() else -1.0
+    if random is not None and np.isfinite(random["value_smooth"]).any():
+        low = min(low, float(np.nanmin(random["value_smooth"])))
+    ax.set_ylim(low - 0.05, max(0.6, float(np.nanmax(esmc[[f"freq_{g}" for g in gaits]].to_numpy())) + 0.05))
+    ax.set_xlim(0, x.max() if len(x) else 1)
+    ax.set_title(f"{ground}, {arm_variant(arm)}: last-window value "
+                 f"{entry[arm]['last_mean_value']:.3f}"
+                 + (f" ({baseline} {entry[base]['last_mean_value']:.3f})" if base in entry else ""),
+                 fontsize=9)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("selection frequency / value")
 
 
 def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str], *,
@@ -368,77 +404,94 @@ def plot_recognition_path(epochs: pd.DataFrame, layout: dict, path: str | os.Pat
     _save(fig, path, dpi=110)
 
 
+#: The ground-aware study's two agents: their colours and their names in the legends.
+_PAIR_COLOURS = {"blind": "#1f77b4", "aware": "#d62728"}
+_PAIR_NAMES = {"blind": "eSMC (one model)", "aware": "eSMC, a model per recognised ground"}
+
+
 def plot_ground_aware(summary: dict, tables: dict, path: str | os.PathLike[str]) -> None:
     """Per mixed arena (one row): value over time of the blind and the aware eSMC agent (window means over
     the seeds with 95% intervals, each run's smoothed curve thin), last-window value per ground under the
     robot, the difference aware - blind per tile of the arena, and the gaits each agent chose most per
     ground (:func:`analyses.ground_aware.ground_aware_study`)."""
     arenas = list(summary["arenas"])
-    colours = {"blind": "#1f77b4", "aware": "#d62728"}
-    names = {"blind": "eSMC (one model)", "aware": "eSMC, a model per recognised ground"}
     fig, axes = plt.subplots(len(arenas), 4, figsize=(20, 4.4 * len(arenas)), squeeze=False,
                              gridspec_kw={"width_ratios": [1.6, 1, 0.9, 1.2]})
-    window = summary["parameters"]["window_epochs"]
     for row, arena in zip(axes, arenas):
         entry = summary["arenas"][arena]
-        ax = row[0]
-        for agent in ("blind", "aware"):
-            for t in tables[arena][agent]:
-                ax.plot(t["epoch"], t["value_smooth"], color=colours[agent], lw=0.6, alpha=0.5)
-            w = [x for x in entry["windows"][agent] if x["mean"] is not None]
-            centre = np.array([x["start_epoch"] + window / 2 for x in w])
-            mean = np.array([x["mean"] for x in w])
-            # clipped at 0: a window of one bootstrap block resamples to its mean, give or take rounding
-            err = np.clip(np.array([[x["mean"] - x["ci95"][0], x["ci95"][1] - x["mean"]] for x in w]).T, 0, None)
-            ax.errorbar(centre, mean, yerr=err, fmt="o-", ms=3, lw=1.2, capsize=2, color=colours[agent],
-                        label=f"{names[agent]} ({len(tables[arena][agent])} seeds)")
-        ax.set_xlabel("epoch")
-        ax.set_ylabel("value")
-        ax.set_title(f"{arena}: value, means of {window}-epoch windows over the seeds (95% intervals);\n"
-                     "thin: each run smoothed", fontsize=9)
-        ax.legend(fontsize=7)
-        ax = row[1]
-        grounds = list(entry["by_ground"])
-        x = np.arange(len(grounds))
-        for k, agent in enumerate(("blind", "aware")):
-            stats = [entry["by_ground"][g][agent] for g in grounds]
-            mean = np.array([np.nan if s["mean"] is None else s["mean"] for s in stats])
-            low = np.array([np.nan if s["ci95"][0] is None else s["ci95"][0] for s in stats])
-            high = np.array([np.nan if s["ci95"][1] is None else s["ci95"][1] for s in stats])
-            ax.bar(x + (k - 0.5) * 0.38, mean, 0.38, yerr=np.clip([mean - low, high - mean], 0, None), capsize=2,
-                   color=colours[agent], label=names[agent])
-        ax.set_xticks(x, grounds, fontsize=8)
-        ax.set_ylabel("value")
-        ax.set_title(f"last {summary['parameters']['last_epochs']} epochs, by the ground under the robot",
-                     fontsize=9)
-        ax = row[2]
-        tiles = entry["tiles"]
-        diff = np.full((len(tiles), len(tiles[0])), np.nan)
-        for cell in entry["by_tile"]:
-            if cell["blind"]["mean"] is not None and cell["aware"]["mean"] is not None:
-                diff[cell["row"], cell["col"]] = cell["aware"]["mean"] - cell["blind"]["mean"]
-        top = np.nanmax(np.abs(diff)) if np.isfinite(diff).any() else 1.0
-        image = ax.imshow(diff, cmap="RdBu", vmin=-top, vmax=top)
-        for cell in entry["by_tile"]:
-            label = cell["ground"][:4] + ("" if np.isnan(diff[cell["row"], cell["col"]]) else
-                                          f"\n{diff[cell['row'], cell['col']]:+.3f}")
-            ax.text(cell["col"], cell["row"], label, ha="center", va="center", fontsize=6)
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title("aware - blind per tile, last window\n(north up; blank: not visited by both)", fontsize=9)
-        fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
-        ax = row[3]
-        ax.axis("off")
-        lines = []
-        for g in grounds:
-            for agent in ("blind", "aware"):
-                s = entry["by_ground"][g][agent]
-                top = ", ".join(f"{n.replace('_', ' ')} {100 * f:.0f}%" for n, f in s["most_chosen_gaits"].items())
-                lines.append(f"{g:>10} {agent:>5} ({100 * s['share_of_epochs']:.0f}% of epochs): {top}")
-        ax.text(0, 1, "most chosen gaits, last window\n\n" + "\n".join(lines), va="top", family="monospace",
-                fontsize=6.5, transform=ax.transAxes)
+        _pair_over_time(row[0], arena, entry, tables[arena], summary["parameters"]["window_epochs"])
+        _pair_by_ground(row[1], entry, summary["parameters"]["last_epochs"])
+        _pair_by_tile(fig, row[2], entry)
+        _pair_gaits(row[3], entry)
     fig.tight_layout()
     _save(fig, path, dpi=110)
+
+
+def _pair_over_time(ax, arena: str, entry: dict, tables: dict, window: int) -> None:
+    """Each agent's window means over the seeds with 95% intervals (``window`` epochs) and each run smoothed."""
+    for agent in ("blind", "aware"):
+        for t in tables[agent]:
+            ax.plot(t["epoch"], t["value_smooth"], color=_PAIR_COLOURS[agent], lw=0.6, alpha=0.5)
+        w = [x for x in entry["windows"][agent] if x["mean"] is not None]
+        centre = np.array([x["start_epoch"] + window / 2 for x in w])
+        mean = np.array([x["mean"] for x in w])
+        # clipped at 0: a window of one bootstrap block resamples to its mean, give or take rounding
+        err = np.clip(np.array([[x["mean"] - x["ci95"][0], x["ci95"][1] - x["mean"]] for x in w]).T, 0, None)
+        ax.errorbar(centre, mean, yerr=err, fmt="o-", ms=3, lw=1.2, capsize=2, color=_PAIR_COLOURS[agent],
+                    label=f"{_PAIR_NAMES[agent]} ({len(tables[agent])} seeds)")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("value")
+    ax.set_title(f"{arena}: value, means of {window}-epoch windows over the seeds (95% intervals);\n"
+                 "thin: each run smoothed", fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def _pair_by_ground(ax, entry: dict, last: int) -> None:
+    """Bars of each agent's mean value over the last ``last`` epochs per ground under the robot, 95% intervals."""
+    grounds = list(entry["by_ground"])
+    x = np.arange(len(grounds))
+    for k, agent in enumerate(("blind", "aware")):
+        stats = [entry["by_ground"][g][agent] for g in grounds]
+        mean = np.array([np.nan if s["mean"] is None else s["mean"] for s in stats])
+        low = np.array([np.nan if s["ci95"][0] is None else s["ci95"][0] for s in stats])
+        high = np.array([np.nan if s["ci95"][1] is None else s["ci95"][1] for s in stats])
+        ax.bar(x + (k - 0.5) * 0.38, mean, 0.38, yerr=np.clip([mean - low, high - mean], 0, None), capsize=2,
+               color=_PAIR_COLOURS[agent], label=_PAIR_NAMES[agent])
+    ax.set_xticks(x, grounds, fontsize=8)
+    ax.set_ylabel("value")
+    ax.set_title(f"last {last} epochs, by the ground under the robot", fontsize=9)
+
+
+def _pair_by_tile(fig, ax, entry: dict) -> None:
+    """The arena's tiles coloured by the last window's mean value aware - blind, each labelled by its ground."""
+    tiles = entry["tiles"]
+    diff = np.full((len(tiles), len(tiles[0])), np.nan)
+    for cell in entry["by_tile"]:
+        if cell["blind"]["mean"] is not None and cell["aware"]["mean"] is not None:
+            diff[cell["row"], cell["col"]] = cell["aware"]["mean"] - cell["blind"]["mean"]
+    top = np.nanmax(np.abs(diff)) if np.isfinite(diff).any() else 1.0
+    image = ax.imshow(diff, cmap="RdBu", vmin=-top, vmax=top)
+    for cell in entry["by_tile"]:
+        label = cell["ground"][:4] + ("" if np.isnan(diff[cell["row"], cell["col"]]) else
+                                      f"\n{diff[cell['row'], cell['col']]:+.3f}")
+        ax.text(cell["col"], cell["row"], label, ha="center", va="center", fontsize=6)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title("aware - blind per tile, last window\n(north up; blank: not visited by both)", fontsize=9)
+    fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04)
+
+
+def _pair_gaits(ax, entry: dict) -> None:
+    """A text panel: per ground and agent, the share of the last window's epochs and the most chosen gaits."""
+    ax.axis("off")
+    lines = []
+    for g in entry["by_ground"]:
+        for agent in ("blind", "aware"):
+            s = entry["by_ground"][g][agent]
+            top = ", ".join(f"{n.replace('_', ' ')} {100 * f:.0f}%" for n, f in s["most_chosen_gaits"].items())
+            lines.append(f"{g:>10} {agent:>5} ({100 * s['share_of_epochs']:.0f}% of epochs): {top}")
+    ax.text(0, 1, "most chosen gaits, last window\n\n" + "\n".join(lines), va="top", family="monospace",
+            fontsize=6.5, transform=ax.transAxes)
 
 
 __all__ = ["plot_confusion", "plot_feature_distributions", "plot_fig2", "plot_fig3", "plot_ground_aware",
