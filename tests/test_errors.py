@@ -11,15 +11,22 @@ import analyses
 import collect
 import puppy_data
 import puppy_models
+import reproduce
 from puppy_data.errors import PuppyError
 from puppy_models.esmc import EsmcModel
 from puppy_models.esmc.learner import EsmcLearner
 
 
+PACKAGES = (puppy_data, puppy_models, collect, analyses, reproduce)
+
+
+def _our_modules() -> list:
+    return [importlib.import_module(module.name) for package in PACKAGES
+            for module in pkgutil.walk_packages(package.__path__, package.__name__ + ".")]
+
+
 def _all_error_classes() -> list[type[PuppyError]]:
-    for package in (puppy_data, puppy_models, collect, analyses):
-        for module in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            importlib.import_module(module.name)
+    _our_modules()
     found, todo = [], [PuppyError]
     while todo:
         cls = todo.pop()
@@ -29,6 +36,15 @@ def _all_error_classes() -> list[type[PuppyError]]:
 
 
 ERRORS = _all_error_classes()
+
+
+def test_every_exception_class_of_the_toolkit_is_a_puppy_error():
+    # an error class of another base escapes the one-line convention of the command line; a private one
+    # (control flow inside a module, e.g. ending a thread) never reaches a user
+    defined = {cls for module in _our_modules() for cls in vars(module).values()
+               if isinstance(cls, type) and issubclass(cls, BaseException) and cls.__module__ == module.__name__
+               and not cls.__name__.startswith("_")}
+    assert defined and [cls.__qualname__ for cls in defined if not issubclass(cls, PuppyError)] == []
 
 
 def test_the_errors_of_every_subsystem_are_found():

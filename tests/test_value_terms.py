@@ -41,15 +41,14 @@ def test_the_terms_add_up_to_the_value_and_each_reading_has_its_irregularity(ran
 
 
 def test_puppy_analyze_value_terms_prints_both_readings_and_writes_the_table(random_run, tmp_path):
-    out = tmp_path / "terms.csv"
-    result = puppy("analyze", "value-terms", random_run.path, "--out", out)
+    result = puppy("analyze", "value-terms", random_run.path, "--out", tmp_path / "out")
     assert result.returncode == 0, result.stderr
     assert "similarity" in result.stdout and "dissimilarity" in result.stdout
-    assert out.read_text().startswith("reading,ground,gait,n_epochs,value")
+    assert (tmp_path / "out" / "value_terms.csv").read_text().startswith("reading,ground,gait,n_epochs,value")
 
 
 def test_a_dataset_without_random_runs_gets_one_clear_line(tmp_path):
     Dataset(tmp_path / "ds", create=True)
-    result = puppy("analyze", "value-terms", tmp_path / "ds", "--out", tmp_path / "t.csv")
+    result = puppy("analyze", "value-terms", tmp_path / "ds", "--out", tmp_path / "out")
     assert result.returncode != 0 and "no agent 'random'" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
