@@ -1,7 +1,7 @@
 """Every agent of a dataset against the others (beyond the paper): value over time, per ground.
 
 The paper compares its eSMC agent with random gait selection only (Fig. 3).
-Here every arm of the adaptation study (:func:`analyses.adaptation.run_arm`:
+Here every arm of the adaptation study (:class:`analyses.adaptation.Arm`:
 random, the eSMC agent in each reading, the learning baselines, and any
 recorded agent) is measured the same way, on the same ground:
 
@@ -22,6 +22,7 @@ recorded agent) is measured the same way, on the same ground:
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
@@ -48,11 +49,12 @@ def epochs_to_fraction(curve: pd.DataFrame, first: float | None, last: float | N
 
 
 def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
-                   n_boot: int = 2000, seed: int = 0,
-                   baseline: str = "random", agents=None,
-                   grounds=None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
+                   n_boot: int = 2000, seed: int = 0, baseline: str = "random",
+                   agents: Iterable[str] | None = None,
+                   grounds: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
     """The comparison over every ground (of ``grounds`` if given) that has a learning agent's run, of the
-    runs of every agent (of ``agents`` if given), as :func:`~analyses.adaptation.adaptation_study` takes them.
+    runs of every agent (of ``agents`` if given), as :func:`~analyses.adaptation.adaptation_study` takes them
+    (``span``, ``window``, ``block`` in epochs).
 
     Returns
     -------
@@ -72,18 +74,25 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
         for arm in entry["runs"]:
             entry[arm]["epochs_to_90"] = epochs_to_fraction(curves[ground][arm], entry[arm]["first_mean_value"],
                                                             entry[arm]["last_mean_value"])
-        entry["ranking"] = []
-        for reading in IRREGULARITY_READINGS:  # the default's first; never one reading's value against the other's
-            arms = [a for a in entry["runs"] if entry[a]["irregularity_reading"] == reading]
-            ranked = sorted(arms, key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
-                            else entry[a]["last_mean_value"], reverse=True)
-            entry["ranking"] += [
-                {"arm": arm, "irregularity_reading": reading, "last_mean_value": entry[arm]["last_mean_value"],
-                 "last_ci95": entry[arm]["last_ci95"],
-                 "above_next": None if k + 1 == len(ranked)
-                 else bool(entry[arm]["last_ci95"][0] > entry[ranked[k + 1]]["last_ci95"][1])}
-                for k, arm in enumerate(ranked)]
+        entry["ranking"] = _ranking(entry)
     return summary, curves
+
+
+def _ranking(entry: dict[str, Any]) -> list[dict[str, Any]]:
+    """A ground's arms (``entry``: its summary) ranked by last-window mean value, within each reading of the
+    irregularity (the default's first): never one reading's value against the other's, on another scale."""
+    ranking = []
+    for reading in IRREGULARITY_READINGS:
+        arms = [a for a in entry["runs"] if entry[a]["irregularity_reading"] == reading]
+        ranked = sorted(arms, key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
+                        else entry[a]["last_mean_value"], reverse=True)
+        ranking += [
+            {"arm": arm, "irregularity_reading": reading, "last_mean_value": entry[arm]["last_mean_value"],
+             "last_ci95": entry[arm]["last_ci95"],
+             "above_next": None if k + 1 == len(ranked)
+             else bool(entry[arm]["last_ci95"][0] > entry[ranked[k + 1]]["last_ci95"][1])}
+            for k, arm in enumerate(ranked)]
+    return ranking
 
 
 __all__ = ["compare_agents", "epochs_to_fraction"]
