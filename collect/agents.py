@@ -4,9 +4,13 @@ An agent is an :class:`Agent`: the runner calls ``first_gait()`` once and
 ``next_gait(result)`` at the end of every epoch, logs ``decision_info()``
 and stores ``checkpoint()`` with each epoch; the collector records
 ``parameters()`` in the run, attaches ``attachments()`` to its file when it
-ends and, to resume a run, calls ``restore``. :class:`AgentBase` gives the
-defaults of all but the two choices, so a new agent is one class here (or in
-a module of its own) and one line in :data:`AGENTS`.
+ends and, to resume a run, calls ``restore``. The registry relies on the
+class itself: its ``options``, ``flags``, ``description`` and ``packages``,
+``check_options`` and ``run_id_suffix``, and the constructor. :class:`AgentBase`
+gives the defaults of all but the two choices, so a new agent is one class
+here (or in a module of its own) and one line in :data:`AGENTS`; an option
+with a command-line flag of its own is one :class:`AgentFlag` in the class's
+``flags``.
 
 The runner may override the choice (the wall reflex); the result of the next
 epoch then carries a ``REFLEX`` event and the gait actually run. An agent
@@ -15,9 +19,10 @@ owns its random state, seeded at construction, so a run is reproducible.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, Protocol, Sequence
 
 import numpy as np
 import orjson
@@ -27,7 +32,7 @@ from puppy_data.schema import EventKind
 from puppy_models.baselines import QLearner, UcbLearner
 from puppy_models.dqn import DqnLearner
 from puppy_models.esmc.aware import GroundAwareEsmcLearner
-from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, EsmcLearner
+from puppy_models.esmc.learner import DEFAULT_CALIBRATION_EPOCHS, DEFAULT_SELECTION, SELECTIONS, EsmcLearner
 from puppy_models.features import epoch_feature_vector
 from puppy_models.params import parameter_suffix
 from puppy_models.recognition import GroundRecognizer
@@ -39,8 +44,68 @@ if TYPE_CHECKING:
     from collect.runner import EpochResult
 
 
+class AgentFlag(NamedTuple):
+    """A command-line flag of one agent option: ``puppy collect sim`` offers each flag of the registered
+    agents, and refuses it for an agent whose ``flags`` do not hold it."""
+
+    option: str  #: the option's name, a key of the agent's ``options``
+    flag: str  #: e.g. ``"--selection"``
+    help: str
+    type: Callable[[str], Any] = str  #: argparse's type: a value it refuses is a usage error
+    choices: tuple[str, ...] | None = None
+    metavar: str | None = None
+    #: The option's value from the flag's, ValueError naming the problem; None: the flag's value as it is.
+    parse: Callable[[Any], Any] | None = None
+
+
+def parse_range(text: str) -> tuple[float, float]:
+    """``'-1.5,0'`` -> (low, high), finite with low < high; ValueError if it is not one."""
+    try:
+        low, high = (float(v) for v in text.split(","))
+    except ValueError:
+        low = high = float("nan")
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise ValueError("expected LOW,HIGH, two finite numbers with LOW < HIGH")
+    return low, high
+
+
+CALIBRATION_FLAG = AgentFlag(
+    "calibration_epochs", "--calibration-epochs", type=int, metavar="N",
+    help="eSMC agent: random-gait epochs before the feature thresholds are fixed and learning starts (default 500)")
+SELECTION_FLAG = AgentFlag(
+    "selection", "--selection", choices=SELECTIONS,
+    help="eSMC agent: the reading of the paper's action selection (docs/esmc.md): the longest matching context "
+         "decides alone (per-context, the default) or each action takes its value from the longest context that "
+         "tried it (per-action)")
+RANDOM_VALUES_FLAG = AgentFlag(
+    "random_values", "--random-values", metavar="LOW,HIGH", parse=parse_range,
+    help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value function's "
+         "range); write --random-values=LOW,HIGH when LOW is negative")
+
+
 class Agent(Protocol):
-    """Everything the runner and the collector call on an agent."""
+    """Everything the runner, the collector and the command line call on an agent and on its class."""
+
+    #: The agent's options, name -> default: the keyword arguments of the constructor beside the three below.
+    options: ClassVar[Mapping[str, Any]]
+    #: The options with a command-line flag of their own (the rest go through ``--option NAME=VALUE``).
+    flags: ClassVar[tuple[AgentFlag, ...]]
+    #: What the agent does, in a few words (``puppy collect sim --help``).
+    description: ClassVar[str]
+    #: The distributions beyond the simulator's whose releases decide the agent's choices.
+    packages: ClassVar[tuple[str, ...]]
+
+    def __init__(self, gaits: Sequence[str], *, seed: int = 0, value_function: ValueFunction | None = None,
+                 **options: Any) -> None:
+        """An agent choosing among ``gaits``, its generator seeded with ``seed``, earning ``value_function``."""
+
+    @classmethod
+    def check_options(cls, options: Mapping[str, Any]) -> None:
+        """Raise ValueError for an option this agent does not take or a value it cannot use."""
+
+    @classmethod
+    def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
+        """What the run id adds for these options ("" for none): runs that differ get other ids."""
 
     def first_gait(self) -> str:
         """The gait of the run's first epoch."""
@@ -73,9 +138,10 @@ class AgentBase:
     makes it so.
     """
 
-    #: The agent's options, name -> default (``SimRunSpec.options`` passes them; ``collect.cli.AGENT_FLAGS``
-    #: gives those with a command-line flag).
+    #: The agent's options, name -> default (``SimRunSpec.options`` passes them).
     options: ClassVar[Mapping[str, Any]] = {}
+    #: The options with a command-line flag of their own (``puppy collect sim`` builds its flags from these).
+    flags: ClassVar[tuple[AgentFlag, ...]] = ()
     #: What the agent does, in a few words (``puppy collect sim --help``).
     description: ClassVar[str] = ""
     #: The distributions beyond the simulator's (``collect.collector.SIM_PACKAGES``) whose releases decide
@@ -245,6 +311,7 @@ class EsmcAgent(LearnerAgent):
     description = "the adaptive eSMC agent (the paper's Section 4.2)"
     options: ClassVar[Mapping[str, Any]] = {"calibration_epochs": DEFAULT_CALIBRATION_EPOCHS,
                                             "selection": DEFAULT_SELECTION, "random_values": None}
+    flags = (CALIBRATION_FLAG, SELECTION_FLAG, RANDOM_VALUES_FLAG)
 
     @classmethod
     def check_options(cls, options: Mapping[str, Any]) -> None:
@@ -336,6 +403,7 @@ class _BaselineAgent(LearnerAgent):
     #: The hyper-parameters the search tuned (docs/environments.md), named in every run id whatever their
     #: value, so that a run of other defaults (before the search, or after another) never takes its id.
     searched: ClassVar[tuple[str, ...]] = ()
+    flags = (CALIBRATION_FLAG,)
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -430,5 +498,5 @@ ESMC_MODELS_ATTACHMENT = "esmc_models.json"
 #: The agents the collector can run, by the name runs record and the command line takes: the paper's
 #: random gait selection (Section 4.1) and its adaptive eSMC agent (Section 4.2); beyond the paper, three
 #: learning baselines and the ground-aware eSMC agent for mixed arenas.
-AGENTS: dict[str, type[AgentBase]] = {"random": RandomAgent, "esmc": EsmcAgent, "qlearning": QLearningAgent,
+AGENTS: dict[str, type[Agent]] = {"random": RandomAgent, "esmc": EsmcAgent, "qlearning": QLearningAgent,
                                       "ucb": UcbAgent, "dqn": DqnAgent, "esmc-aware": EsmcAwareAgent}

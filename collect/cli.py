@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -13,10 +12,9 @@ from typing import TYPE_CHECKING, Any
 
 from puppy_data.errors import PuppyError
 from puppy_data.executor import BACKENDS, backend_from
-from puppy_models.esmc.model import SELECTIONS
 from puppy_models.value import DEFAULT_IRREGULARITY_READING, IRREGULARITY_READINGS
 
-from collect.agents import AGENTS
+from collect.agents import AGENTS, AgentFlag
 from collect.exporters import EXPORTERS
 from collect.importers import IMPORTERS
 
@@ -50,16 +48,9 @@ def register(subparsers) -> None:
     p.add_argument("--agent", default="random", choices=tuple(AGENTS),
                    help="; ".join(f"{name}: {cls.description}" for name, cls in AGENTS.items())
                         + " (default random)")
-    p.add_argument("--calibration-epochs", type=int, default=None, metavar="N",
-                   help="eSMC agent: random-gait epochs before the feature thresholds are fixed and "
-                        "learning starts (default 500)")
-    p.add_argument("--selection", choices=SELECTIONS, default=None,
-                   help="eSMC agent: the reading of the paper's action selection (docs/esmc.md): the longest "
-                        "matching context decides alone (per-context, the default) or each action takes its value "
-                        "from the longest context that tried it (per-action)")
-    p.add_argument("--random-values", metavar="LOW,HIGH",
-                   help="eSMC agent: range of the random values of untried actions (default -1.5,0, the value "
-                        "function's range); write --random-values=LOW,HIGH when LOW is negative")
+    for flag in agent_flags():
+        p.add_argument(flag.flag, dest=flag.option, type=flag.type, choices=flag.choices, default=None,
+                       metavar=flag.metavar, help=flag.help)
     p.add_argument("--irregularity", choices=IRREGULARITY_READINGS, default=DEFAULT_IRREGULARITY_READING,
                    help="the value's irregularity term (docs/esmc.md): 1 for identical gait periods, as the "
                         "postprint's corrected text says (similarity, the default), or 0 for them (dissimilarity, "
@@ -133,9 +124,13 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_render)
 
 
-#: The command-line flags of agents' options: flag -> (option name, the option's value from the parsed flag).
-AGENT_FLAGS = {"--calibration-epochs": ("calibration_epochs", int), "--selection": ("selection", str),
-               "--random-values": ("random_values", lambda text: parse_range(text, "--random-values"))}
+def agent_flags() -> list[AgentFlag]:
+    """The flags the registered agents declare, each once, in the order of :data:`AGENTS`."""
+    flags: dict[str, AgentFlag] = {}
+    for cls in AGENTS.values():
+        for flag in cls.flags:
+            flags.setdefault(flag.flag, flag)
+    return list(flags.values())
 
 
 def agent_options(args: argparse.Namespace) -> list[dict]:
@@ -143,14 +138,17 @@ def agent_options(args: argparse.Namespace) -> list[dict]:
     with ``--grid``); CollectError for one the agent does not take."""
     agent = AGENTS[args.agent]
     options = {}
-    for flag, (name, value_of) in AGENT_FLAGS.items():
-        given = getattr(args, name)
+    for flag in agent_flags():
+        given = getattr(args, flag.option)
         if given is None:
             continue
-        if name not in agent.options:
-            takers = [a for a, cls in AGENTS.items() if name in cls.options]
-            raise CollectError(None, f"{flag} applies to --agent {' or '.join(takers)} only")
-        options[name] = value_of(given)
+        if flag not in agent.flags:
+            takers = [a for a, cls in AGENTS.items() if flag in cls.flags]
+            raise CollectError(None, f"{flag.flag} applies to --agent {' or '.join(takers)} only")
+        try:
+            options[flag.option] = given if flag.parse is None else flag.parse(given)
+        except ValueError as err:
+            raise CollectError(None, f"{flag.flag} {given!r}: {err}") from None
     for text in args.option:
         name, value = _name_value(text, "--option", "NAME=VALUE")
         if name in options:
@@ -305,17 +303,6 @@ def parse_noise(text: str) -> tuple[tuple[str, float], ...]:
                                      f"{', '.join(SENSOR_NAMES)} or a prefix (knee, foot, acc)")
         noise.update({n: std for n in channels})
     return tuple(sorted(noise.items()))
-
-
-def parse_range(text: str, flag: str) -> tuple[float, float]:
-    """``'-1.5,0'`` -> (low, high), finite with low < high."""
-    try:
-        low, high = (float(v) for v in text.split(","))
-    except ValueError:
-        low = high = float("nan")
-    if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise CollectError(None, f"{flag} {text!r}: expected LOW,HIGH, two finite numbers with LOW < HIGH")
-    return low, high
 
 
 def cmd_render(args: argparse.Namespace) -> int:

@@ -94,3 +94,16 @@ def test_every_registered_agent_resumes_from_its_checkpoint_as_if_never_stopped(
     resumed.restore(checkpoint, epochs[:7])
     assert [resumed.next_gait(r) for r in epochs[7:]] == choices[8:]
     assert set(choices) > {choices[0]}  # the choices vary, so the comparison means something
+
+
+def test_an_agent_declares_its_flags_and_the_command_line_offers_them_with_no_table_of_its_own():
+    from collect.agents import Agent, AgentFlag
+    from collect.cli import agent_flags
+
+    for name, cls in AGENTS.items():
+        for member in ("options", "flags", "description", "packages", "check_options", "run_id_suffix"):
+            assert (member in dir(Agent) or member in Agent.__annotations__) and hasattr(cls, member), (name, member)
+        assert all(isinstance(f, AgentFlag) and f.option in cls.options for f in cls.flags), name
+    offered = {f.flag for f in agent_flags()}
+    assert offered == {f.flag for cls in AGENTS.values() for f in cls.flags}
+    assert {"--calibration-epochs", "--selection", "--random-values"} <= offered
