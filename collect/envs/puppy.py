@@ -1,60 +1,29 @@
 """The Gymnasium environments of the simulated Puppy (registered by :mod:`collect.envs`).
 
 ``puppy_smc/GaitSelection-v0`` (:class:`GaitSelection`)
-    One step is one 2-s epoch, run exactly as the collector runs it (the
-    same :class:`~collect.runner.EpochLoop`: the wall reflex, a tumbled
-    robot put upright and the two epochs after it discarded), so that
-    ``reset(seed=S)`` and the gaits a collected run chose give that run's
-    samples bit for bit.
-
-    - *Action*: ``Discrete(n_gaits)``, the index of a gait of the repertoire
-      in the gait table's order (:attr:`GaitSelection.gaits`; built in:
-      bound_forwards, bound_left, bound_right, crawl, trot_backwards,
-      turn_left, turn_right, pace, walk).
-    - *Observation*: ``Dict(features=..., gait=Discrete(n_gaits))``: the
-      finished epoch's ten features (:data:`puppy_models.features.FEATURE_NAMES`,
-      ``Box(-inf, inf, (10,), float64)`` in their units) and the gait it ran
-      (the reflex's, where the reflex overrode the action). With
-      ``observation="bits"`` the features are the eSMC agent's 1-bit ones,
-      ``MultiBinary(10)``: 1 above the feature's threshold (``thresholds``,
-      e.g. ``dataset_quantizer(ds).thresholds_``). After ``reset`` no epoch
-      has run yet: the features are 0 and the gait is the repertoire's first.
-    - *Reward*: the epoch's value v (the paper's Section 3.4,
-      :class:`puppy_models.value.ValueFunction`), in [-1.5, 0]; ``info`` holds
-      its terms (``value_tumbled``, ``irregularity``, ``speed``), the flags
-      ``tumbled``, ``reset``, ``reflex``, ``discarded``, the ``epoch``, the
-      ``chosen`` and the run ``gait``, and the whole
-      :class:`~collect.runner.EpochResult` (``result``).
-    - Episodes do not terminate (a tumbled robot is put upright); they are
-      truncated after ``max_episode_steps`` (default 30,000 epochs, the
-      paper's closed-loop run).
-
+    One step is one 2-s epoch, run exactly as the collector runs it (the same
+    :class:`~collect.runner.EpochLoop`), so that ``reset(seed=S)`` and the
+    gaits a collected run chose give that run's samples bit for bit. Action:
+    a gait's index in the repertoire; observation: the finished epoch's ten
+    features (measured, or their 1-bit levels: :class:`FeatureObservation`,
+    :class:`BitObservation`) and the gait it ran; reward: the epoch's value v
+    (:class:`puppy_models.value.ValueFunction`).
 ``puppy_smc/Locomotion-v0`` (:class:`Locomotion`)
-    For learning gaits rather than choosing them: one step is one 20-ms
-    sample period (50 Hz) with the four hip targets held.
+    One step is one 20-ms sample period (50 Hz) with the four hip targets
+    held. Action: the hip targets in quarter turns; observation: the sensor
+    channels and the hip angles; reward: the trunk's speed along its heading,
+    less a penalty when the step ends tumbled (which ends the episode).
 
-    - *Action*: ``Box(-1, 1, (4,), float32)``, the hip targets (FL, FR, HL,
-      HR) in units of a quarter turn (pi/2 rad), normalised as RL libraries
-      expect. The Webots model has no hip limits; a quarter turn is where a
-      leg points straight forward or back, beyond the +-1.2 rad the gait
-      table uses.
-    - *Observation*: ``Box(-inf, inf, (15,), float64)``: the 11 sensor
-      channels (:data:`puppy_data.schema.SENSOR_NAMES`, their units) and the
-      four hip angles (rad), at the end of the step.
-    - *Reward*: the trunk's speed along its heading over the step (m/s),
-      less 1 when the step ends tumbled; a tumble (the trunk's up axis below
-      the runner's ``tumble_up_z_max``) terminates the episode, which is
-      otherwise truncated after ``max_episode_steps`` (default 1,000 steps,
-      20 s).
-
-The environments import MuJoCo; ``analyses`` never imports them.
+``docs/environments.md`` gives the spaces, rewards, ``info`` and episode
+lengths in full. The environments import MuJoCo; ``analyses`` never imports
+them.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 import gymnasium as gym
 import numpy as np
@@ -103,6 +72,61 @@ class _PuppyEnv(gym.Env):
         return self.sim
 
 
+class Observation(Protocol):
+    """What the gait-selection environment shows of an epoch's features: its space and its encoding."""
+
+    #: The name ``GaitSelection(observation=...)`` takes.
+    name: ClassVar[str]
+
+    def space(self, n_gaits: int) -> spaces.Dict:
+        """The observation space over a repertoire of ``n_gaits`` gaits."""
+
+    def encode(self, features: np.ndarray) -> np.ndarray:
+        """The features as shown, from the ten measured ones (:data:`FEATURE_NAMES` order, their units)."""
+
+
+class FeatureObservation:
+    """The ten features as measured: ``Box(-inf, inf, (10,), float64)`` in their units."""
+
+    name: ClassVar[str] = "features"
+
+    def space(self, n_gaits: int) -> spaces.Dict:
+        return gait_selection_spaces(n_gaits, bits=False)[0]
+
+    def encode(self, features: np.ndarray) -> np.ndarray:
+        return features
+
+
+class BitObservation:
+    """The eSMC agent's 1-bit features, ``MultiBinary(10)``: 1 above the feature's threshold.
+
+    ``thresholds``: 10 floats, per feature (:data:`FEATURE_NAMES` order) in its unit, e.g.
+    ``dataset_quantizer(ds).thresholds_``.
+    """
+
+    name: ClassVar[str] = "bits"
+
+    def __init__(self, thresholds: Sequence[float] | None):
+        if thresholds is None or len(thresholds) != len(FEATURE_NAMES):
+            raise ValueError(f"observation='bits' needs thresholds for the {len(FEATURE_NAMES)} features")
+        self.thresholds = np.asarray(thresholds, dtype=np.float64)
+
+    def space(self, n_gaits: int) -> spaces.Dict:
+        return gait_selection_spaces(n_gaits, bits=True)[0]
+
+    def encode(self, features: np.ndarray) -> np.ndarray:
+        return (features > self.thresholds).astype(np.int8)
+
+
+def make_observation(observation: str, thresholds: Sequence[float] | None = None) -> Observation:
+    """The observation of ``GaitSelection(observation=..., thresholds=...)``; ValueError for another name."""
+    if observation == FeatureObservation.name:
+        return FeatureObservation()
+    if observation == BitObservation.name:
+        return BitObservation(thresholds)
+    raise ValueError(f"observation must be 'features' or 'bits', got {observation!r}")
+
+
 class GaitSelection(_PuppyEnv):
     """Choose the gait of each 2-s epoch of the simulated Puppy (see the module docstring).
 
@@ -127,24 +151,17 @@ class GaitSelection(_PuppyEnv):
                  noise: Mapping[str, float] | None = None, gaits_file: str | None = None,
                  grounds_file: str | None = None):
         super().__init__(ground, noise=noise, gaits_file=gaits_file, grounds_file=grounds_file)
-        if observation not in ("features", "bits"):
-            raise ValueError(f"observation must be 'features' or 'bits', got {observation!r}")
-        if observation == "bits":
-            if thresholds is None or len(thresholds) != len(FEATURE_NAMES):
-                raise ValueError(f"observation='bits' needs thresholds for the {len(FEATURE_NAMES)} features")
-            self.thresholds = np.asarray(thresholds, dtype=np.float64)
-        self.observation = observation
+        self.observation = make_observation(observation, thresholds)
         self.gaits: tuple[str, ...] = tuple(self.gait_table)
         if isinstance(value_function, Mapping):
             value_function = ValueFunction(**value_function)  # the fields not given: the defaults
         self.value_function = value_function or ValueFunction()
-        self.observation_space, self.action_space = gait_selection_spaces(len(self.gaits), bits=observation == "bits")
+        self.observation_space = self.observation.space(len(self.gaits))
+        self.action_space = gait_selection_spaces(len(self.gaits))[1]
         self.loop: EpochLoop | None = None
 
     def _observe(self, features: np.ndarray, gait: str) -> dict[str, Any]:
-        if self.observation == "bits":
-            features = (features > self.thresholds).astype(np.int8)
-        return gait_selection_observation(features, self.gaits.index(gait))
+        return gait_selection_observation(self.observation.encode(features), self.gaits.index(gait))
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         self.loop = EpochLoop(self._new_sim(seed))
@@ -210,4 +227,5 @@ class Locomotion(_PuppyEnv):
         return self._observe(sensors, truth), reward, tumbled, False, {"forward_m_s": forward_m_s, "up_z": up_z}
 
 
-__all__ = ["GaitSelection", "Locomotion"]
+__all__ = ["BitObservation", "FeatureObservation", "GaitSelection", "Locomotion", "Observation",
+           "make_observation"]
