@@ -284,10 +284,10 @@ class Arm:
         learner = parameters.get("learner")
         if learner is None:
             return cls(run_agent(parameters), reading=value_function.variant)
-        esmc = learner_variant(learner, value_function.bounds)  # "" for a learner of another kind
+        esmc_variant = learner_variant(learner, value_function.bounds)  # "" for a learner of another kind
         # learner_variant puts the selection first, then ":" and the rest
-        return cls(run_agent(parameters), esmc or baseline_variant(learner), value_function.variant,
-                   esmc.split(":", 1)[0])
+        return cls(run_agent(parameters), esmc_variant or baseline_variant(learner), value_function.variant,
+                   esmc_variant.split(":", 1)[0])
 
     @classmethod
     def parse(cls, name: str) -> Arm:
@@ -315,6 +315,8 @@ class Arm:
     def sort_key(self) -> tuple:
         """The eSMC arms (those that record an eSMC learner) first; within each group those of the
         value's default reading first, then the default reading of the action selection; then by name."""
+        # eSMC by the learner the run records, not by the agent's name: an agent of another name that
+        # runs the eSMC learner is an eSMC arm, the ground-aware agent's learner of its own kind is not
         default_selection = self.selection == DEFAULT_SELECTION
         return (not self.selection, bool(self.reading), not default_selection, str(self))
 
