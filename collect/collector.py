@@ -246,15 +246,8 @@ def _data_file_checksums(gaits_file: str | None, grounds_file: str | None, arena
 #: Revision of what the simulation does with a spec, apart from the world files
 #: (checksummed on their own): raise it with any change to the runner or the
 #: agents that alters the samples or events a spec gives, so that runs of an
-#: earlier revision are not passed off as this one's. 1: until 2026-12-15
-#: (runs without the parameter); 2: the wall reflex turns until the heading
-#: points away, the eSMC agent decides without context after a break; 3: the
-#: hip targets are sent every 20 ms and held, as PuPy sends them (no rate
-#: limiter), the servo law is the robot file's; 4: the accelerometer reads as
-#: Webots' does, the velocity change over each 20-ms sample period
-#: (``collect.model.PuppyModel.accelerometer``), not one physics step's acceleration; 5: the knees
-#: damp as Webots' backward-Euler spring does (``collect.model.robot_spec``), and the repertoire is
-#: PuPy's rows as stored but walk (``collect/data/gaits.toml``).
+#: earlier revision are not passed off as this one's (CHANGELOG.md says what
+#: each revision changed).
 SIM_REVISION = 5
 
 

@@ -1,28 +1,15 @@
 """The robot of ``collect/data/puppy.xml`` on ODE, the engine under the lab's Webots, run with the
 settings of the lab's Webots worlds: a cross-check of what our MuJoCo model owes to MuJoCo.
 
-The robot is the compiled MuJoCo model itself, rebuilt body by body in ODE (same masses, inertias,
-collision shapes, joints, knee springs, hip force limit; a body without a joint merged into its
-parent's, as Webots merges such solids), put down in the same rest pose. What changes is what
-Webots did differently from MuJoCo (``collect/data/webots_world.toml``):
-
-- contacts: ODE's constraint with the world's ERP 0.6 and CFM 0.0001 at 2 ms, restitution 0.5,
-  and ODE's friction pyramid scaled by the normal force (``dContactApprox1``), the ground's mu;
-- hips: ODE's joint motor with the commanded velocity P x (target - angle), capped at maxVelocity,
-  reached with at most maxForce within the step (the law our position actuator approximates);
-- knees: Webots' spring and damper, an ODE stop at the rest angle with ERP and CFM made from the
-  stiffness and damping (``WbHingeJoint``), rather than explicit torques;
-- every body loses the Damping node's default share of its velocity (0.2 per second).
-
-A bumpy ground is ODE's height field (``dHeightfield``, which Webots builds of an
-``ElevationGrid``) over the MuJoCo model's heights of the same seed. At the grid's samples the two
-surfaces agree; between them they part, ODE's lying up to 1.7 mm above MuJoCo's on the bumps
-(tests/test_ode_crosscheck.py). A tumble is the Webots supervisor's test, the trunk's up axis below
-0.15 at any sample. Otherwise the table is
-``collect.gait_table``'s: each gait alone from rest, from the same start poses, the same epochs
-left out of the speeds. ``--sensor-stats`` puts every channel's mean and spread in random-gait
-runs beside MuJoCo's, read as the runner records them (the accelerometer as Webots': the velocity
-change since the previous sample over the sample period, less gravity). Run it as::
+The robot is the compiled MuJoCo model itself, rebuilt body by body in ODE (:class:`OdePuppy`: the
+same masses, inertias, collision shapes, joints, knee springs and hip force limit), put down in the
+same rest pose. What changes is what Webots did differently from MuJoCo
+(``collect/data/webots_world.toml``): ODE's contacts and friction pyramid, ODE's joint motor for the
+hips, Webots' spring and damper for the knees, Webots' body damping. A bumpy ground is ODE's height
+field over the MuJoCo model's heights of the same seed; a tumble is the Webots supervisor's test.
+The table is ``collect.gait_table``'s; ``--sensor-stats`` puts every channel's mean and spread in
+random-gait runs beside MuJoCo's, read as the runner records them. ``docs/gaits.md`` ("The same
+robot on ODE, the engine under Webots") gives the settings and the results. Run it as::
 
     python -m collect.ode_crosscheck [--epochs N] [--gaits FILE.toml] [--grounds FILE.toml]
     python -m collect.ode_crosscheck --sensor-stats EPOCHS   # channel statistics, MuJoCo beside ODE

@@ -76,13 +76,8 @@ DERIVED_DIR = "derived"
 LOCK_FILE = ".lock"
 FORMAT = "puppy-smc dataset"
 #: Version of the dataset's tables and manifest (``schema_version`` in the manifest; the run files have
-#: :data:`~puppy_data.schema.SCHEMA_VERSION`). 1, until 2026-12-16: the epochs tables held the value and
-#: the features were cached under features/ (such a dataset reads: those columns and that folder are
-#: ignored, the value is derived afresh); 2: every derived quantity under derived/; 3: the epochs tables'
-#: ``ground_under`` and ``ground_changed`` (mixed arenas; tables of 1 and 2 read them as the run's ground
-#: and False); 4: every table file holds ``ground`` and its metadata, its labels dictionary-encoded, the
-#: samples' floats byte-stream-split (files of 1 to 3 read, their ground from the folder name).
-#: Releases that read only 1 refuse a dataset of 2 rather than read its epochs without values.
+#: :data:`~puppy_data.schema.SCHEMA_VERSION`). Datasets of an earlier version are read (what each version
+#: changed, and how an earlier one reads: CHANGELOG.md); one of a later version is refused.
 DATASET_VERSION = 4
 
 #: Seconds to wait for another process's ingest before giving up.

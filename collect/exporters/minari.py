@@ -3,43 +3,19 @@
 One episode per run, one step per 2-s epoch, each step as the environment
 ``puppy_smc/GaitSelection-v0`` (:class:`collect.envs.puppy.GaitSelection`)
 takes it, so that a policy learned from the dataset acts in the environment
-unchanged. With ``gaits`` the runs' repertoire (in its order, the order of
-the environment's ``Discrete`` actions) and ``n`` the run's epochs:
+unchanged: ``observations`` (``n + 1``: after ``reset``, then each epoch's
+ten features and gait index), ``actions`` (the gait chosen, before the wall
+reflex), ``rewards`` (the epoch's value v by the run's value function),
+``terminations`` (never), ``truncations`` (the last step) and ``infos`` (the
+environment's ``info`` keys). An imported log's last, short epoch is left
+out; any other epoch without features or value is refused, in one line.
 
-=================  ============================================================================
-``observations``   ``n + 1`` entries of ``{"features": (10,) float64, "gait": int}``: entry 0
-                   is the environment's after ``reset`` (features 0, gait 0); entry ``t + 1``
-                   the ten features of epoch ``t`` (:data:`puppy_models.features.FEATURE_NAMES`,
-                   in their units) and the index of the gait it ran (the reflex's where the wall
-                   reflex overrode the choice)
-``actions``        ``n`` entries: the index of the gait chosen for epoch ``t`` (before the
-                   reflex: its REFLEX event's ``agent_gait``), the action that made epoch ``t``
-``rewards``        ``n`` entries: the value v of epoch ``t`` by the run's value function
-                   (:func:`puppy_models.value.epoch_values`); in [-1.5, 0] by the paper's function
-``terminations``   all False: the environment never terminates (a tumbled robot is put
-                   upright and walks on; the tumble is in the reward and in ``infos``)
-``truncations``    True at the last step only: the run ended by being stopped, not in a
-                   terminal state (as the environment's time limit ends an episode)
-``infos``          ``n + 1`` entries (entry 0 for ``reset``): ``epoch`` (-1 first), the flags
-                   ``tumbled``, ``reset``, ``reflex``, ``discarded`` (False first) and the
-                   value's terms ``value_tumbled``, ``irregularity``, ``speed`` (NaN first)
-=================  ============================================================================
-
-An imported log's last epoch cut short (fewer than 100 samples) is no step
-the environment could give and is left out; any other epoch without
-features or value (no trunk position, i.e. no truth channels) is refused.
-
-The dataset names the environment (its ``env_spec``, for
-``MinariDataset.recover_environment()``) when every run is one it could have
-given: simulated by this toolkit on a ground of the catalog, with the
-environment's repertoire, and the same ``noise``, ``gaits_file`` and
-``grounds_file``; the ground is named when the runs share one, and their
-value function when it is not the default (e.g. the dissimilarity reading
-of the irregularity). Each episode's seed is its run's, so
-``env.reset(seed=...)`` and the episode's actions replay the run. The metadata record, under
-``puppy_smc``, the toolkit's version, the runs, and the definitions of the
-observation, the actions and the reward; each episode's metadata its run's
-id, ground, source and agent.
+The dataset names the environment (``env_spec``) when every run is one it
+could have given, and each episode's seed is its run's, so that
+``env.reset(seed=...)`` and the episode's actions replay the run. The
+metadata, under ``puppy_smc``, record the toolkit's version, the runs, and
+the definitions of the observation, the actions and the reward.
+``docs/offline-rl.md`` gives the mapping and the metadata in full.
 
 Needs the optional extra ``minari`` (``pip install 'puppy-smc[minari]'``),
 imported on first use so that ``puppy`` starts without it.
