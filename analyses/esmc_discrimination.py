@@ -23,7 +23,7 @@ given to the ground whose model assigns it the highest likelihood.
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -43,14 +43,77 @@ def _usable(feats: pd.DataFrame) -> pd.DataFrame:
     return f.loc[usable_epochs(f)].reset_index(drop=True)
 
 
-def _stretch_starts(f: pd.DataFrame, block_epochs: int) -> np.ndarray:
-    """Whether each row starts a stretch: a new run, a gap in the epochs, or a new time block."""
+def _block_splits(f: pd.DataFrame, y: np.ndarray, n_splits: int, block_epochs: int,
+                  seed: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Folds of the rows of ``f`` stratified by ground, no time block of ``block_epochs`` epochs on both sides."""
+    groups = pd.factorize(f["run_id"].astype(str) + "/" + (f["epoch"] // block_epochs).astype(str))[0]
+    folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    with warnings.catch_warnings():
+        # a ground with fewer usable epochs than folds is simply absent from some test folds
+        warnings.filterwarnings("ignore", message=".*least populated class.*")
+        return list(folds.split(np.zeros((len(f), 1)), y, groups))
+
+
+class _Stretches(NamedTuple):
+    """Where each usable epoch sits: runs of consecutive epochs within one time block."""
+
+    starts: np.ndarray  #: whether the row starts a stretch, shape (n,)
+    stretch: np.ndarray  #: each row's stretch, numbered from 1, shape (n,)
+    position: np.ndarray  #: rows since its stretch started, shape (n,)
+    length: np.ndarray  #: rows of each stretch, indexed by stretch number, shape (n_stretches + 1,)
+
+
+def _stretches(f: pd.DataFrame, block_epochs: int) -> _Stretches:
+    """The stretches of ``f``: a new one at a new run, a gap in the epochs, or a new time block."""
     run = pd.factorize(f["run_id"])[0]
     epoch = f["epoch"].to_numpy(np.int64)
-    start = np.ones(len(f), dtype=bool)
-    start[1:] = (run[1:] != run[:-1]) | (epoch[1:] != epoch[:-1] + 1) | \
+    starts = np.ones(len(f), dtype=bool)
+    starts[1:] = (run[1:] != run[:-1]) | (epoch[1:] != epoch[:-1] + 1) | \
         (epoch[1:] // block_epochs != epoch[:-1] // block_epochs)
-    return start
+    stretch = np.cumsum(starts)
+    position = np.arange(len(f)) - np.flatnonzero(starts)[stretch - 1]
+    return _Stretches(starts, stretch, position, np.bincount(stretch))
+
+
+def _fold_models(f: pd.DataFrame, train: np.ndarray, y: np.ndarray, grounds: list[str], starts: np.ndarray, *,
+                 n_pairs: int, max_history: int, alpha: float) -> tuple[list, dict[str, SmoothedEsmc]]:
+    """Every row's action-observation pair, quantized at the training rows' medians, and each ground's model."""
+    quantizer = FeatureQuantizer().fit(f.loc[train, list(FEATURE_NAMES)])
+    aos = ao_pairs(f["gait"].astype(str).tolist(), quantizer.transform(f[list(FEATURE_NAMES)]))
+    models = {}
+    for ground in grounds:
+        rows = train[y[train] == ground]
+        # a model's stretch breaks where the data's does and where its training rows skip test rows
+        model = EsmcModel(max_history=max_history).fit([aos[i] for i in rows],
+                                                       breaks=starts[rows] | np.r_[True, np.diff(rows) != 1])
+        models[ground] = SmoothedEsmc(model, n_pairs, alpha)
+    return aos, models
+
+
+def _test_sequences(test: np.ndarray, stretches: _Stretches, n_epochs: int) -> np.ndarray:
+    """The test rows that start a sequence of ``n_epochs`` rows inside one stretch (so inside one test block)."""
+    return test[stretches.position[test] + n_epochs <= stretches.length[stretches.stretch[test]]]
+
+
+def _hits(models: dict[str, SmoothedEsmc], aos: list, first: np.ndarray, n_epochs: int, y: np.ndarray,
+          grounds: list[str]) -> int:
+    """How many of the sequences starting at ``first`` the most likely ground's model gets right."""
+    hits = 0
+    for i in first:
+        seq = tuple(aos[i:i + n_epochs])
+        scores = [models[g].log_likelihood(seq) for g in grounds]
+        hits += grounds[int(np.argmax(scores))] == y[i]
+    return hits
+
+
+def _length_row(n_epochs: int, accuracy: list[float], counts: list[int], truth: list[str]) -> dict[str, Any]:
+    """The result row of one sequence length from its folds' accuracies, test counts and true grounds."""
+    share = pd.Series(truth).value_counts(normalize=True)
+    acc = np.array(accuracy, dtype=float)
+    return {"condition": f"ground|esmc-likelihood {n_epochs}", "n_epochs": n_epochs,
+            "accuracy_mean": float(np.nanmean(acc)) if np.isfinite(acc).any() else np.nan,
+            "accuracy_std": float(np.nanstd(acc)) if np.isfinite(acc).any() else np.nan,
+            "n_examples": int(sum(counts)), "chance": float(share.iloc[0]) if len(share) else np.nan}
 
 
 def esmc_ground_discrimination(feats: pd.DataFrame, *, lengths: tuple[int, ...] = DEFAULT_LENGTHS,
@@ -79,52 +142,22 @@ def esmc_ground_discrimination(feats: pd.DataFrame, *, lengths: tuple[int, ...] 
     """
     f = _usable(feats)
     grounds = sorted(f["ground"].astype(str).unique())
-    gaits = sorted(f["gait"].astype(str).unique())
-    starts = _stretch_starts(f, block_epochs)
-    stretch = np.cumsum(starts)  # stretch id of each row
-    position = np.arange(len(f)) - np.flatnonzero(starts)[stretch - 1]  # rows since the stretch started
-    groups = pd.factorize(f["run_id"].astype(str) + "/" + (f["epoch"] // block_epochs).astype(str))[0]
+    n_pairs = len(f["gait"].astype(str).unique()) * 2 ** len(FEATURE_NAMES)
+    stretches = _stretches(f, block_epochs)
     y = f["ground"].astype(str).to_numpy()
-    n_pairs = len(gaits) * 2 ** len(FEATURE_NAMES)
-    folds = StratifiedGroupKFold(n_splits=n_splits, shuffle=True, random_state=seed)
-    correct: dict[int, list[float]] = {L: [] for L in lengths}
+    accuracy: dict[int, list[float]] = {L: [] for L in lengths}
     counts: dict[int, list[int]] = {L: [] for L in lengths}
-    truth_all: dict[int, list[str]] = {L: [] for L in lengths}
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*least populated class.*")
-        splits = list(folds.split(np.zeros((len(f), 1)), y, groups))
-    for train, test in splits:
-        quantizer = FeatureQuantizer().fit(f.loc[train, list(FEATURE_NAMES)])
-        levels = quantizer.transform(f[list(FEATURE_NAMES)])
-        aos = ao_pairs(f["gait"].astype(str).tolist(), levels)
-        models = {}
-        for ground in grounds:
-            rows = train[y[train] == ground]
-            model = EsmcModel(max_history=max_history).fit([aos[i] for i in rows],
-                                                           breaks=starts[rows] | np.r_[True, np.diff(rows) != 1])
-            models[ground] = SmoothedEsmc(model, n_pairs, alpha)
-        length = np.bincount(stretch)
+    truth: dict[int, list[str]] = {L: [] for L in lengths}
+    for train, test in _block_splits(f, y, n_splits, block_epochs, seed):
+        aos, models = _fold_models(f, train, y, grounds, stretches.starts, n_pairs=n_pairs, max_history=max_history,
+                                   alpha=alpha)
         for L in lengths:
-            # Sequences of L rows inside one stretch (so inside one test block), one per starting row.
-            first = test[position[test] + L <= length[stretch[test]]]
-            hits = 0
-            for i in first:
-                seq = tuple(aos[i:i + L])
-                scores = [models[g].log_likelihood(seq) for g in grounds]
-                hits += grounds[int(np.argmax(scores))] == y[i]
-            correct[L].append(hits / len(first) if len(first) else np.nan)
+            first = _test_sequences(test, stretches, L)
+            accuracy[L].append(_hits(models, aos, first, L, y, grounds) / len(first) if len(first) else np.nan)
             counts[L].append(len(first))
-            truth_all[L].extend(y[first])
-    rows: list[dict[str, Any]] = []
-    for L in lengths:
-        share = pd.Series(truth_all[L]).value_counts(normalize=True)
-        acc = np.array(correct[L], dtype=float)
-        rows.append({"condition": f"ground|esmc-likelihood {L}", "n_epochs": L,
-                     "accuracy_mean": float(np.nanmean(acc)) if np.isfinite(acc).any() else np.nan,
-                     "accuracy_std": float(np.nanstd(acc)) if np.isfinite(acc).any() else np.nan,
-                     "n_examples": int(sum(counts[L])), "chance": float(share.iloc[0]) if len(share) else np.nan,
-                     "n_splits": n_splits, "block_epochs": block_epochs, "seed": seed})
-    return pd.DataFrame(rows)
+            truth[L].extend(y[first])
+    return pd.DataFrame([{**_length_row(L, accuracy[L], counts[L], truth[L]), "n_splits": n_splits,
+                          "block_epochs": block_epochs, "seed": seed} for L in lengths])
 
 
 __all__ = ["DEFAULT_LENGTHS", "esmc_ground_discrimination"]
