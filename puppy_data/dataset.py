@@ -322,6 +322,24 @@ class Dataset:
             holds a run id already in the dataset with other content.
         """
         path = Path(path)
+        run, raw_tmp, sha = self._read_and_stage(path, move)
+        run_id = run.meta.run_id
+        try:
+            with self._lock():
+                added = self._enter_run(run, raw_tmp, sha, path)
+        except BaseException as err:
+            if not move:
+                raw_tmp.unlink(missing_ok=True)
+            if isinstance(err, filelock.Timeout):
+                raise DatasetError(self.path, f"locked by another process for more than {LOCK_TIMEOUT_S} s") from err
+            if isinstance(err, OSError):
+                raise DatasetError(self.path, f"cannot write: {err.strerror or err}") from err
+            raise
+        return run_id, added
+
+    def _read_and_stage(self, path: Path, move: bool) -> tuple[Run, Path, str]:
+        """The run of the file at ``path``, checked against the data contract, and its copy (or, with
+        ``move``, the file itself) staged for ``raw/`` with its SHA-256."""
         # Copying and hashing the file runs beside the parsing, on the other
         # core: both are large reads, and hashlib and file I/O release the GIL.
         with ThreadPoolExecutor(max_workers=1) as pool:
@@ -339,30 +357,25 @@ class Dataset:
             raw_tmp, sha = staged.result()
         except OSError as err:
             raise DatasetError(self.path, f"cannot copy {path} into the dataset: {err.strerror or err}") from err
+        return run, raw_tmp, sha
+
+    def _enter_run(self, run: Run, raw_tmp: Path, sha: str, path: Path) -> bool:
+        """Under the lock: write the staged run's tables and its manifest entry; False (and the staged
+        file dropped) when the same bytes are in already, RunFileError when other ones are."""
+        self.reload()
         run_id = run.meta.run_id
-        try:
-            with self._lock():
-                self.reload()
-                existing = self._manifest["runs"].get(run_id)
-                if existing is not None:
-                    raw_tmp.unlink()  # the copy, or with move=True the consumed file
-                    if existing["sha256"] != sha:
-                        raise RunFileError(path, f"run {run_id} is already in {self.path} with other content")
-                    return run_id, False
-                entry = self._write_run_tables(run, raw_tmp, sha)
-                manifest = dict(self._manifest)
-                manifest["runs"] = {**manifest["runs"], run_id: entry}
-                self._write_manifest(manifest)
-                self._manifest = manifest
-        except BaseException as err:
-            if not move:
-                raw_tmp.unlink(missing_ok=True)
-            if isinstance(err, filelock.Timeout):
-                raise DatasetError(self.path, f"locked by another process for more than {LOCK_TIMEOUT_S} s") from err
-            if isinstance(err, OSError):
-                raise DatasetError(self.path, f"cannot write: {err.strerror or err}") from err
-            raise
-        return run_id, True
+        existing = self._manifest["runs"].get(run_id)
+        if existing is not None:
+            raw_tmp.unlink()  # the copy, or with move=True the consumed file
+            if existing["sha256"] != sha:
+                raise RunFileError(path, f"run {run_id} is already in {self.path} with other content")
+            return False
+        entry = self._write_run_tables(run, raw_tmp, sha)
+        manifest = dict(self._manifest)
+        manifest["runs"] = {**manifest["runs"], run_id: entry}
+        self._write_manifest(manifest)
+        self._manifest = manifest
+        return True
 
     def add_run(self, run: Run) -> tuple[str, bool]:
         """Write an in-memory run as a canonical MCAP file and ingest it."""

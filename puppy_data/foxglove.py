@@ -40,7 +40,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import orjson
@@ -282,62 +282,98 @@ def write_foxglove(run: Run, path: str | os.PathLike[str], robot: RobotModel | N
     path = Path(path)
     start = run.meta.start_time_ns
     origin = FIXED_ORIGIN_NS if start is None else start
+    robot = robot if robot is not None and run.has_truth else None  # drawn only where the truth says where
+    with atomic_write(path) as f:
+        out = _Out(f)
+        channels = _open_channels(out, run, robot, origin)
+        _write_samples(out, channels, run, robot, origin)
+        _write_events(out, channels, run, robot, origin)
+        out.writer.finish()
+    return path
+
+
+class _Out:
+    """An MCAP writer of JSON messages, each channel with its JSON schema."""
+
+    def __init__(self, f):
+        self.writer = Writer(f, compression=CompressionType.ZSTD)
+        self.writer.start(profile="", library=f"puppy-smc {__version__}")
+
+    def channel(self, topic: str, schema: dict) -> int:
+        sid = self.writer.register_schema(schema["title"], "jsonschema", orjson.dumps(schema))
+        return self.writer.register_channel(topic, "json", sid)
+
+    def add(self, channel_id: int, t: int, message: dict) -> None:
+        self.writer.add_message(channel_id, t, orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY), t)
+
+
+class _Channels(NamedTuple):
+    """The channel ids of one file; those of the robot's drawing (and the trunk's) None when not drawn."""
+
+    sensors: int
+    events: int
+    log: int
+    trunk: int | None
+    tf: int | None
+    gait_labels: int | None
+
+
+def _open_channels(out: _Out, run: Run, robot: RobotModel | None, origin: int) -> _Channels:
+    """Register the file's channels, and write the messages that hold for the whole run (the robot's
+    and the arena's scenes) at ``origin`` (ns)."""
+    sensors = out.channel(SENSORS_TOPIC, _SENSORS_SCHEMA)
+    events = out.channel(EVENTS_TOPIC, EVENT_JSON_SCHEMA)
+    log = out.channel(LOG_TOPIC, _LOG_SCHEMA)
+    trunk = out.channel(TRUNK_TOPIC, _POSE_SCHEMA) if run.has_truth else None
+    tf = gait_labels = None
+    if robot is not None:
+        tf, scene, gait_labels = out.channel(TF_TOPIC, _TF_SCHEMA), out.channel(ROBOT_TOPIC, _SCENE_SCHEMA), \
+            out.channel(GAIT_TOPIC, _SCENE_SCHEMA)
+        out.add(scene, origin, _robot_scene(robot, _stamp(origin)))
+    layout = run.meta.parameters.get("ground")
+    if isinstance(layout, Mapping) and "tiles" in layout:
+        out.add(out.channel(ARENA_TOPIC, _SCENE_SCHEMA), origin, _arena_scene(layout, _stamp(origin)))
+    return _Channels(sensors, events, log, trunk, tf, gait_labels)
+
+
+def _write_samples(out: _Out, channels: _Channels, run: Run, robot: RobotModel | None, origin: int) -> None:
+    """Per sample: the sensor readings, the trunk's pose (with truth) and the robot's transforms (drawn)."""
     epoch = run.sample_epochs()
     gaits = {e.epoch: e.gait for e in run.epoch_starts()}
-    draw = robot is not None and run.has_truth
-    with atomic_write(path) as f:
-        writer = Writer(f, compression=CompressionType.ZSTD)
-        writer.start(profile="", library=f"puppy-smc {__version__}")
+    # In blocks: a paper-scale run's samples as Python objects all at once would take gigabytes.
+    for first in range(0, run.n_samples, _BLOCK):
+        rows = slice(first, first + _BLOCK)
+        columns = np.column_stack([run.channels[n][rows] for n in SENSOR_NAMES]).tolist()
+        pose = _truth_pose(run, rows) if run.has_truth else None
+        transforms = _transforms(run, robot, rows, pose) if robot is not None else None
+        pose = None if pose is None else pose.tolist()
+        for i, (t, k) in enumerate(zip(run.t_ns[rows].tolist(), epoch[rows].tolist())):
+            t = origin + t
+            stamp = _stamp(t)
+            out.add(channels.sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
+                                          **dict(zip(SENSOR_NAMES, columns[i]))})
+            if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
+                out.add(channels.trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
+                                            "pose": {"position": _vec(pose[i][:3]), "orientation": _quat(pose[i][3:])}})
+            if transforms is not None:
+                out.add(channels.tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent,
+                                                         "child_frame_id": child, "translation": _vec(v),
+                                                         "rotation": _quat(q)}
+                                                        for parent, child, v, q in transforms[i]]})
 
-        def channel(topic: str, schema: dict) -> int:
-            sid = writer.register_schema(schema["title"], "jsonschema", orjson.dumps(schema))
-            return writer.register_channel(topic, "json", sid)
 
-        def add(channel_id: int, t: int, message: dict) -> None:
-            writer.add_message(channel_id, t, orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY), t)
-
-        sensors = channel(SENSORS_TOPIC, _SENSORS_SCHEMA)
-        events = channel(EVENTS_TOPIC, EVENT_JSON_SCHEMA)
-        log = channel(LOG_TOPIC, _LOG_SCHEMA)
-        trunk = channel(TRUNK_TOPIC, _POSE_SCHEMA) if run.has_truth else None
-        if draw:
-            tf, scene, gait_labels = channel(TF_TOPIC, _TF_SCHEMA), channel(ROBOT_TOPIC, _SCENE_SCHEMA), \
-                channel(GAIT_TOPIC, _SCENE_SCHEMA)
-            add(scene, origin, _robot_scene(robot, _stamp(origin)))
-        layout = run.meta.parameters.get("ground")
-        if isinstance(layout, Mapping) and "tiles" in layout:
-            add(channel(ARENA_TOPIC, _SCENE_SCHEMA), origin, _arena_scene(layout, _stamp(origin)))
-        # In blocks: a paper-scale run's samples as Python objects all at once would take gigabytes.
-        for first in range(0, run.n_samples, _BLOCK):
-            rows = slice(first, first + _BLOCK)
-            columns = np.column_stack([run.channels[n][rows] for n in SENSOR_NAMES]).tolist()
-            pose = _truth_pose(run, rows) if run.has_truth else None
-            transforms = _transforms(run, robot, rows, pose) if draw else None
-            pose = None if pose is None else pose.tolist()
-            for i, (t, k) in enumerate(zip(run.t_ns[rows].tolist(), epoch[rows].tolist())):
-                t = origin + t
-                stamp = _stamp(t)
-                add(sensors, t, {"timestamp": stamp, "epoch": k, "gait": gaits.get(k, ""),
-                                 **dict(zip(SENSOR_NAMES, columns[i]))})
-                if pose is not None and all(math.isfinite(v) for v in pose[i][:3]):
-                    add(trunk, t, {"timestamp": stamp, "frame_id": WORLD_FRAME,
-                                   "pose": {"position": _vec(pose[i][:3]), "orientation": _quat(pose[i][3:])}})
-                if transforms is not None:
-                    add(tf, t, {"transforms": [{"timestamp": stamp, "parent_frame_id": parent,
-                                                "child_frame_id": child, "translation": _vec(v), "rotation": _quat(q)}
-                                               for parent, child, v, q in transforms[i]]})
-        for e in run.events:
-            if e.kind is EventKind.DECISION:
-                continue  # bulky; the canonical file keeps them
-            t = origin + e.t_ns
-            writer.add_message(events, t, event_message(e), t)
-            add(log, t, {"timestamp": _stamp(t), "level": _LOG_LEVELS.get(e.kind, _INFO),
-                         "message": _log_line(e.kind, e.epoch, e.gait, e.info), "name": run.meta.run_id,
-                         "file": "", "line": 0})
-            if draw and e.kind is EventKind.EPOCH_START:
-                add(gait_labels, t, _gait_label(robot, _stamp(t), e.gait))
-        writer.finish()
-    return path
+def _write_events(out: _Out, channels: _Channels, run: Run, robot: RobotModel | None, origin: int) -> None:
+    """Per event but the decisions: the event, a log line, and (drawn) the gait's label at an epoch's start."""
+    for e in run.events:
+        if e.kind is EventKind.DECISION:
+            continue  # bulky; the canonical file keeps them
+        t = origin + e.t_ns
+        out.writer.add_message(channels.events, t, event_message(e), t)
+        out.add(channels.log, t, {"timestamp": _stamp(t), "level": _LOG_LEVELS.get(e.kind, _INFO),
+                                  "message": _log_line(e.kind, e.epoch, e.gait, e.info), "name": run.meta.run_id,
+                                  "file": "", "line": 0})
+        if robot is not None and e.kind is EventKind.EPOCH_START:
+            out.add(channels.gait_labels, t, _gait_label(robot, _stamp(t), e.gait))
 
 
 __all__ = ["ARENA_TOPIC", "EVENTS_TOPIC", "FIXED_ORIGIN_NS", "GAIT_TOPIC", "LOG_TOPIC", "ROBOT_TOPIC", "SENSORS_TOPIC",
