@@ -27,9 +27,16 @@ class CollectError(PuppyError):
 
 
 def register(subparsers) -> None:
+    """Add ``collect``, ``import``, ``export`` and ``render`` to the ``puppy`` command's subparsers."""
     collect = subparsers.add_parser("collect", help="produce runs into a dataset")
     sources = collect.add_subparsers(title="sources", metavar="SOURCE", required=True)
+    _register_sim(sources)
+    _register_imports(subparsers)
+    _register_exports(subparsers)
+    _register_render(subparsers)
 
+
+def _register_sim(sources) -> None:
     p = sources.add_parser("sim", help="simulate Puppy in MuJoCo, one run per ground or mixed arena")
     floor = p.add_mutually_exclusive_group(required=True)
     floor.add_argument("--ground", metavar="NAME|all",
@@ -74,6 +81,8 @@ def register(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_collect_sim)
 
+
+def _register_imports(subparsers) -> None:
     imports = subparsers.add_parser("import", help="import logs of a real (or another) robot into a dataset")
     formats = imports.add_subparsers(title="formats", metavar="FORMAT", required=True)
     for importer in IMPORTERS.values():
@@ -96,6 +105,8 @@ def register(subparsers) -> None:
                        help="where the log comes from (default real)")
         p.set_defaults(func=cmd_import, format=importer.name)
 
+
+def _register_exports(subparsers) -> None:
     export = subparsers.add_parser("export", help="write a dataset in another tool's format")
     formats = export.add_subparsers(title="formats", metavar="FORMAT", required=True)
     for exporter in EXPORTERS.values():
@@ -111,6 +122,8 @@ def register(subparsers) -> None:
             p.add_argument(option.flag, type=option.type, metavar=option.metavar, help=option.help)
         p.set_defaults(func=cmd_export, format=exporter.name)
 
+
+def _register_render(subparsers) -> None:
     p = subparsers.add_parser("render", help="render a simulated run as a GIF (or a PNG still) with MuJoCo")
     p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap")
     p.add_argument("--run", metavar="RUN_ID", help="which run of the dataset (default: the first)")

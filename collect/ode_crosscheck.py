@@ -106,20 +106,58 @@ class OdePuppy:
                                                      f"timestep {m.opt.timestep}")
         self._puppy, self._d = puppy, mujoco.MjData(m)
         d = self._rest_kinematics(0.0, 0.0, 0.0)
-
-        self.world = w = ode.World()
-        w.setGravity(tuple(m.opt.gravity))
-        w.setERP(world["erp"])
-        w.setCFM(world["cfm"])
-        # Webots turns a share lost per second into ODE's share per step
-        w.setLinearDamping(1.0 - (1.0 - world["linear_damping_per_s"]) ** self.dt)
-        w.setAngularDamping(1.0 - (1.0 - world["angular_damping_per_s"]) ** self.dt)
+        # The ODE objects are made in one fixed order (world, floor, bodies, geoms, joints): ODE's
+        # results depend on it.
+        self.world = self._make_world(world)
         self.floor = ode.GeomPlane(None, (0.0, 0.0, 1.0), 0.0) if puppy.heights is None else self._height_field(puppy)
         self.contacts = ode.JointGroup()
+        frames = self._make_bodies(d)
+        self._place(d)
+        self._make_geoms(d, frames)
+        # the point of the accelerometer and the truth sensors, the imu site, in the trunk body's frame
+        site = m.site("imu").id
+        if self._root[int(m.site_bodyid[site])] != 1:
+            raise CrosscheckError(None, "the imu site is not on the trunk")
+        c, R = frames[1]
+        self._imu = tuple(R.T @ (d.site_xpos[site] - c))
+        # Joints: the trunk's free joint is no joint. PyODE destroys a joint with its Python object:
+        # every joint is kept here.
+        hinges = self._make_hinges(d)
+        self.hips = self._make_hips(hinges)
+        self.knees, self.knee_springs, self.knee_rest = self._make_knees(hinges, d)
+        self.hip_p = puppy.hip_controller_p
+        self.hip_max_speed = puppy.hip_max_speed_rad_s
+        self.target_period_s = puppy.hip_target_period_s
+        self._trunk = self.bodies[1]
+        self._acc_vel = None
+        # the tibias, whose bodies' z axes (from the foot towards the knee) the foot sensors read along
+        self._tibias = [self.body(f"tibia_{leg}") for leg in LEGS]
+        self._gravity = np.array(m.opt.gravity)
+        contact = world["contact"]
+        self._mode = (_CONTACT_BOUNCE if contact["bounce"] > 0 else 0) | _CONTACT_APPROX1
+        self._bounce, self._bounce_vel = float(contact["bounce"]), float(contact["bounce_velocity_m_s"])
+        self._max_points = int(contact["max_points"])
 
-        # One ODE body per MuJoCo body on a joint; a body without one (the camera mount) is merged into
-        # its parent's, as Webots merges solids that no joint separates. Each ODE body sits at its
-        # group's centre of mass, in the axes of the group's jointed body.
+    def _make_world(self, settings: dict[str, Any]):
+        """ODE's world with the Webots world's gravity, ERP, CFM and damping."""
+        w = self.ode.World()
+        w.setGravity(tuple(self._puppy.model.opt.gravity))
+        w.setERP(settings["erp"])
+        w.setCFM(settings["cfm"])
+        # Webots turns a share lost per second into ODE's share per step
+        w.setLinearDamping(1.0 - (1.0 - settings["linear_damping_per_s"]) ** self.dt)
+        w.setAngularDamping(1.0 - (1.0 - settings["angular_damping_per_s"]) ** self.dt)
+        return w
+
+    def _make_bodies(self, d) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """One ODE body per MuJoCo body on a joint, with its group's mass and inertia; returns each
+        body's frame (:meth:`_group_frames`) in the rest kinematics ``d``.
+
+        A body without a joint (the camera mount) is merged into its parent's, as Webots merges
+        solids that no joint separates. Each ODE body sits at its group's centre of mass, in the axes
+        of the group's jointed body.
+        """
+        m = self._puppy.model
         self._body_ids = {m.body(b).name: b for b in range(1, m.nbody)}
         self._root = {}
         for b in range(1, m.nbody):
@@ -135,13 +173,18 @@ class OdePuppy:
                 inertia += (Ri @ np.diag(m.body_inertia[b]) @ Ri.T
                             + m.body_mass[b] * (arm @ arm * np.eye(3) - np.outer(arm, arm)))
             inertia = R.T @ inertia @ R
-            mass = ode.Mass()
+            mass = self.ode.Mass()
             mass.setParameters(float(m.body_mass[members].sum()), 0.0, 0.0, 0.0, inertia[0, 0], inertia[1, 1],
                                inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2])
-            body = ode.Body(w)
+            body = self.ode.Body(self.world)
             body.setMass(mass)
             self.bodies[r] = body
-        self._place(d)
+        return frames
+
+    def _make_geoms(self, d, frames: dict[int, tuple[np.ndarray, np.ndarray]]) -> None:
+        """The geoms that touch the floor (boxes and cylinders), fixed to their group's body; the feet's
+        named by leg index."""
+        m = self._puppy.model
         self.geoms = []  # those that touch the floor
         self._foot_of: dict[Any, int] = {}  # foot geom -> leg index
         for g in range(m.ngeom):
@@ -150,9 +193,9 @@ class OdePuppy:
                 continue
             kind, size = m.geom_type[g], m.geom_size[g]
             if kind == mujoco.mjtGeom.mjGEOM_BOX:
-                geom = ode.GeomBox(None, tuple(2 * size))
+                geom = self.ode.GeomBox(None, tuple(2 * size))
             elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-                geom = ode.GeomCylinder(None, float(size[0]), float(2 * size[1]))
+                geom = self.ode.GeomCylinder(None, float(size[0]), float(2 * size[1]))
             else:
                 raise CrosscheckError(None, f"geom {m.geom(g).name or g} of type {kind} has no ODE counterpart here")
             c, R = frames[self._root[b]]
@@ -162,15 +205,11 @@ class OdePuppy:
             self.geoms.append(geom)
             if m.geom(g).name in FOOT_GEOMS:
                 self._foot_of[geom] = FOOT_GEOMS.index(m.geom(g).name)
-        # the point of the accelerometer and the truth sensors, the imu site, in the trunk body's frame
-        site = m.site("imu").id
-        if self._root[int(m.site_bodyid[site])] != 1:
-            raise CrosscheckError(None, "the imu site is not on the trunk")
-        c, R = frames[1]
-        self._imu = tuple(R.T @ (d.site_xpos[site] - c))
-        # Joints: the trunk's free joint is no joint. PyODE destroys a joint with its Python object:
-        # every joint is kept here.
-        self.hips, self.knees, self.knee_springs = [], [], []
+
+    def _make_hinges(self, d) -> dict[str, tuple[int, Any]]:
+        """An ODE hinge per jointed body but the trunk, at MuJoCo's anchor and axis: joint name ->
+        (MuJoCo joint id, hinge)."""
+        m = self._puppy.model
         hinges = {}
         for b in self._groups:
             if b == 1:
@@ -179,11 +218,17 @@ class OdePuppy:
             j = int(m.body_jntadr[b])
             if m.body_jntnum[b] != 1 or m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
                 raise CrosscheckError(None, f"body {m.body(b).name} is not on one hinge")
-            hinge = ode.HingeJoint(w)
+            hinge = self.ode.HingeJoint(self.world)
             hinge.attach(self.bodies[b], parent)  # the child's angle relative to the parent, as MuJoCo's
             hinge.setAnchor(tuple(d.xanchor[j]))
             hinge.setAxis(tuple(d.xaxis[j]))
             hinges[m.joint(j).name] = (j, hinge)
+        return hinges
+
+    def _make_hips(self, hinges: dict[str, tuple[int, Any]]) -> list:
+        """The hip hinges (FL FR HL HR), each with its actuator's force limit (N m) as a velocity motor."""
+        m, puppy = self._puppy.model, self._puppy
+        hips = []
         for leg, act in zip(LEGS, puppy.hip_actuators):
             j, hinge = hinges[f"hip_{leg}"]
             if int(m.actuator_trnid[act, 0]) != j:
@@ -191,8 +236,13 @@ class OdePuppy:
             force = float(m.actuator_forcerange[act, 1]) if m.actuator_forcelimited[act] else math.inf
             hinge.setParam(_FMAX, force)
             hinge.setParam(_VEL, 0.0)
-            self.hips.append(hinge)
-        self.knee_rest = []
+            hips.append(hinge)
+        return hips
+
+    def _make_knees(self, hinges: dict[str, tuple[int, Any]], d) -> tuple[list, list, list[float]]:
+        """The passive knee hinges (FL FR HL HR), their springs and their rest angles (rad)."""
+        m, puppy = self._puppy.model, self._puppy
+        knees, springs, rest_angles = [], [], []
         for leg, c in zip(LEGS, puppy.knee_damping_webots):
             j, hinge = hinges[f"knee_{leg}"]
             hinge.setParam(_FMAX, 0.0)  # passive
@@ -200,10 +250,10 @@ class OdePuppy:
             # one-axis user motor with both stops at the rest angle, ERP = hk / (hk + c) and
             # CFM = 1 / (hk + c), told the hinge's angle every step.
             k = float(m.jnt_stiffness[j])
-            spring = ode.AMotor(w)
+            spring = self.ode.AMotor(self.world)
             child = int(m.jnt_bodyid[j])
             spring.attach(self.bodies[child], self.bodies[self._root[int(m.body_parentid[child])]])
-            spring.setMode(ode.AMotorUser)
+            spring.setMode(self.ode.AMotorUser)
             spring.setNumAxes(1)
             spring.setAxis(0, 1, tuple(d.xaxis[j]))
             rest = float(m.qpos_spring[m.jnt_qposadr[j]]) - float(d.qpos[m.jnt_qposadr[j]])  # built at rest: 0
@@ -211,21 +261,10 @@ class OdePuppy:
             for param, value in ((_LO_STOP, rest), (_HI_STOP, rest), (_STOP_ERP, hk / (hk + c)),
                                  (_STOP_CFM, 1.0 / (hk + c))):
                 spring.setParam(param, value)
-            self.knees.append(hinge)
-            self.knee_springs.append(spring)
-            self.knee_rest.append(float(d.qpos[m.jnt_qposadr[j]]))
-        self.hip_p = puppy.hip_controller_p
-        self.hip_max_speed = puppy.hip_max_speed_rad_s
-        self.target_period_s = puppy.hip_target_period_s
-        self._trunk = self.bodies[1]
-        self._acc_vel = None
-        # the tibias, whose bodies' z axes (from the foot towards the knee) the foot sensors read along
-        self._tibias = [self.body(f"tibia_{leg}") for leg in LEGS]
-        self._gravity = np.array(m.opt.gravity)
-        contact = world["contact"]
-        self._mode = (_CONTACT_BOUNCE if contact["bounce"] > 0 else 0) | _CONTACT_APPROX1
-        self._bounce, self._bounce_vel = float(contact["bounce"]), float(contact["bounce_velocity_m_s"])
-        self._max_points = int(contact["max_points"])
+            knees.append(hinge)
+            springs.append(spring)
+            rest_angles.append(float(d.qpos[m.jnt_qposadr[j]]))
+        return knees, springs, rest_angles
 
     def _height_field(self, puppy: PuppyModel):
         """The bumpy ground of ``puppy`` as ODE's height field: the same heights, m."""

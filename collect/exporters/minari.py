@@ -123,17 +123,14 @@ def export_minari(runs: Iterable[Run], dataset_id: str, *, root: str | os.PathLi
         folder of ``root`` and renamed into place whole, so a failed export
         leaves nothing under its id.
     """
-    minari = load_minari()
+    load_minari()
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_dataset import MinariDataset
-    from minari.namespace import create_namespace, list_local_namespaces
 
     root = _root(root)
-    final, namespace = destination(dataset_id, root), dataset_namespace(dataset_id)
+    final = destination(dataset_id, root)
     metas, episodes, value_function = _read(runs)
-    gaits = tuple(metas[0].gaits)
-    env_spec, why_not = _environment(metas, gaits, value_function)
-    observation_space, action_space = gait_selection_spaces(len(gaits))
+    environment = _environment(metas, tuple(metas[0].gaits), value_function)
     buffers = [EpisodeBuffer(
         seed=meta.seed, observations=episode["observations"], actions=episode["actions"], rewards=episode["rewards"],
         terminations=episode["terminations"], truncations=episode["truncations"], infos=episode["infos"])
@@ -142,37 +139,58 @@ def export_minari(runs: Iterable[Run], dataset_id: str, *, root: str | os.PathLi
         root.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=root))
         try:
-            with _datasets_root(staging), warnings.catch_warnings():
-                # Minari warns of every optional field left empty (a code link, an e-mail, an evaluation
-                # environment, the environment itself when the runs name none): the command prints one line,
-                # and what is left empty is said in the metadata and in docs/offline-rl.md.
-                warnings.filterwarnings("ignore", message=r"`\w+` is set to None|env_spec is None")
-                made = minari.create_dataset_from_buffers(
-                    dataset_id, buffers, env=env_spec, observation_space=observation_space,
-                    action_space=action_space, algorithm_name=", ".join(sorted({m.agent for m in metas})),
-                    author=author, description=_description(metas, gaits, value_function),
-                    requirements=None if env_spec is None else _requirements(metas))
-                made.storage.update_metadata(
-                    {PROVENANCE_KEY: _provenance(metas, episodes, gaits, value_function, why_not)})
-                made.storage.update_episode_metadata([{"run_id": m.run_id, "ground": m.ground,
-                                                       "source": m.source.value, "agent": m.agent} for m in metas])
-            final.parent.mkdir(parents=True, exist_ok=True)
-            if namespace is not None:
-                with _datasets_root(root):
-                    if namespace not in list_local_namespaces():
-                        create_namespace(namespace)
-            try:
-                # A rename never replaces a folder that holds anything: a dataset stored meanwhile is kept.
-                os.rename(staging / dataset_id, final)
-            except OSError as err:
-                if err.errno in (errno.EEXIST, errno.ENOTEMPTY):
-                    raise _exists(final, dataset_id) from None
-                raise
+            _create(staging, dataset_id, buffers, metas, episodes, value_function, environment, author)
+            _move_into_place(staging / dataset_id, final, dataset_id, root)
         finally:
             shutil.rmtree(staging, ignore_errors=True)
     except OSError as err:
         raise MinariExportError(root, f"cannot write Minari dataset {dataset_id}: {err.strerror or err}") from err
     return MinariDataset(final / "data")
+
+
+def _create(staging: Path, dataset_id: str, buffers: list, metas: list[RunMeta], episodes: list[dict[str, Any]],
+            value_function: ValueFunction, environment: tuple[Any, str | None], author: str | None) -> None:
+    """Make the dataset ``dataset_id`` of the episodes' ``buffers`` under the datasets' folder ``staging``,
+    with its ``environment`` (:func:`_environment`: the spec, or None and why not), its description and
+    its metadata."""
+    import minari
+
+    gaits = tuple(metas[0].gaits)
+    env_spec, why_not = environment
+    observation_space, action_space = gait_selection_spaces(len(gaits))
+    with _datasets_root(staging), warnings.catch_warnings():
+        # Minari warns of every optional field left empty (a code link, an e-mail, an evaluation
+        # environment, the environment itself when the runs name none): the command prints one line,
+        # and what is left empty is said in the metadata and in docs/offline-rl.md.
+        warnings.filterwarnings("ignore", message=r"`\w+` is set to None|env_spec is None")
+        made = minari.create_dataset_from_buffers(
+            dataset_id, buffers, env=env_spec, observation_space=observation_space,
+            action_space=action_space, algorithm_name=", ".join(sorted({m.agent for m in metas})),
+            author=author, description=_description(metas, gaits, value_function),
+            requirements=None if env_spec is None else _requirements(metas))
+        made.storage.update_metadata(
+            {PROVENANCE_KEY: _provenance(metas, episodes, gaits, value_function, why_not)})
+        made.storage.update_episode_metadata([{"run_id": m.run_id, "ground": m.ground,
+                                               "source": m.source.value, "agent": m.agent} for m in metas])
+
+
+def _move_into_place(made: Path, final: Path, dataset_id: str, root: Path) -> None:
+    """Rename the dataset folder ``made`` to ``final`` (under ``root``, its namespace made first)."""
+    from minari.namespace import create_namespace, list_local_namespaces
+
+    namespace = dataset_namespace(dataset_id)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    if namespace is not None:
+        with _datasets_root(root):
+            if namespace not in list_local_namespaces():
+                create_namespace(namespace)
+    try:
+        # A rename never replaces a folder that holds anything: a dataset stored meanwhile is kept.
+        os.rename(made, final)
+    except OSError as err:
+        if err.errno in (errno.EEXIST, errno.ENOTEMPTY):
+            raise _exists(final, dataset_id) from None
+        raise
 
 
 def _root(root: str | os.PathLike[str] | None) -> Path:

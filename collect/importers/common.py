@@ -261,6 +261,31 @@ def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], label
         the run's ``meta.gaits`` holds them; a gait without any has ``{}``.
     """
     gait_parameters = gait_parameters or {}
+    data = _sample_channels(path, channels)
+    n = len(data[SENSOR_NAMES[0]])
+    t = np.arange(n, dtype=np.int64) * SAMPLE_PERIOD_NS if t_ns is None else np.asarray(t_ns, dtype=np.int64)
+    if len(t) != n:
+        raise ImportLogError(path, f"{len(t)} timestamps for {n} samples")
+    t = t - t[0]
+    meta = RunMeta(run_id=run_id, source=options.source, ground=labels.ground, seed=None,
+                   gaits={g: dict(gait_parameters.get(g, {})) for g in sorted(set(labels.gaits))},
+                   parameters={"importer": importer, "source_file": str(path), "source_name": path.name,
+                               "source_sha256": sha256, **(parameters or {})},
+                   software_version=__version__)
+    try:
+        run = Run(meta, t, data, _epoch_events(t, labels))
+    except ValueError as err:
+        raise ImportLogError(path, str(err)) from None
+    problems = run.problems()
+    if problems:
+        more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
+        raise ImportLogError(path, f"run {run_id}: {problems[0]}{more}")
+    return run
+
+
+def _sample_channels(path: Path, channels: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The channels as float64 arrays of one length, the truth channels filled with NaN where some are
+    given; ImportLogError for a missing sensor channel, unequal lengths or no samples."""
     missing = [n for n in SENSOR_NAMES if n not in channels]
     if missing:
         raise ImportLogError(path, f"missing channel {', '.join(missing)}")
@@ -275,10 +300,13 @@ def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], label
     if any(name in data for name in TRUTH_NAMES):
         for name in TRUTH_NAMES:
             data.setdefault(name, np.full(n, np.nan))
-    t = np.arange(n, dtype=np.int64) * SAMPLE_PERIOD_NS if t_ns is None else np.asarray(t_ns, dtype=np.int64)
-    if len(t) != n:
-        raise ImportLogError(path, f"{len(t)} timestamps for {n} samples")
-    t = t - t[0]
+    return data
+
+
+def _epoch_events(t: np.ndarray, labels: EpochLabels) -> list[Event]:
+    """The events of the labelled epochs of samples at times ``t`` (ns from the first): each epoch's
+    start, its reset and tumble, and the epochs a tumble discards; in time order."""
+    n = len(t)
     n_epochs = math.ceil(n / EPOCH_SAMPLES)
     starts = [int(t[k * EPOCH_SAMPLES]) for k in range(n_epochs)]
     ends = [int(t[min((k + 1) * EPOCH_SAMPLES, n) - 1]) for k in range(n_epochs)]
@@ -293,20 +321,7 @@ def build_run(path: Path, run_id: str, channels: Mapping[str, np.ndarray], label
             events.append(Event(ends[k], EventKind.TUMBLE, k))
             discard_until = k + DISCARD_AFTER_TUMBLE
     events.sort(key=lambda e: (e.t_ns, e.epoch))
-    meta = RunMeta(run_id=run_id, source=options.source, ground=labels.ground, seed=None,
-                   gaits={g: dict(gait_parameters.get(g, {})) for g in sorted(set(labels.gaits))},
-                   parameters={"importer": importer, "source_file": str(path), "source_name": path.name,
-                               "source_sha256": sha256, **(parameters or {})},
-                   software_version=__version__)
-    try:
-        run = Run(meta, t, data, events)
-    except ValueError as err:
-        raise ImportLogError(path, str(err)) from None
-    problems = run.problems()
-    if problems:
-        more = f" (and {len(problems) - 1} more problems)" if len(problems) > 1 else ""
-        raise ImportLogError(path, f"run {run_id}: {problems[0]}{more}")
-    return run
+    return events
 
 
 def add_runs(dataset_path: Path, runs: Sequence[tuple[Path, Run]]) -> list[tuple[Path, str, bool]]:
