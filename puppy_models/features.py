@@ -98,13 +98,8 @@ def epoch_windows(samples: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, np.nda
         raise ValueError(f"samples lack the columns {missing}; got {list(samples.columns)}")
     run_codes, run_names = pd.factorize(samples["run_id"], sort=True)
     epoch = samples["epoch"].to_numpy(np.int64)
-    t_ns = samples["t_ns"].to_numpy(np.int64)
     n = len(samples)
-    # Runs are stored in time order and epochs follow time, so sorting is
-    # usually not needed; check rather than assume.
-    d_run, d_t = np.diff(run_codes), np.diff(t_ns)
-    in_order = bool(np.all((d_run > 0) | ((d_run == 0) & (d_t > 0))))
-    order = None if in_order else np.lexsort((t_ns, run_codes))
+    order = _time_order(run_codes, samples["t_ns"].to_numpy(np.int64))
     if order is not None:
         run_codes, epoch = run_codes[order], epoch[order]
     seg_key = run_codes.astype(np.int64) * (int(epoch.max(initial=0)) + 1) + epoch
@@ -126,18 +121,39 @@ def epoch_windows(samples: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, np.nda
         for name in FEATURE_CHANNELS:
             windows[name] = column(name).reshape(n_epochs, EPOCH_SAMPLES)[:, WINDOW_START:]
         return keys, windows
+    scatter = _window_scatter(boundary, starts)
+    for name in FEATURE_CHANNELS:
+        windows[name] = scatter(column(name))
+    return keys, windows
+
+
+def _time_order(run_codes: np.ndarray, t_ns: np.ndarray) -> np.ndarray | None:
+    """The row order that sorts samples by run, then time (ns); None when they are in it already."""
+    # Runs are stored in time order and epochs follow time, so sorting is
+    # usually not needed; check rather than assume.
+    d_run, d_t = np.diff(run_codes), np.diff(t_ns)
+    in_order = bool(np.all((d_run > 0) | ((d_run == 0) & (d_t > 0))))
+    return None if in_order else np.lexsort((t_ns, run_codes))
+
+
+def _window_scatter(boundary: np.ndarray, starts: np.ndarray):
+    """For epochs of any length (a sample starts one where ``boundary``; they start at rows ``starts``):
+    the function from a channel's sorted values to its windows of shape (n_epochs, 50), samples 50..99
+    of each epoch, all NaN for an epoch of fewer than 100 samples."""
+    n, n_epochs = len(boundary), len(starts)
     segment = np.cumsum(boundary) - 1
     pos = np.arange(n) - starts[segment]
     inside = (pos >= WINDOW_START) & (pos < EPOCH_SAMPLES)
     rows, cols = segment[inside], pos[inside] - WINDOW_START
-    counts = np.bincount(segment, minlength=n_epochs)
-    short = counts < EPOCH_SAMPLES
-    for name in FEATURE_CHANNELS:
+    short = np.bincount(segment, minlength=n_epochs) < EPOCH_SAMPLES
+
+    def scatter(values: np.ndarray) -> np.ndarray:
         w = np.full((n_epochs, WINDOW_SAMPLES), np.nan)
-        w[rows, cols] = column(name)[inside]
+        w[rows, cols] = values[inside]
         w[short] = np.nan
-        windows[name] = w
-    return keys, windows
+        return w
+
+    return scatter
 
 
 def features_from_windows(windows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
