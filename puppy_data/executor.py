@@ -76,6 +76,10 @@ class Backend(Protocol):
     def runs_inline(self, n_tasks: int) -> bool:
         """Whether ``n_tasks`` units of work are better run in this process, with no worker started."""
 
+    @classmethod
+    def from_options(cls, workers: int, address: str | None) -> Backend:
+        """The backend of ``--jobs`` and ``--address``; :class:`ExecutorError` for an address it cannot use."""
+
 
 @dataclass(frozen=True)
 class LocalProcesses:
@@ -84,6 +88,12 @@ class LocalProcesses:
     workers: int = 1
     name: ClassVar[str] = "local"
     supports_initializer: ClassVar[bool] = True
+
+    @classmethod
+    def from_options(cls, workers: int, address: str | None) -> LocalProcesses:
+        if address is not None:
+            raise ExecutorError(None, "--address names a Dask scheduler: use it with --backend dask")
+        return cls(workers)
 
     @contextlib.contextmanager
     def executor(self, initializer: Callable[..., None] | None = None, initargs: tuple = ()) -> Iterator[Executor]:
@@ -114,6 +124,10 @@ class DaskCluster:
     address: str | None = None
     name: ClassVar[str] = "dask"
     supports_initializer: ClassVar[bool] = False
+
+    @classmethod
+    def from_options(cls, workers: int, address: str | None) -> DaskCluster:
+        return cls(workers, address)
 
     @contextlib.contextmanager
     def executor(self, initializer: Callable[..., None] | None = None, initargs: tuple = ()) -> Iterator[Executor]:
@@ -146,7 +160,7 @@ class DaskCluster:
 
 
 #: The backends by the name ``--backend`` takes.
-BACKENDS: dict[str, type[LocalProcesses] | type[DaskCluster]] = {"local": LocalProcesses, "dask": DaskCluster}
+BACKENDS: dict[str, type[Backend]] = {cls.name: cls for cls in (LocalProcesses, DaskCluster)}
 
 
 def backend_from(backend: str = "local", *, workers: int = 1, address: str | None = None) -> Backend:
@@ -159,9 +173,7 @@ def backend_from(backend: str = "local", *, workers: int = 1, address: str | Non
         raise ExecutorError(None, f"unknown backend {backend!r}; choose from {', '.join(BACKENDS)}")
     if workers < 1:
         raise ExecutorError(None, f"workers must be at least 1, got {workers}")
-    if address is not None and backend != "dask":
-        raise ExecutorError(None, "--address names a Dask scheduler: use it with --backend dask")
-    return DaskCluster(workers, address) if backend == "dask" else LocalProcesses(workers)
+    return BACKENDS[backend].from_options(workers, address)
 
 
 @contextlib.contextmanager
