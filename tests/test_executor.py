@@ -69,6 +69,8 @@ def test_the_backend_is_chosen_once_from_the_command_lines_choices():
     with pytest.raises(ExecutorError, match="initializer is only supported by the local backend"):
         with DaskCluster().executor(initializer=print):
             pass
+    with joblib_backend("local", workers=2) as n_jobs:  # the name-based wrapper, for callers not yet switched
+        assert n_jobs == 2
     with pytest.raises(ValueError, match="give the workers in the backend"):
         collect_sim("unused", SPECS, jobs=2, backend=LocalProcesses(workers=2))
 
