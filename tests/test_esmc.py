@@ -441,3 +441,23 @@ def test_fit_equals_updates_and_survives_a_round_trip(tmp_path_factory, stream):
     assert offline.state_equal(online)
     path = tmp_path_factory.mktemp("m") / "m.json.gz"
     assert EsmcModel.load(online.save(path)).state_equal(online)
+
+
+def test_the_model_imports_its_file_format_and_not_the_other_way():
+    import ast
+    from pathlib import Path
+
+    import puppy_models.esmc as package
+
+    def imports(name: str, top_level: bool) -> set[str]:
+        tree = ast.parse((Path(package.__file__).parent / f"{name}.py").read_text())
+        nodes = tree.body if top_level else [n for f in ast.walk(tree) if isinstance(f, ast.FunctionDef)
+                                             for n in ast.walk(f)]
+        found = set()
+        for node in nodes:
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                found |= {node.module} if node.module else {a.name for a in node.names}
+        return found
+
+    assert "modelfile" in imports("model", top_level=True) and "modelfile" not in imports("model", top_level=False)
+    assert "model" not in imports("modelfile", top_level=True)
