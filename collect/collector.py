@@ -267,7 +267,7 @@ def _versions(packages: tuple[str, ...] = ()) -> dict[str, str]:
 #: CPU features known to change the last bit of an elementary function that
 #: decides samples (README, "The same environment on every machine"): the C
 #: library picks FMA and AVX2 variants of sin, exp and the like, and NumPy has
-#: AVX-512 loops of its own (no longer used where samples are decided).
+#: AVX-512 loops of its own (which the code that decides samples does not call).
 CPU_FEATURES = ("avx2", "fma", "avx512f")
 
 
