@@ -1,48 +1,26 @@
 """The sensorimotor classification study (the paper's Section 4.1 and Fig. 2).
 
-Gaussian naive Bayes (one mean and one variance per class and feature, i.e. a
-per-class diagonal covariance) on the paper's ten features
-(:mod:`puppy_models.features`), with discarded epochs left out. The conditions:
+Gaussian naive Bayes on the paper's ten features (:mod:`puppy_models.features`),
+discarded epochs left out, under the :data:`CONDITIONS`: the gait or the
+ground from one epoch's features, and the ground given the gaits of one, two
+or three consecutive epochs of a run, with one classifier per gait or gait
+sequence (:class:`PerKeyClassifier`).
 
-``gait|sensors``
-    the gait from the features of one epoch, grounds pooled;
-``ground|sensors``
-    the ground from the features of one epoch, gaits pooled;
-``ground|sensors+gait``
-    the ground, one classifier per gait; the mean accuracy over gaits and the
-    best gait;
-``ground|sensors+gait2``, ``ground|sensors+gait3``
-    the ground from the concatenated features of 2 (3) consecutive epochs of
-    one run, none of them discarded, one classifier per gait sequence; the
-    mean over sequences and the best one.
+:func:`classification_study` takes a dataset or a feature table and returns
+one row per condition and cross-validation scheme, columns
+:data:`RESULT_COLUMNS`, accuracies as fractions in [0, 1]; the same seed
+gives the same rows, whatever ``n_jobs``. It raises :class:`StudyError` for
+data or arguments it cannot use. The schemes are objects of the
+:class:`CVScheme` protocol, parsed once from their names by
+:func:`cv_schemes`: :class:`StratifiedCV`, the paper's (each key folded at
+its own sample size, with a label-permutation null), and :class:`GroupedCV`
+(folds grouped by run or time block, so that no test epoch is in, or next
+to, the training folds).
 
-Two cross-validation schemes:
-
-``stratified``
-    the paper's: stratified 10-fold over examples. Neighbouring epochs of a
-    run (and overlapping sequences, which share epochs) land on both sides
-    of a split. A per-key condition folds each key (gait, pair, triple) at
-    its own sample size: k = min(``n_splits``, the key's smallest per-ground
-    count), or leave-one-out; a key with fewer than
-    :data:`MIN_PER_GROUND` examples on some ground is skipped and counted.
-    A label-permutation null (the same per-key study with the grounds
-    shuffled within each key) gives the chance distribution of the mean and
-    of the best key.
-``grouped``
-    :class:`~sklearn.model_selection.StratifiedGroupKFold` with groups that
-    keep neighbours together: runs when every ground has at least
-    ``n_splits`` runs, else time blocks of ``block_epochs`` consecutive
-    epochs of a run. With time blocks, sequences that straddle two blocks
-    and the last epoch of every block are left out, so that no epoch of a
-    test fold is in, or next to an epoch in, the training folds. The leakage
-    check: a key needs ``n_splits`` CV groups on every ground, else it is
-    skipped and counted.
-
-For the per-key conditions the classifier is :class:`PerKeyClassifier`
-(one clone of the base estimator per gait or gait sequence) evaluated with
-:func:`~sklearn.model_selection.cross_val_predict`; each key's examples are
-split into folds stratified by ground, just as if each key were studied on
-its own.
+:func:`confusion_matrices`, :func:`gait_diagnostics` and
+:func:`collection_spread` look further, beyond the paper. The conditions,
+the schemes, their choices and the results are explained in
+``docs/classification.md``.
 """
 
 from __future__ import annotations

@@ -1,23 +1,16 @@
 """Ground discrimination by the eSMC model itself: which ground's model finds a held-out sequence most likely?
 
-Beyond the paper (its Section 4.1 classifies grounds with naive Bayes). Here
-each ground gets an :class:`~puppy_models.esmc.EsmcModel` learned from the
-training part of its runs, and a held-out sequence of L consecutive epochs is
-given to the ground whose model assigns it the highest likelihood.
+Beyond the paper (its Section 4.1 classifies grounds with naive Bayes). Each
+ground gets an :class:`~puppy_models.esmc.EsmcModel` learned from the
+training time blocks of its runs, and a held-out sequence of L consecutive
+usable epochs is given to the ground whose smoothed model
+(:class:`~puppy_models.esmc.smoothed.SmoothedEsmc`) finds it most likely.
 
-- **Pairs.** Each usable epoch (not discarded, complete features) becomes
-  an action-observation pair: its gait and its ten features quantized at
-  thresholds fitted, label-free, on the training epochs of all grounds
-  (the medians, :class:`~puppy_models.quantizer.FeatureQuantizer`).
-- **Folds.** Time blocks of ``block_epochs`` consecutive epochs of a run
-  (the grouped scheme of :mod:`analyses.classification`) are split by
-  :class:`~sklearn.model_selection.StratifiedGroupKFold`; the models learn
-  from the training blocks, each block a stretch of its own (no context
-  spans two blocks), and the test sequences lie inside one test block.
-- **Likelihood.** Each model's counts smoothed into a probability of any
-  next pair (:class:`~puppy_models.esmc.smoothed.SmoothedEsmc`), with the
-  histories available within the sequence. The first epoch of a sequence
-  contributes P_{-1}; sequence log-likelihoods are sums.
+:func:`esmc_ground_discrimination` takes a feature table and returns one row
+per sequence length, accuracies as fractions in [0, 1], the same for the
+same seed. The classification study reports these rows under its grouped
+scheme as ``ground|esmc-likelihood L``. The pairs, folds and likelihood are
+explained in ``docs/classification.md``.
 """
 
 from __future__ import annotations
