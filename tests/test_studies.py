@@ -73,6 +73,15 @@ def test_every_study_module_is_registered_once_under_its_own_name():
         assert isinstance(study, Study) and study.name == name and study.help and study.files
 
 
+def test_the_classify_command_offers_the_schemes_the_study_knows():
+    from analyses.classification import CV_SCHEMES, PER_KEY_CV
+
+    parser = argparse.ArgumentParser()
+    STUDIES["classify"].add_arguments(parser)
+    choices = {a.dest: a.choices for a in parser._actions}
+    assert choices["cv"] == (*CV_SCHEMES, "both") and choices["per_key_cv"] == PER_KEY_CV
+
+
 @pytest.mark.parametrize("name", list(STUDIES))
 def test_a_study_runs_writes_the_files_it_names_and_reports_on_them(name, data, tmp_path):
     study = STUDIES[name]

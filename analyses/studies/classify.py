@@ -57,6 +57,8 @@ class Classify(Study):
              "runs.json")
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
+        # The names of classification.CV_SCHEMES and PER_KEY_CV, written out: importing them here would load
+        # scikit-learn with every command line (tests/test_studies.py checks they agree).
         p.add_argument("--cv", choices=("stratified", "grouped", "both"), default="both",
                        help="cross-validation: the paper's stratified folds, folds grouped by run or time block, "
                             "or both (default)")
