@@ -39,7 +39,6 @@ from puppy_data import libm
 from puppy_data.tempfiles import atomic_write
 
 from .esmc.model import AO, EsmcError, EsmcModel, bit_weights
-from .esmc.modelfile import from_document, to_document
 from .esmc.smoothed import DEFAULT_ALPHA, SmoothedEsmc
 from .features import FEATURE_NAMES, usable_epochs
 
@@ -192,7 +191,7 @@ class GroundRecognizer:
         return {"format": FORMAT_NAME, "format_version": FORMAT_VERSION, "params": self.get_params(),
                 "grounds": list(self.grounds_), "gaits": list(self.gaits_),
                 "thresholds": dict(zip(FEATURE_NAMES, map(float, self.quantizer_.thresholds_))),
-                "models": {g: to_document(self.models_[g]) for g in self.grounds_},
+                "models": {g: self.models_[g].to_dict() for g in self.grounds_},
                 "trained_on": self.trained_on_}
 
     @classmethod
@@ -211,7 +210,7 @@ class GroundRecognizer:
             rec.grounds_ = [str(g) for g in doc["grounds"]]
             rec.gaits_ = [str(g) for g in doc["gaits"]]
             rec.quantizer_ = FeatureQuantizer.from_thresholds({k: float(v) for k, v in doc["thresholds"].items()})
-            rec.models_ = {g: from_document(doc["models"][g], path) for g in rec.grounds_}
+            rec.models_ = {g: EsmcModel.from_dict(doc["models"][g], path) for g in rec.grounds_}
             rec.trained_on_ = dict(doc.get("trained_on", {}))
         except (KeyError, TypeError, ValueError) as err:
             if isinstance(err, EsmcError):

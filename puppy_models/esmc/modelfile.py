@@ -101,14 +101,9 @@ def to_document(model: ModelTables) -> dict[str, Any]:
     }
 
 
-def from_document(doc: Any, path: str | os.PathLike[str] | None = None, cls: type[M] | None = None) -> M:
+def from_document(doc: Any, path: str | os.PathLike[str] | None, cls: type[M]) -> M:
     """The model of class ``cls`` from a document written by :func:`to_document`; :class:`EsmcError`
     naming ``path`` (None: no file) if it is not one."""
-    if cls is None:
-        # Transitional: puppy_models/recognition.py still calls from_document(doc, path); once it
-        # calls EsmcModel.from_dict(doc, path), cls becomes required and this import goes.
-        from .model import EsmcModel
-        cls = EsmcModel  # type: ignore[assignment]
     try:
         return _Reader(path).model(doc, cls)
     except EsmcError:
