@@ -66,7 +66,7 @@ def webots_acceleration(vel: np.ndarray, previous_vel: np.ndarray | None, gravit
 
     ``previous_vel`` is the velocity at the sample before the first; None when there is none (the
     robot was just put down, at rest), and the first sample then reads gravity alone. The simulator's
-    accelerometer (:meth:`PuppyModel.accelerometer`) reads by this rule.
+    accelerometer (:meth:`PuppyModel.accelerometer`) and the ODE cross-check read by this rule.
     """
     vel = np.asarray(vel)
     before = np.vstack([vel[:1] if previous_vel is None else np.asarray(previous_vel)[None], vel[:-1]])

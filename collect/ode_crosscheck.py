@@ -33,14 +33,14 @@ import mujoco
 import numpy as np
 
 from puppy_data.errors import PuppyError
-from puppy_data.schema import (DISCARD_AFTER_TUMBLE, EPOCH_DURATION_NS, EPOCH_SAMPLES, LEGS, SAMPLE_PERIOD_NS,
+from puppy_data.schema import (DISCARD_AFTER_TUMBLE, EPOCH_DURATION_NS, EPOCH_SAMPLES, LEGS,
                                SENSOR_NAMES, EventKind)
 
 from collect.gait_table import STARTS, GaitMotion, format_markdown, parse_table_args, table_parser
 from collect.gaits import Gait, held_target_times, load_gaits, read_gait_file
 from collect.grounds import Ground, load_arena, load_grounds
 from collect.agents import RandomAgent
-from collect.model import PuppyModel
+from collect.model import PuppyModel, webots_acceleration
 from collect.runner import PuppySim, RunConfig, heading_motion, run_epochs
 
 WEBOTS_WORLD_FILE = Path(__file__).parent / "data" / "webots_world.toml"
@@ -352,9 +352,8 @@ class OdePuppy:
         if sense:  # the state the step starts from, as a MuJoCo sample reads it
             hips, knees = self.joint_angles()
             vel = np.array(self._trunk.getRelPointVel(self._imu))
-            before = vel if self._acc_vel is None else self._acc_vel
             R = np.array(self._trunk.getRotation()).reshape(3, 3)
-            acc = R.T @ ((vel - before) / (SAMPLE_PERIOD_NS * 1e-9) - self._gravity)
+            acc = R.T @ webots_acceleration(vel[None], self._acc_vel, self._gravity)[0]
             self._acc_vel = vel
         self.world.step(self.dt)
         reading = None
