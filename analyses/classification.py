@@ -895,8 +895,8 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
         Show a progress bar (on a terminal).
     n_jobs : int, optional
         Folds evaluated in parallel through joblib (scikit-learn's
-        ``n_jobs``; :func:`puppy_data.executor.joblib_backend` picks local
-        processes or Dask). The results do not depend on it.
+        ``n_jobs``; a :class:`puppy_data.executor.Backend`'s ``joblib()`` picks
+        local processes or Dask). The results do not depend on it.
 
     Returns
     -------

@@ -176,20 +176,4 @@ def backend_from(backend: str = "local", *, workers: int = 1, address: str | Non
     return BACKENDS[backend].from_options(workers, address)
 
 
-@contextlib.contextmanager
-def executor(backend: str = "local", *, workers: int = 1, address: str | None = None,
-             initializer=None, initargs: tuple = ()) -> Iterator[Executor]:
-    """``backend_from(backend, workers=workers, address=address).executor(initializer, initargs)``."""
-    with backend_from(backend, workers=workers, address=address).executor(initializer, initargs) as pool:
-        yield pool
-
-
-@contextlib.contextmanager
-def joblib_backend(backend: str = "local", *, workers: int = 1, address: str | None = None) -> Iterator[int]:
-    """``backend_from(backend, workers=workers, address=address).joblib()``: yields the n_jobs to pass."""
-    with backend_from(backend, workers=workers, address=address).joblib() as n_jobs:
-        yield n_jobs
-
-
-__all__ = ["BACKENDS", "Backend", "DaskCluster", "ExecutorError", "LocalProcesses", "backend_from", "executor",
-           "joblib_backend"]
+__all__ = ["BACKENDS", "Backend", "DaskCluster", "ExecutorError", "LocalProcesses", "backend_from"]

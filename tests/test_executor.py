@@ -7,7 +7,7 @@ from analyses.classification import classification_study
 from collect.collector import SimRunSpec, collect_sim
 from puppy_data.dataset import Dataset
 from puppy_data.errors import DatasetError
-from puppy_data.executor import DaskCluster, ExecutorError, LocalProcesses, backend_from, executor, joblib_backend
+from puppy_data.executor import DaskCluster, ExecutorError, LocalProcesses, backend_from
 from puppy_models.features import EPOCH_FEATURES
 from signals import make_run
 
@@ -69,21 +69,15 @@ def test_the_backend_is_chosen_once_from_the_command_lines_choices():
     with pytest.raises(ExecutorError, match="initializer is only supported by the local backend"):
         with DaskCluster().executor(initializer=print):
             pass
-    with joblib_backend("local", workers=2) as n_jobs:  # the name-based wrapper, for callers not yet switched
+    with LocalProcesses(workers=2).joblib() as n_jobs:
         assert n_jobs == 2
     with pytest.raises(ValueError, match="give the workers in the backend"):
         collect_sim("unused", SPECS, jobs=2, backend=LocalProcesses(workers=2))
 
 
-def test_bad_backend_choices_are_refused():
-    with pytest.raises(ExecutorError, match="unknown backend"):
-        with executor("ray"):
-            pass
-    with pytest.raises(ExecutorError, match="use it with --backend dask"):
-        with executor("local", address="tcp://127.0.0.1:1"):
-            pass
+def test_an_unreachable_scheduler_is_one_error():
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
-        with executor("dask", address="tcp://127.0.0.1:9"):
+        with backend_from("dask", address="tcp://127.0.0.1:9").executor():
             pass
 
 
@@ -92,7 +86,7 @@ def _fail_in_worker(path):
 
 
 def test_an_error_raised_in_a_worker_reaches_the_caller_as_itself(tmp_path):
-    with executor("local", workers=1) as pool:
+    with LocalProcesses(workers=1).executor() as pool:
         with pytest.raises(DatasetError) as caught:
             pool.submit(_fail_in_worker, tmp_path).result()
     assert caught.value.path == str(tmp_path) and caught.value.problem == "the problem"

@@ -12,7 +12,7 @@ import pandas as pd
 
 from puppy_data.dataset import Dataset
 
-from ..study import AnalysisError, Section, Study, at_least, names
+from ..study import Section, Study, at_least, names
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,8 @@ class ClassifyOptions:
     seed: int = 0
     per_key_cv: str = "kfold"
     permutations: int = 200
-    jobs: int = 1
-    backend: str = "local"
-    address: str | None = None
+    #: where the folds run (``puppy_data.executor``); None: in this process
+    backend: Any = None
     agent: str | None = None  #: the runs of this agent (default random), or "all"
     runs: tuple[str, ...] | None = None  #: these runs instead
     progress: bool = True
@@ -84,21 +83,22 @@ class Classify(Study):
 
     def options(self, args: argparse.Namespace) -> ClassifyOptions:
         at_least(args, 2, "folds")
+        from puppy_data.executor import backend_from
+
         at_least(args, 1, "block_epochs", "jobs")
         at_least(args, 0, "permutations")
-        if args.address is not None and args.backend != "dask":
-            raise AnalysisError(None, "--address names a Dask scheduler: use it with --backend dask")
         runs = None
         if args.runs is not None:
             runs = tuple(split_names(args.runs))
             if not runs:
                 raise AnalysisError(None, "--runs names no run")
         return ClassifyOptions(cv=args.cv, folds=args.folds, block_epochs=args.block_epochs, seed=args.seed,
-                               per_key_cv=args.per_key_cv, permutations=args.permutations, jobs=args.jobs,
-                               backend=args.backend, address=args.address, agent=args.agent, runs=runs)
+                               per_key_cv=args.per_key_cv, permutations=args.permutations,
+                               backend=backend_from(args.backend, workers=args.jobs, address=args.address),
+                               agent=args.agent, runs=runs)
 
     def run(self, dataset: Dataset, options: ClassifyOptions) -> ClassifyResult:
-        from puppy_data.executor import joblib_backend
+        from puppy_data.executor import LocalProcesses
         from puppy_models.features import EPOCH_FEATURES
 
         from ..classification import StudyError, classification_study, gait_diagnostics
@@ -109,7 +109,7 @@ class Classify(Study):
         runs, agent = study_runs(dataset, options.agent, options.runs)
         features = dataset.epochs(run=list(runs["run_id"]), derived=[EPOCH_FEATURES])
         try:
-            with joblib_backend(options.backend, workers=options.jobs, address=options.address) as n_jobs:
+            with (options.backend or LocalProcesses()).joblib() as n_jobs:
                 table = classification_study(features, options.cv, n_splits=options.folds, seed=options.seed,
                                              block_epochs=options.block_epochs, per_key_cv=options.per_key_cv,
                                              n_permutations=options.permutations, progress=options.progress,
