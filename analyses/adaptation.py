@@ -330,11 +330,6 @@ def run_arm(parameters: dict[str, Any]) -> str:
     return str(Arm.of_run(parameters))
 
 
-def with_reading(arm: Arm | str, value_function: ValueFunction) -> str:
-    """The name of ``arm`` valued by the reading of ``value_function`` (:meth:`Arm.with_reading`)."""
-    return str(_as_arm(arm).with_reading(value_function))
-
-
 def arm_variant(arm: Arm | str) -> str:
     """An eSMC arm's reading (``per-context`` of ``esmc:per-context``), else the arm's name (:attr:`Arm.label`)."""
     return _as_arm(arm).label
@@ -497,4 +492,4 @@ def _baselines(by_arm: dict[Arm, str], functions: dict[Arm, ValueFunction], lear
 
 __all__ = ["Arm", "ESMC_AGENT", "PAPER_SPAN", "adaptation_study", "agent_choices", "arm_order", "arm_variant",
            "block_bootstrap_ci", "block_bootstrap_means", "learning_arms", "loess", "percentile_interval",
-           "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary", "with_reading"]
+           "random_valued", "run_arm", "run_curves", "scaled_block", "window_summary"]
