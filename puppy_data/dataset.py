@@ -16,20 +16,14 @@ What is derived from the runs (the features, the value, the quantization
 thresholds) is defined in the models layer (:mod:`puppy_models`) and only
 stored here.
 
-Everything but ``raw/`` and the manifest can be rebuilt from ``raw/``. The
-tables are plain Parquet with Hive-style ``ground=`` partitions, so pandas,
-pyarrow, DuckDB and Polars read them without this package; reading one
-ground opens only that ground's files. Each file also stands alone (for tools
-that read files, not Hive folders): it holds ``ground`` as a column, and its
-key-value metadata give the dataset version and the channels' units
-(:func:`table_file_metadata`). ``run_id``, ``gait``, ``ground`` and
-``ground_under`` are dictionary-encoded strings in every table.
+Everything but ``raw/`` and the manifest is rebuilt from ``raw/``. The tables
+are plain Parquet with Hive-style ``ground=`` partitions; each file also holds
+``ground`` as a column and its units in its metadata (:func:`table_file_metadata`),
+so it stands alone (``docs/data-format.md``).
 
-Writes are atomic: every file is written under ``.tmp/`` and renamed into
-place, and a run becomes part of the dataset only when the manifest that
-names it replaces the old one. Readers go by the manifest, so a crash
-mid-ingest leaves at most unreferenced files, never a half-written table.
-Ingests from several processes are serialised by a lock file.
+Writes are atomic (staged under ``.tmp/``, renamed into place), and a run
+joins the dataset only when the manifest naming it replaces the old one; a
+lock file serialises ingests from several processes.
 """
 
 from __future__ import annotations

@@ -1,9 +1,7 @@
 """A run as a Foxglove-friendly MCAP file: one JSON message per 50 Hz sample, the robot in 3D, the events as logs.
 
-The canonical run file packs 100 samples into one CDR message per epoch
-(fast to write and read, see ``runfile.py``); Foxglove's Plot panel plots one
-value per message, so for viewing, :func:`write_foxglove` writes (all JSON,
-each with its JSON schema):
+Foxglove's Plot panel plots one value per message, not the run file's epoch
+blocks, so :func:`write_foxglove` writes (all JSON, each with its JSON schema):
 
 - ``/puppy/sensors`` (``puppy_msgs/Sensors``): per sample, the 11 sensor
   channels, the epoch and its gait;
@@ -24,11 +22,8 @@ each with its JSON schema):
   (:func:`puppy_data.schema.tile_colours`), with the ground's name).
 
 **Time.** A message's time is the run's start plus its sample time: the real
-start where the run knows one (``parameters.start_time_ns``, which importers
-set from the log), else :data:`FIXED_ORIGIN_NS`, 2000-01-01 00:00:00 UTC. A
-simulated run holds no wall-clock time (a run's file is the same bytes each
-time it is collected), and on that origin Foxglove's clock reads the time
-since the start of the run directly.
+start where the run knows one (``parameters.start_time_ns``), else
+:data:`FIXED_ORIGIN_NS` (2000-01-01 UTC; a simulated run holds no wall clock).
 
 ``docs/foxglove.md`` and ``docs/foxglove-layout.json`` (the panels) go with it.
 """

@@ -1,15 +1,11 @@
 """The eSMC Markov model: counts of action-observation sequences and the values that followed them.
 
-Hoffmann et al. (2012), Sections 3.3 and 3.4. After every 2-s epoch the robot
-has an *action-observation pair* ao(t): the gait it ran and the ten features
-of that epoch, each quantized to one bit. For each history length
-h = 0 .. ``max_history`` the model counts how often each ao(t+1) followed each
-*context* c^h(t) = [ao(t), ao(t-1), ..., ao(t-h)] -- the h + 1 most recent
-pairs, the current one included -- which gives the paper's
-P^h(ao(t+1) | c^h(t)). For each context and each next action (the gait of
-ao(t+1)) it also keeps the number of times n that action was taken in that
-context and the sum of the resulting values v(t+1), so that the mean value
-of the action is exact (sum / n, not a moving average).
+Hoffmann et al. (2012), Secs. 3.3-3.4. After every 2-s epoch the robot has an
+*action-observation pair* ao(t): its gait and the ten features, one bit each.
+For each history length h = 0 .. ``max_history`` the model counts how often
+each ao(t+1) followed each *context* c^h(t) = [ao(t), ..., ao(t-h)], the
+paper's P^h(ao(t+1) | c^h(t)); per context and next action it keeps the count
+n and the sum of the values v(t+1), so an action's mean value is exact.
 
 Conventions used throughout the module:
 
@@ -25,13 +21,8 @@ Conventions used throughout the module:
   it only starts the new history. The tumbled epoch itself is a normal epoch
   before the break: its ao and its (low) value are counted.
 
-Memory grows with the contexts actually seen: every table is a dict keyed by
-the context tuples met in the stream, so at most ``max_history + 1`` new
-contexts per epoch, however large the space of possible ones (9 gaits x 2^10
-observations per pair).
-
-The file format (JSON, optionally gzip-compressed) is :mod:`puppy_models.esmc.modelfile`,
-described in ``docs/esmc.md``.
+Tables are dicts keyed by the contexts seen, at most ``max_history + 1`` new
+ones per epoch. The file format is :mod:`puppy_models.esmc.modelfile` (``docs/esmc.md``).
 """
 
 from __future__ import annotations
