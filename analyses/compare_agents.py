@@ -7,8 +7,10 @@ recorded agent) is measured the same way, on the same ground:
 
 - the smoothed value over the run (:func:`analyses.adaptation.run_curves`);
 - the mean value over the first and the last ``window`` epochs (the paper:
-  5,000) with circular-block-bootstrap 95% intervals, and the most selected
-  gaits of the last window (:func:`analyses.adaptation.window_summary`);
+  5,000) with circular-block-bootstrap 95% intervals (blocks chosen from the
+  data), and the most selected gaits of the last window
+  (:func:`analyses.adaptation.window_summary`); over the seeds too, where the
+  dataset holds several runs of an arm (the summary's ``seeds``);
 - ``epochs_to_90``: the first epoch at which the smoothed value has covered
   90% of the way from the first window's mean to the last window's (None
   when the two means are equal or the curve never gets there): how fast an
@@ -48,13 +50,13 @@ def epochs_to_fraction(curve: pd.DataFrame, first: float | None, last: float | N
     return int(curve["epoch"].iloc[hits[0]]) if hits.size else None
 
 
-def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int = 100,
+def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PAPER_SPAN, block: int | None = None,
                    n_boot: int = 2000, seed: int = 0, baseline: str = "random",
                    agents: Iterable[str] | None = None,
                    grounds: Iterable[str] | None = None) -> tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]:
     """The comparison over every ground (of ``grounds`` if given) that has a learning agent's run, of the
     runs of every agent (of ``agents`` if given), as :func:`~analyses.adaptation.adaptation_study` takes them
-    (``span``, ``window``, ``block`` in epochs).
+    (``span``, ``window``, ``block`` in epochs; ``block`` None: chosen from the data).
 
     Returns
     -------

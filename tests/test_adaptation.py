@@ -7,14 +7,20 @@ import pandas as pd
 import pytest
 
 from analyses.adaptation import (
+    MIN_BLOCKS,
     Arm,
     adaptation_study,
     block_bootstrap_ci,
+    block_length,
+    kernel_share,
     learning_arms,
     loess,
+    politis_white_block,
     random_valued,
     run_arm,
     scaled_block,
+    seeds_difference,
+    window_difference,
 )
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
@@ -93,12 +99,96 @@ def test_the_interval_holds_the_mean_well_inside_when_the_window_starts_badly():
     assert min(x.mean() - lo, hi - x.mean()) > 0.2 * (hi - lo)
 
 
+def test_the_share_smoother_stays_within_the_shares_where_loess_overshoots():
+    # a gait taken up at once: the local quadratic overshoots 1 after the turn and 0 before it
+    y = np.r_[np.zeros(300), np.ones(300)]
+    y[[50, 400]] = np.nan
+    assert np.nanmax(loess(y, 101)) > 1 + 1e-3 and np.nanmin(loess(y, 101)) < -1e-3
+    share = kernel_share(y, 101)
+    assert np.nanmin(share) == 0.0 and np.nanmax(share) == 1.0
+    # the tricube-weighted mean of the points present in the centred window
+    for i in (0, 260, 310, 599):
+        d = np.arange(max(-50, -i), min(50, len(y) - 1 - i) + 1)
+        d = d[np.isfinite(y[i + d])]
+        w = (1 - np.abs(d / 51) ** 3) ** 3
+        assert share[i] == pytest.approx(np.sum(w * y[i + d]) / np.sum(w), abs=1e-12)
+    rng = np.random.default_rng(4)
+    noisy = (rng.random(5000) < np.linspace(0.02, 0.98, 5000)).astype(float)
+    smooth = kernel_share(noisy, 5000)  # the window longer than the series: cut off, still shares
+    assert 0 <= smooth.min() and smooth.max() <= 1 and smooth[0] < 0.4 < 0.6 < smooth[-1]
+
+
+def test_the_politis_white_block_is_the_known_optimum_of_an_ar1_process():
+    # For AR(1) with coefficient phi the circular bootstrap's optimal block is
+    # (6 phi^2 / (1 - phi^2)^2)^(1/3) n^(1/3) (Politis and White 2004, with
+    # Patton et al.'s correction): 37.6 epochs for phi 0.5 and 84.0 for phi
+    # 0.8 at n = 20,000. The estimate's flat-top truncation biases it a little low.
+    rng = np.random.default_rng(7)
+    n = 20000
+    for phi in (0.5, 0.8):
+        optimum = (6 * phi ** 2 / (1 - phi ** 2) ** 2) ** (1 / 3) * n ** (1 / 3)
+        blocks = [politis_white_block(x) for x in ar1(n, phi, rng, 16)]
+        assert abs(np.median(blocks) / optimum - 1) < 0.12
+    assert np.median([politis_white_block(x) for x in rng.standard_normal((16, 5000))]) < 2
+    assert politis_white_block(np.full(500, -0.3)) == 1.0
+    assert politis_white_block(np.repeat(rng.standard_normal(3), 100)) <= 3 * np.sqrt(300)  # bounded
+    assert block_length(ar1(5000, 0.8, rng, 1)[0], None) > 20 and block_length(np.zeros(625), 100) == 50
+
+
+def test_the_interval_with_a_block_chosen_from_the_data_covers_the_mean_at_about_its_nominal_rate():
+    # windows of 1,000 epochs of an AR(1) process of phi 0.8, true mean 0; each holds about 40
+    # blocks of its chosen length, more than the MIN_BLOCKS a verdict takes
+    rng = np.random.default_rng(8)
+    series = ar1(1000, 0.8, rng, 300)
+    blocks = [block_length(x, None) for x in series]
+    assert np.median([1000 / b for b in blocks]) > MIN_BLOCKS
+    hits = [lo < 0 < hi for lo, hi in (block_bootstrap_ci(x, block=b, n_boot=500, rng=rng)
+                                       for x, b in zip(series, blocks))]
+    assert 0.86 <= np.mean(hits) <= 0.99
+
+
+def test_the_difference_over_seeds_covers_the_true_difference_and_decides_only_with_three_seeds():
+    # 400 experiments of 5 seeds: arm and baseline last-window means of spread 0.01, the arm 0.005
+    # higher. The t interval of the mean difference holds 0.005 in about 95% of them (binomial
+    # spread +-2.2 points)
+    rng = np.random.default_rng(9)
+    covered, above = [], []
+    for _ in range(400):
+        arm = dict(enumerate(rng.normal(-0.395, 0.01, 5)))
+        base = dict(enumerate(rng.normal(-0.4, 0.01, 5)))
+        reading = seeds_difference(arm, base)
+        covered.append(reading["ci95"][0] < 0.005 < reading["ci95"][1])
+        above.append(reading["verdict"] == "above")
+    assert 0.91 <= np.mean(covered) <= 0.99
+    assert 0.1 < np.mean(above) < 0.6  # a difference of half a run's spread: found in some experiments
+    clear = seeds_difference({0: -0.30, 1: -0.31, 2: -0.29}, {0: -0.40, 1: -0.41, 2: -0.40, 7: 0.0})
+    assert clear["seeds"] == [0, 1, 2] and clear["verdict"] == "above"  # paired by seed: 7 has no pair
+    assert seeds_difference({0: -0.40, 1: -0.30, 2: -0.35}, {0: -0.35, 1: -0.35, 2: -0.35})["verdict"] == \
+        "not above"
+    two = seeds_difference({0: -0.30, 1: -0.31}, {0: -0.40, 1: -0.41})
+    assert two["verdict"] == "undecided" and two["reason"].startswith("too few runs to decide: 2 seeds")
+    assert two["ci95"] is not None and seeds_difference({0: -0.3}, {0: -0.4})["ci95"] is None
+
+
+def test_the_difference_within_a_run_decides_only_where_the_windows_hold_enough_blocks():
+    rng = np.random.default_rng(10)
+    arm, base = -0.30 + 0.02 * rng.standard_normal(2000), -0.40 + 0.02 * rng.standard_normal(1000)
+    reading = window_difference(arm, base, block=None, n_boot=500, rng=rng)
+    assert reading["verdict"] == "above" and reading["ci95"][0] < 0.1 < reading["ci95"][1]
+    assert reading["blocks"] >= MIN_BLOCKS
+    short = window_difference(arm[:20], base[:20], block=None, n_boot=500, rng=rng)
+    assert short["verdict"] == "undecided" and short["reason"].startswith("too few epochs to decide")
+    # the same windows, but consecutive epochs alike for 100 at a time: few blocks, no verdict
+    slow = window_difference(np.repeat(arm[:20], 100), np.repeat(base[:10], 100), block=None, n_boot=500, rng=rng)
+    assert slow["verdict"] == "undecided" and slow["blocks"] < MIN_BLOCKS
+
+
 def test_the_block_scales_with_the_cube_root_of_the_window():
     assert scaled_block(100, 5000) == 100 and scaled_block(100, 625) == 50 and scaled_block(100, 1) == 6
     assert scaled_block(1, 10) == 1
 
 
-def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None, value_function=None):
+def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None, value_function=None, seed=0):
     """A run whose epoch k walks at speeds[k] m/s with perfectly periodic knees, upright: its value is
     0.1 * speed / 0.25 - 0.5 exactly (identical periods: irregularity 1 by the default reading).
     ``learner``: the learner parameters it records; ``value_function``: the function it records."""
@@ -118,7 +208,7 @@ def adaptation_run(run_id, agent, speeds, gaits, *, reflex_at=None, learner=None
     if reflex_at is not None:
         events.append(Event(int(base.t_ns[reflex_at * EPOCH_SAMPLES]), EventKind.REFLEX, reflex_at, "",
                             {"agent_gait": "pace"}))
-    meta = RunMeta(run_id=run_id, source="sim", ground="foil", seed=0, gaits={"pace": {}, "walk": {}},
+    meta = RunMeta(run_id=run_id, source="sim", ground="foil", seed=seed, gaits={"pace": {}, "walk": {}},
                    parameters={"agent": agent, **({} if learner is None else {"learner": learner}),
                                **({} if value_function is None else {"value_function": value_function.to_dict()})})
     return Run(meta, base.t_ns, channels, sorted(events, key=lambda e: (e.t_ns, e.epoch)))
@@ -179,7 +269,54 @@ def test_puppy_analyze_adaptation_writes_the_summary_and_fig3(adapted, tmp_path)
     assert summary["grounds"]["foil"]["above_random"] == {"esmc:per-action": True}
     for figure in ("fig3.png", "random_valued.png"):
         assert (out / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert "foil" in result.stdout and "yes" in result.stdout
+    # one seed, and a last window of 50 epochs of a ramp: neither reading can decide, and says so
+    assert summary["grounds"]["foil"]["verdict"] == {"esmc:per-action": "undecided"}
+    line = next(x for x in result.stdout.splitlines() if "minus random" in x)
+    assert "too few runs to decide: 1 seed" in line and "too few epochs to decide" in line
+    assert "not above" not in result.stdout
+
+
+def seeded(dataset, seeds, *, n=600, lift=0.1):
+    """Per seed an eSMC run that speeds up to a plateau ``lift`` m/s faster than the seed's random run,
+    both with epoch-to-epoch noise (each epoch's value independent of the next's)."""
+    for s in seeds:
+        rng = np.random.default_rng(s)
+        plateau = 0.12 + lift + 0.01 * rng.standard_normal()
+        speeds = np.minimum(np.linspace(0.0, 2 * plateau, n), plateau) + 0.02 * rng.standard_normal(n)
+        gaits = ["pace" if k % 3 else "walk" for k in range(n)]
+        dataset.add_run(adaptation_run(f"sim-foil-esmc-s{s}", "esmc", speeds, gaits, learner={}, seed=s))
+        dataset.add_run(adaptation_run(f"sim-foil-random-s{s}", "random", 0.12 + 0.02 * rng.standard_normal(300),
+                                       ["pace", "walk"] * 150, seed=s))
+    return dataset
+
+
+def test_the_claim_is_read_over_the_seeds_each_an_independent_run(tmp_path):
+    dataset = seeded(Dataset(tmp_path / "ds", create=True), range(3))
+    dataset.add_run(adaptation_run("sim-foil-esmc-s4", "esmc", np.zeros(500), ["walk"] * 500, learner={}, seed=4))
+    summary, _ = adaptation_study(dataset, span=51, window=150, n_boot=500)
+    entry = summary["grounds"]["foil"]
+    arm = "esmc:per-action"
+    assert entry["runs"] == {arm: "sim-foil-esmc-s0", "random": "sim-foil-random-s0"}  # the lowest seed's
+    # another length (seed 4's 500 epochs) learns for another time: not one of the seeds
+    assert entry["seeds"][arm]["seeds"] == [0, 1, 2] and entry["seeds"]["random"]["seeds"] == [0, 1, 2]
+    assert entry["seeds"][arm]["last_mean_values"][0] == pytest.approx(entry[arm]["last_mean_value"])
+    over, within = entry["difference"][arm]["over_seeds"], entry["difference"][arm]["within_run"]
+    lasts = [entry["seeds"][a]["last_mean_values"] for a in (arm, "random")]
+    assert over["differences"] == pytest.approx(np.subtract(*lasts).tolist())
+    assert over["n_seeds"] == 3 and over["verdict"] == "above" and 0 < over["ci95"][0] < 0.04 < over["ci95"][1]
+    assert within["verdict"] == "above" and within["blocks"] >= MIN_BLOCKS
+    assert entry["verdict"] == {arm: "above"} and entry["above_random"] == {arm: True}
+    # two seeds: the interval over seeds exists but decides nothing
+    two = seeded(Dataset(tmp_path / "two", create=True), range(2))
+    entry = adaptation_study(two, span=51, window=150, n_boot=500)[0]["grounds"]["foil"]
+    assert entry["verdict"] == {arm: "undecided"} and entry["difference"][arm]["within_run"]["verdict"] == "above"
+    assert entry["difference"][arm]["over_seeds"]["reason"].startswith("too few runs to decide: 2 seeds")
+
+
+def test_an_arm_no_better_than_random_over_the_seeds_is_not_above(tmp_path):
+    dataset = seeded(Dataset(tmp_path / "ds", create=True), range(4), lift=0.0)
+    entry = adaptation_study(dataset, span=51, window=150, n_boot=500)[0]["grounds"]["foil"]
+    assert entry["verdict"] == {"esmc:per-action": "not above"}
 
 
 def test_a_dataset_without_a_learning_agent_run_gets_one_clear_line(tmp_path):

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from puppy_data.dataset import Dataset
@@ -21,7 +22,9 @@ class WindowOptions:
 
     span: int = 5000  #: smoothing window (the paper's)
     window: int = 5000  #: epochs of the first and last windows compared
-    block: int = 100  #: bootstrap block for a 5,000-epoch window, scaled as the cube root
+    #: bootstrap block for a 5,000-epoch window, scaled as the cube root; None: chosen from each window's
+    #: values (Politis-White)
+    block: int | None = None
     bootstrap: int = 2000  #: resamples
     seed: int = 0
     agents: tuple[str, ...] | None = None  #: only these agents or arms
@@ -39,15 +42,18 @@ def add_window_arguments(p: argparse.ArgumentParser) -> None:
                    help="smoothing window in epochs (default 5000, the paper's)")
     p.add_argument("--window", type=int, default=5000, metavar="N",
                    help="epochs of the first and last windows compared (default 5000)")
-    p.add_argument("--block", type=int, default=100, metavar="N",
+    p.add_argument("--block", type=int, metavar="N",
                    help="block length of the circular block bootstrap for a 5,000-epoch window, epochs; "
-                        "scaled as the cube root of shorter or longer windows (default 100)")
+                        "scaled as the cube root of shorter or longer windows (default: chosen from each "
+                        "window's values, Politis-White)")
     p.add_argument("--bootstrap", type=int, default=2000, metavar="B", help="bootstrap resamples (default 2000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the bootstrap (default 0)")
 
 
 def window_options(args: argparse.Namespace) -> WindowOptions:
-    at_least(args, 1, "span", "window", "block", "bootstrap")
+    at_least(args, 1, "span", "window", "bootstrap")
+    if args.block is not None:
+        at_least(args, 1, "block")
     return WindowOptions(span=args.span, window=args.window, block=args.block, bootstrap=args.bootstrap,
                          seed=args.seed, agents=None if args.agents is None else tuple(args.agents),
                          grounds=None if args.grounds is None else tuple(args.grounds))
@@ -106,8 +112,10 @@ class Adaptation(Study):
                              f"last {s['last_mean_value']:.3f} [{s['last_ci95'][0]:.3f}, {s['last_ci95'][1]:.3f}] "
                              f"(windows of {s['window_epochs']}); most selected: "
                              f"{', '.join(s['most_selected_gaits'])}{share}")
-            for arm, above in entry.get("above_random", {}).items():
-                lines.append(f"{ground:>10}: {arm} above random in the last window: {'yes' if above else 'NO'}")
+            for arm, difference in entry.get("difference", {}).items():
+                lines.append(f"{ground:>10}: {arm} minus {difference['baseline']}, last window: "
+                             + "; ".join(f"{reading} {_reading_text(difference[key])}" for key, reading in
+                                         (("over_seeds", "over seeds"), ("within_run", "within the run"))))
         return lines
 
     def report(self, result: CurvesResult, figures: Path) -> list[Section]:
@@ -116,9 +124,18 @@ class Adaptation(Study):
 
         return [Section("Fig. 3: value and gait selection of the eSMC agent",
                         image_tag(figures / "fig3.png", "Fig. 3")
+                        + _DIFFERENCE_HTML.format(**result.summary["parameters"])
                         + table_html(_fig3_table(result.summary, load_paper_preferences()))
                         + _READINGS_HTML + image_tag(figures / "random_valued.png", "random-valued decisions"))]
 
+
+_DIFFERENCE_HTML = (
+    "<p>\"Above random\" is the arm's last-window mean value minus its random baseline's (valued by the arm's "
+    "reading), read twice: over the seeds, one independent run of each per seed, with a paired t interval "
+    "(the claim's reading; it decides with at least {min_seeds} seeds); and within the one run of each, with "
+    "a circular block bootstrap whose blocks are chosen from the data (it decides when each last window holds "
+    "at least {min_blocks} blocks). A reading that cannot decide says so instead of giving a verdict "
+    "(docs/adaptation.md).</p>")
 
 _READINGS_HTML = (
     "<p>Both readings of the paper's action selection (docs/esmc.md): <i>per-context</i>, the longest matching "
@@ -130,11 +147,28 @@ _READINGS_HTML = (
     "valued again: <code>random:dissimilarity</code>). How often the chosen gait had a random value:</p>")
 
 
+def _interval(ci: list | None) -> str:
+    return "" if ci is None or not all(np.isfinite(ci)) else "[{:+.3f}, {:+.3f}]".format(*ci)
+
+
+def _reading_text(reading: dict) -> str:
+    """One reading of the difference (:func:`analyses.adaptation.seeds_difference` or
+    ``window_difference``) in words: the mean difference, its interval and its verdict, or why none."""
+    from ..adaptation import UNDECIDED
+
+    if reading["mean"] is None:
+        return reading.get("reason", "")
+    text = f"{reading['mean']:+.3f} {_interval(reading['ci95'])}".rstrip()
+    if "n_seeds" in reading:
+        text += f" ({reading['n_seeds']} seed{'s' * (reading['n_seeds'] != 1)})"
+    return f"{text}: {reading['reason'] if reading['verdict'] == UNDECIDED else reading['verdict']}"
+
+
 def _fig3_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     paper = preferences.set_index("ground")["gaits"].to_dict()
     rows = []
     for ground, entry in summary["grounds"].items():
-        above = entry.get("above_random", {})
+        differences = entry.get("difference", {})
         for arm in entry["runs"]:
             e = entry[arm]
             agent = f"{arm} (valued again)" if arm in entry.get("revalued", {}) else arm
@@ -146,8 +180,12 @@ def _fig3_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
                          "last 95% CI": "[{:.3f}, {:.3f}]".format(*e["last_ci95"]),
                          "most selected (last window)": ", ".join(e["most_selected_gaits"]),
                          "chosen random-valued, last window": e.get("last_random_valued_share"),
+                         "seeds": len(entry.get("seeds", {}).get(arm, {}).get("seeds", [])) or "",
                          "paper prefers": ", ".join(paper.get(ground, [])) if arm in entry["learning"] else "",
-                         "above random": ("yes" if above[arm] else "no") if arm in above else ""})
+                         "last minus random, over seeds": _reading_text(differences[arm]["over_seeds"])
+                         if arm in differences else "",
+                         "last minus random, within the run": _reading_text(differences[arm]["within_run"])
+                         if arm in differences else ""})
     return pd.DataFrame(rows)
 
 
