@@ -107,15 +107,9 @@ class GroundRecognizer:
         from .quantizer import FeatureQuantizer
 
         self._check_params()
-        label = "ground_under" if "ground_under" in epochs else "ground"
-        _check_columns(epochs, (*EPOCH_COLUMNS, label))
-        f = epochs.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
-        keep = usable_epochs(f)
-        if "ground_changed" in f:
-            keep &= ~f["ground_changed"].to_numpy(bool)
+        f, keep, labels = _training_table(epochs)
         if not keep.any():
             raise EsmcError(None, "no usable epoch to learn the grounds from")
-        labels = f[label].astype(str).to_numpy()
         run = pd.factorize(f["run_id"])[0]
         epoch = f["epoch"].to_numpy(np.int64)
         # A new stretch: a new run, a gap (left-out rows), a reset or another label.
@@ -169,8 +163,20 @@ class GroundRecognizer:
         uniform belief; the posterior of a row uses that epoch and the ones
         before it only.
         """
+        return self.filter_epochs(epochs)[0]
+
+    def filter_epochs(self, epochs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+        """The posterior after each epoch (as :meth:`predict_proba`) and each epoch's emission, rows as given.
+
+        The emission, shape (n_rows, n_grounds), is the natural log of the
+        likelihood of the epoch's pair under each ground's model given the
+        pairs before it in its run (:attr:`GroundFilter.log_likelihood_`):
+        the evidence the filter weighs against its prior; NaN for an epoch
+        without evidence (discarded or with incomplete features).
+        """
         _check_columns(epochs, EPOCH_COLUMNS)
         out = np.empty((len(epochs), len(self.grounds_)))
+        log_lik = np.empty_like(out)
         features = epochs[list(FEATURE_NAMES)].to_numpy(np.float64)
         gaits = epochs["gait"].astype(str).to_numpy()
         reset, discarded = epochs["reset"].to_numpy(bool), epochs["discarded"].to_numpy(bool)
@@ -179,7 +185,8 @@ class GroundRecognizer:
             tracker = self.filter()
             for i in index:
                 out[i] = tracker.observe(gaits[i], features[i], reset=bool(reset[i]), discarded=bool(discarded[i]))
-        return out
+                log_lik[i] = tracker.log_likelihood_
+        return out, log_lik
 
     def predict(self, epochs: pd.DataFrame) -> np.ndarray:
         """The most probable ground after each epoch (see :meth:`predict_proba`)."""
@@ -253,6 +260,10 @@ class GroundFilter:
         The belief after the last epoch, over the recognizer's ``grounds_``.
     history_ : tuple of AO
         The pairs since the last break (at most H + 1).
+    log_likelihood_ : ndarray of shape (n_grounds,)
+        The last epoch's emission: the natural log of its pair's likelihood
+        under each ground's model given :attr:`history_` before it; NaN when
+        the epoch gave no evidence (discarded or incomplete features).
     """
 
     def __init__(self, recognizer: GroundRecognizer):
@@ -262,6 +273,7 @@ class GroundFilter:
         self._log_transition = libm.log(np.where(np.eye(n, dtype=bool), 1.0 - s, s / (n - 1)) + 1e-300)
         self.posterior_ = np.full(n, 1.0 / n)
         self.history_: tuple[AO, ...] = ()
+        self.log_likelihood_ = np.full(n, np.nan)
 
     @property
     def ground(self) -> str:
@@ -277,14 +289,66 @@ class GroundFilter:
             self.history_ = ()
         if discarded or not np.isfinite(x).all():
             self.history_ = ()
+            self.log_likelihood_ = np.full(len(self.posterior_), np.nan)
             self.posterior_ = libm.exp(log_prior - _logsumexp(log_prior))
             return self.posterior_.copy()
         (ao,) = self.recognizer._pairs([str(gait)], x[None])
         log_lik = np.array([m.log_prob(ao, self.history_) for m in self.recognizer.smoothed_])
+        self.log_likelihood_ = log_lik
         log_post = log_prior + log_lik
         self.posterior_ = libm.exp(log_post - _logsumexp(log_post))
         self.history_ = (*self.history_, ao)[-(self.recognizer.max_history + 1):]
         return self.posterior_.copy()
+
+
+def training_epochs(epochs: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
+    """The rows :meth:`GroundRecognizer.fit` learns from and their grounds, in run and epoch order.
+
+    The usable rows of ``epochs`` that did not cross an edge, and their label
+    (``ground_under``, else ``ground``), as strings. A baseline trained on
+    these sees the recogniser's own training epochs.
+    """
+    f, keep, labels = _training_table(epochs)
+    return f.loc[keep].reset_index(drop=True), labels[keep]
+
+
+def _training_table(epochs: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """``epochs`` in run and epoch order, which of its rows a fit keeps, and every row's label."""
+    label = "ground_under" if "ground_under" in epochs else "ground"
+    _check_columns(epochs, (*EPOCH_COLUMNS, label))
+    f = epochs.sort_values(["run_id", "epoch"], kind="stable").reset_index(drop=True)
+    keep = usable_epochs(f)
+    if "ground_changed" in f:
+        keep &= ~f["ground_changed"].to_numpy(bool)
+    return f, keep, f[label].astype(str).to_numpy()
+
+
+def forward_filter(log_likelihood: np.ndarray, switch_rate: float) -> np.ndarray:
+    """The persistence prior's forward filter over one run's emissions, from a uniform belief.
+
+    ``log_likelihood``: shape (n_epochs, n_grounds), the run's epochs in
+    order, natural logs of any per-ground likelihood (a row may be shifted
+    by a constant); a row with a NaN is an epoch without evidence, which
+    moves the belief through the prior only. Returns the posterior after
+    each epoch, shape (n_epochs, n_grounds). With the recogniser's own
+    emissions (:meth:`GroundRecognizer.filter_epochs`) it gives
+    :meth:`GroundRecognizer.predict_proba`, operation for operation as
+    :class:`GroundFilter` does; other emissions (a baseline's) go through
+    the same hidden Markov model.
+    """
+    log_likelihood = np.asarray(log_likelihood, dtype=np.float64)
+    n_epochs, n = log_likelihood.shape
+    if not 0 <= switch_rate < 1:
+        raise EsmcError(None, f"switch_rate must lie in [0, 1), got {switch_rate!r}")
+    log_transition = libm.log(np.where(np.eye(n, dtype=bool), 1.0 - switch_rate, switch_rate / (n - 1)) + 1e-300)
+    posterior = np.full(n, 1.0 / n)
+    out = np.empty((n_epochs, n))
+    for t in range(n_epochs):
+        log_prior = _logsumexp(libm.log(posterior + 1e-300)[:, None] + log_transition, axis=0)
+        log_post = log_prior if np.isnan(log_likelihood[t]).any() else log_prior + log_likelihood[t]
+        posterior = libm.exp(log_post - _logsumexp(log_post))
+        out[t] = posterior
+    return out
 
 
 def _logsumexp(a: np.ndarray, axis: int | None = None) -> np.ndarray:
@@ -299,4 +363,5 @@ def _check_columns(epochs: pd.DataFrame, columns: Sequence[str]) -> None:
         raise EsmcError(None, f"the epochs lack the columns {missing}")
 
 
-__all__ = ["DEFAULT_SWITCH_RATE", "EPOCH_COLUMNS", "GroundFilter", "GroundRecognizer"]
+__all__ = ["DEFAULT_SWITCH_RATE", "EPOCH_COLUMNS", "GroundFilter", "GroundRecognizer", "forward_filter",
+           "training_epochs"]

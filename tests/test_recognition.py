@@ -72,6 +72,70 @@ def test_without_switches_the_posterior_is_the_sequence_likelihood_classifier(ep
     np.testing.assert_allclose(rec.predict_proba(run)[-1], expected / expected.sum(), rtol=1e-9)
 
 
+def test_the_forward_filter_over_the_recognisers_emissions_is_its_posterior_and_memoryless_is_argmax(epochs, fitted):
+    from puppy_models.recognition import forward_filter
+
+    table = epochs.assign(discarded=epochs["epoch"] % 5 == 3)  # some epochs without evidence
+    proba, log_lik = fitted.filter_epochs(table)
+    assert np.isnan(log_lik[table["discarded"].to_numpy()]).all() and np.isfinite(log_lik[~table["discarded"]]).all()
+    n = len(fitted.grounds_)
+    for _, index in table.groupby("run_id").indices.items():
+        index = index[np.argsort(table["epoch"].to_numpy()[index])]
+        # the baselines' filter is the recogniser's, operation for operation
+        np.testing.assert_array_equal(forward_filter(log_lik[index], fitted.switch_rate), proba[index])
+        # a switch rate of (G - 1) / G forgets everything at every epoch: the posterior is the emission alone,
+        # which is what the memoryless baseline takes the argmax of
+        forgetful = forward_filter(log_lik[index], (n - 1) / n)
+        evidence = ~np.isnan(log_lik[index]).any(axis=1)
+        alone = np.exp(log_lik[index][evidence] - log_lik[index][evidence].max(axis=1, keepdims=True))
+        np.testing.assert_allclose(forgetful[evidence], alone / alone.sum(axis=1, keepdims=True), rtol=1e-9)
+
+
+def test_naive_bayes_is_per_gait_where_every_ground_has_enough_epochs_of_it():
+    from sklearn.naive_bayes import GaussianNB
+
+    from analyses.recognition import MIN_NB_EPOCHS_PER_GAIT, GaitNaiveBayes
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for ground, shift in (("foil", 0.0), ("rubber", 1.0)):
+        for gait, n in (("walk", MIN_NB_EPOCHS_PER_GAIT), ("pace", MIN_NB_EPOCHS_PER_GAIT - 1)):
+            for _ in range(n):  # walk feels the ground in its features, pace does not
+                rows.append({"gait": gait, "ground": ground, "discarded": False,
+                             **dict(zip(FEATURE_NAMES, rng.normal(shift if gait == "walk" else 0.0, 0.3, 10)))})
+    table = pd.DataFrame(rows)
+    nb = GaitNaiveBayes(["foil", "rubber"]).fit(table, table["ground"].to_numpy())
+    assert list(nb.models_) == ["walk"] and nb.pooled_gaits_ == ["pace"]
+    test = table.assign(discarded=[k % 4 == 0 for k in range(len(table))])
+    got = nb.log_likelihood(test)
+    assert np.isnan(got[test["discarded"]]).all()
+    walk = (table["gait"] == "walk").to_numpy()
+    own = GaussianNB(priors=[0.5, 0.5]).fit(table.loc[walk, list(FEATURE_NAMES)], table.loc[walk, "ground"])
+    keep = walk & ~test["discarded"].to_numpy()
+    np.testing.assert_allclose(got[keep], own.predict_log_proba(test.loc[keep, list(FEATURE_NAMES)]))
+    pooled = GaussianNB(priors=[0.5, 0.5]).fit(table[list(FEATURE_NAMES)], table["ground"])
+    keep = ~walk & ~test["discarded"].to_numpy()
+    np.testing.assert_allclose(got[keep], pooled.predict_log_proba(test.loc[keep, list(FEATURE_NAMES)]))
+
+
+def test_a_recogniser_at_chance_or_trained_on_little_data_is_flagged():
+    from analyses.recognition import MIN_TRAINING_EPOCHS_PER_GROUND as N
+    from analyses.recognition import recognition_warnings
+
+    def flags(accuracy, per_ground):
+        return recognition_warnings({"accuracy": accuracy, "chance": 0.571, "n_usable": 100,
+                                     "recognizer": {"trained_on": {"epochs_per_ground": per_ground}}})
+
+    assert flags(0.571, {"foil": N, "rubber": N})["at_or_below_chance"] is True  # equal to chance is no better
+    got = flags(0.572, {"foil": N - 1, "rubber": 6 * N})
+    assert got["at_or_below_chance"] is False and got["little_training_data"] is True
+    assert got["messages"] == [f"the recogniser learned from little data: {N - 1} usable epochs of foil "
+                               f"(fewer than {N} per ground)"]
+    assert flags(0.9, {"foil": N, "rubber": N}) == {"at_or_below_chance": False, "little_training_data": False,
+                                                    "min_training_epochs_per_ground": N, "messages": []}
+    assert flags(0.9, {})["little_training_data"] is None  # a file that does not say: not passed as enough
+
+
 def test_a_discarded_epoch_only_moves_the_belief_through_the_prior(fitted, epochs):
     row = epochs.iloc[0]
     tracker = fitted.filter()
@@ -168,20 +232,28 @@ tiles = [
 """
 
 
-def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path):
-    grounds = tmp_path / "stripes.toml"
+@pytest.fixture(scope="module")
+def stripes_dataset(tmp_path_factory):
+    """Random runs of 40 epochs on foil and on rubber, and one of 30 on a striped arena of the two."""
+    root = tmp_path_factory.mktemp("stripes")
+    grounds = root / "stripes.toml"
     grounds.write_text(STRIPES)
     for args in (("--ground", "foil,rubber", "--epochs", "40"),
                  ("--arena", "stripes", "--grounds", grounds, "--epochs", "30")):
-        result = puppy("collect", "sim", *args, "--out", tmp_path / "ds", "--quiet", "--jobs", "2")
+        result = puppy("collect", "sim", *args, "--out", root / "ds", "--quiet", "--jobs", "2")
         assert result.returncode == 0, result.stderr
+    return root / "ds"
+
+
+def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path, stripes_dataset):
+    from analyses.recognition import MIN_TRAINING_EPOCHS_PER_GROUND
     from analyses.studies.classify import study_runs
     from puppy_data.dataset import Dataset
 
-    studied, _ = study_runs(Dataset(tmp_path / "ds"), "random", None)  # classify: an arena is no ground class
+    studied, _ = study_runs(Dataset(stripes_dataset), "random", None)  # classify: an arena is no ground class
     assert set(studied["ground"]) == {"foil", "rubber"}
     out = tmp_path / "out"
-    result = puppy("analyze", "recognize", tmp_path / "ds", "--models", tmp_path / "ds", "--out", out)
+    result = puppy("analyze", "recognize", stripes_dataset, "--models", stripes_dataset, "--out", out)
     assert result.returncode == 0, result.stderr
     assert "accuracy" in result.stdout
     summary = json.loads((out / "recognition.json").read_text())
@@ -192,15 +264,71 @@ def test_puppy_analyze_recognize_writes_posteriors_scores_and_the_path(tmp_path)
     usable = posteriors[posteriors["usable"]]
     assert summary["n_usable"] == len(usable) == sum(sum(r.values()) for r in summary["confusion"].values())
     assert summary["accuracy"] == pytest.approx((usable["ground_under"] == usable["recognised"]).mean())
+    # every baseline is scored on the same usable epochs as the recogniser, each from its own column
+    within = usable[~usable["ground_changed"]]
+    for key, column in (("esmc_memoryless", "recognised_memoryless"), ("naive_bayes_hmm", "recognised_naive_bayes"),
+                        ("naive_bayes_memoryless", "recognised_naive_bayes_memoryless")):
+        b = summary["baselines"][key]
+        assert b["accuracy"] == pytest.approx((usable["ground_under"] == usable[column]).mean()), key
+        assert b["accuracy_within_tiles"] == pytest.approx((within["ground_under"] == within[column]).mean()), key
+        assert posteriors.loc[~posteriors["usable"], column].isna().all()
+    majority = summary["baselines"]["majority"]
+    assert majority["accuracy"] == summary["chance"] == (usable["ground_under"] == majority["ground"]).mean()
+    # 40 epochs a ground is little data: flagged in the JSON, and a warning line on stderr, not stdout
+    per_ground = summary["recognizer"]["trained_on"]["epochs_per_ground"]
+    assert max(per_ground.values()) < MIN_TRAINING_EPOCHS_PER_GROUND
+    assert summary["warnings"]["little_training_data"] is True
+    assert "warning: the recogniser learned from little data" in result.stderr and "warning" not in result.stdout
+    below = summary["accuracy"] <= summary["chance"]
+    assert summary["warnings"]["at_or_below_chance"] is below
+    assert ("warning: the recogniser is at or below chance" in result.stderr) is below
+    for line in ("eSMC likelihood alone", "naive Bayes per gait through the same HMM"):
+        assert line in result.stdout
     crossings = pd.read_csv(out / "crossings.csv")
     assert len(crossings) == summary["crossings"]["n"] == (posteriors["ground_under"].ne(
         posteriors["ground_under"].shift()).sum() - 1)
     assert (out / "path_sim-stripes-random-s0-e30.png").stat().st_size > 10_000
-    # the written recognizer gives the same posteriors again, of the run named (a list as --agents takes one)
-    again = puppy("analyze", "recognize", tmp_path / "ds", "--models", out / "recognizer.json.gz", "--out",
+    # the written recognizer gives the same posteriors again, of the run named (a list as --agents takes one);
+    # its training runs are in the dataset, so naive Bayes learns from the same epochs again
+    again = puppy("analyze", "recognize", stripes_dataset, "--models", out / "recognizer.json.gz", "--out",
                   tmp_path / "again", "--runs", " sim-stripes-random-s0-e30, ")
     assert again.returncode == 0, again.stderr
     pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "again" / "posteriors.parquet"), posteriors)
+    assert json.loads((tmp_path / "again" / "recognition.json").read_text())["baselines"] == summary["baselines"]
+
+
+def test_the_figure_counts_the_epochs_the_accuracy_counts_and_a_baseline_without_data_says_why(
+        tmp_path, stripes_dataset, monkeypatch):
+    import analyses.figures
+    from analyses.recognition import recognize
+    from analyses.studies.recognize import STUDY, RecognizeOptions
+    from puppy_data.dataset import Dataset
+
+    dataset = Dataset(stripes_dataset)
+    result = STUDY.run(dataset, RecognizeOptions(models=stripes_dataset))
+    drawn, plot = {}, analyses.figures.plot_recognition_path
+
+    def recording(epochs, layout, path, title=""):
+        drawn[path.name] = (epochs, title)
+        plot(epochs, layout, path, title=title)
+
+    monkeypatch.setattr(analyses.figures, "plot_recognition_path", recording)
+    STUDY.write(result, tmp_path)
+    (run_id,) = result.arenas
+    epochs, title = drawn[f"path_{run_id}.png"]
+    assert epochs["usable"].all() and len(epochs) == result.summary["n_usable"] < len(result.epochs)
+    right = (epochs["ground_under"] == epochs["recognised"]).mean()  # the share the figure prints
+    assert right == result.summary["per_run"][run_id] == result.summary["accuracy"]
+    assert f"one dot per usable epoch ({len(epochs)} of {len(result.epochs)}" in title
+    section = STUDY.report(result, tmp_path)[0].html
+    assert "naive Bayes per gait through the same HMM" in section and 'class="fail">Warning' in section
+    # a recogniser whose training runs the dataset does not hold: naive Bayes cannot learn what it learned
+    elsewhere = GroundRecognizer.load(tmp_path / "recognizer.json.gz")
+    elsewhere.trained_on_ = {**elsewhere.trained_on_, "runs": ["sim-elsewhere"]}
+    baselines = recognize(dataset, elsewhere)["summary"]["baselines"]
+    assert baselines["naive_bayes_hmm"]["accuracy"] is None
+    assert "training runs are not in this dataset" in baselines["naive_bayes_hmm"]["unavailable"]
+    assert baselines["esmc_memoryless"] == result.summary["baselines"]["esmc_memoryless"]
 
 
 def test_the_ground_aware_study_pairs_the_agents_by_seed(tmp_path, recognizer_file):
