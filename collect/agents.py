@@ -39,6 +39,7 @@ from puppy_models.recognition import GroundRecognizer
 from puppy_models.value import ValueFunction
 
 from collect.checkpoint import decode_rng_state, encode_rng_state
+from collect.grounds import ArenaLayout, Ground
 
 if TYPE_CHECKING:
     from collect.runner import EpochResult
@@ -167,6 +168,10 @@ class AgentBase:
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:
         """What the run id adds for these options ("" for none): runs that differ get other ids."""
         return ""
+
+    @classmethod
+    def check_floor(cls, options: Mapping[str, Any], floor: Ground | ArenaLayout) -> None:
+        """Raise ValueError if the agent with these (checked) options cannot walk ``floor``; any agent can."""
 
     def decision_info(self) -> dict | None:
         return None
@@ -364,6 +369,20 @@ class EsmcAwareAgent(EsmcAgent):
             raise ValueError("the esmc-aware agent needs --option recognizer=FILE (a recognizer file that "
                              "puppy analyze recognize wrote)")
         GroundRecognizer.load(options["recognizer"])  # an EsmcError (a ValueError) names the file
+
+    @classmethod
+    def check_floor(cls, options: Mapping[str, Any], floor: Ground | ArenaLayout) -> None:
+        """Raise ValueError, in one line naming the recogniser file, when its recogniser has no model of a
+        ground of ``floor`` (the ground or mixed arena the run is to walk), as ``puppy analyze recognize``
+        refuses such runs: the agent would file that ground's epochs under another."""
+        rec = GroundRecognizer.load(options["recognizer"])
+        arena = isinstance(floor, ArenaLayout)
+        walked = {g.name for g in floor.grounds} if arena else {floor.name}
+        missing = sorted(walked - set(rec.grounds_))
+        if missing:
+            where = f"grounds of the arena {floor.name}" if arena else "the ground the run walks"
+            raise ValueError(f"{options['recognizer']}: the recognizer has no model of {', '.join(missing)}, {where} "
+                             f"(it knows {', '.join(rec.grounds_)}): fit it on runs of each ground the run walks")
 
     @classmethod
     def run_id_suffix(cls, options: Mapping[str, Any]) -> str:

@@ -107,3 +107,20 @@ def test_an_agent_declares_its_flags_and_the_command_line_offers_them_with_no_ta
     offered = {f.flag for f in agent_flags()}
     assert offered == {f.flag for cls in AGENTS.values() for f in cls.flags}
     assert {"--calibration-epochs", "--selection", "--random-values"} <= offered
+
+
+def test_the_ground_aware_agent_refuses_a_floor_with_a_ground_its_recogniser_has_no_model_of(recognizer_file):
+    from collect.grounds import load_floor
+
+    aware, options = AGENTS["esmc-aware"], {"recognizer": str(recognizer_file)}  # it knows foil and rubber
+    with pytest.raises(ValueError) as refused:
+        aware.check_floor(options, load_floor("checkerboard"))
+    message = str(refused.value)
+    assert message == (f"{recognizer_file}: the recognizer has no model of cardboard, styrofoam, grounds of the arena "
+                       "checkerboard (it knows foil, rubber): fit it on runs of each ground the run walks")
+    with pytest.raises(ValueError, match="no model of cardboard, the ground the run walks"):
+        aware.check_floor(options, load_floor("cardboard"))
+    aware.check_floor(options, load_floor("foil"))  # a ground it knows
+    for name, cls in AGENTS.items():  # every other agent walks any floor
+        if name != "esmc-aware":
+            cls.check_floor({}, load_floor("checkerboard"))
