@@ -18,8 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--scales", type=Path, metavar="FILE.toml",
                    help="a scales file of the form of reproduce/data/scales.toml instead of the built-in one")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
-                   help="also collect the random-gait runs of the next N-1 seeds and report the classification "
-                        "study's spread over the N collections (default 1)")
+                   help="also collect the random-gait runs, the closed loops and the baselines of the next N-1 "
+                        "seeds; report the classification study's spread over the N collections and the "
+                        "difference from random over the N closed loops (3 decide; default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_reproduce)
 

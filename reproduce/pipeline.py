@@ -74,10 +74,12 @@ def reproduce(scale_name: str, out: str | os.PathLike[str], *, scales_file: str 
               seeds: int = 1, progress: bool = True, say: Callable[[str], None] = print) -> Path:
     """Collect, study and report at one scale; return the report's path.
 
-    ``seeds`` > 1 also collects the random-gait runs of the next ``seeds - 1``
-    seeds and reports the classification study's spread over the
-    collections; the figures and every other table stay those of the
-    scale's own seed.
+    ``seeds`` > 1 also collects the random-gait runs, the eSMC agent's closed
+    loops and the learning baselines of the next ``seeds - 1`` seeds; the
+    report gives the classification study's spread over the random-gait
+    collections and the adaptation study's difference from random over the
+    closed loops' seeds (it decides with 3). The figures and every other
+    table stay those of the scale's own seed.
     """
     if seeds < 1:
         raise ReproduceError(None, f"seeds must be at least 1, got {seeds}")
@@ -117,7 +119,8 @@ def _collect(r: Reproduction) -> None:
     s, seed = r.s, r.s["seed"]
     r.say("[1/5] collecting random gaits, the eSMC agent's closed loops and the learning baselines")
     collect_steps(r.data, (RANDOM_STEP,), s, range(seed, seed + r.seeds), progress=r.progress, say=r.say)
-    collect_steps(r.data, CLOSED_LOOPS + BASELINE_STEPS, s, range(seed, seed + 1), progress=r.progress, say=r.say)
+    collect_steps(r.data, CLOSED_LOOPS + BASELINE_STEPS, s, range(seed, seed + r.seeds), progress=r.progress,
+                  say=r.say)
 
 
 def _classify(r: Reproduction, dataset: Dataset) -> tuple[list[str], set[str]]:

@@ -59,17 +59,46 @@ def summary_html(s: dict, scale: str, dataset: Dataset, results: dict[str, Any])
                          + ("" if isinstance(paper, float) and math.isnan(paper) else f" (paper {100 * paper:.1f}%)")
                          + "</li>")
     for ground, entry in results["adaptation"].summary["grounds"].items():
-        for arm, ok in entry.get("above_random", {}).items():
-            baseline = entry["baselines"][arm]  # valued by the arm's reading
-            lines.append(f"<li>{ground}: the eSMC agent's ({arm_variant(arm)}) last-window value "
-                         f"{entry[arm]['last_mean_value']:.3f} vs {baseline} "
-                         f"{entry[baseline]['last_mean_value']:.3f}: "
-                         f"<span class=\"{'pass' if ok else 'fail'}\">{'above, intervals apart' if ok else 'not above'}"
-                         "</span></li>")
+        for arm, difference in entry.get("difference", {}).items():
+            baseline = difference["baseline"]  # valued by the arm's reading
+            over, within = difference["over_seeds"], difference["within_run"]
+            seed = entry["seeds"][arm]["seeds"][0]
+            lines.append(f"<li>{ground}: the eSMC agent's ({arm_variant(arm)}) last-window value minus {baseline}'s: "
+                         f"over {_seeds(over['n_seeds'])} {_difference(over)}: {_verdict(over, scale)}; within the "
+                         f"seed-{seed} runs {_difference(within)}: {_verdict(within, scale)}</li>")
     lines.append("</ul><p class=\"note\">Accuracies: naive Bayes, stratified 10-fold (the paper's scheme) unless "
                  "the scale says otherwise; grouped folds in the tables. Values: the paper's v(t), "
                  "docs/esmc.md.</p>")
     return "\n".join(lines)
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed{'s' * (n != 1)}"
+
+
+def _difference(reading: dict) -> str:
+    """A reading's mean difference and 95% interval (value units), as far as it has them."""
+    if reading["mean"] is None:
+        return ""
+    ci = reading["ci95"]
+    interval = f" [{ci[0]:+.3f}, {ci[1]:+.3f}]" if ci is not None and all(map(math.isfinite, ci)) else ""
+    return f"{reading['mean']:+.3f}{interval}"
+
+
+def _verdict(reading: dict, scale: str) -> str:
+    """A reading's verdict, coloured; where the data cannot decide, what would (not a verdict in red)."""
+    from analyses.adaptation import ABOVE, MIN_SEEDS, UNDECIDED
+
+    if reading["verdict"] == UNDECIDED:
+        if "n_seeds" in reading:
+            hint = f"too few runs to decide: <code>--seeds {MIN_SEEDS}</code> does"
+        elif scale != "paper":
+            hint = "too few epochs to decide; <code>--scale paper</code> does"
+        else:
+            hint = reading["reason"]
+        return f"<span class=\"note\">{hint}</span>"
+    ok = reading["verdict"] == ABOVE
+    return f"<span class=\"{'pass' if ok else 'fail'}\">{reading['verdict']}</span>"
 
 
 def dataset_html(dataset: Dataset) -> str:

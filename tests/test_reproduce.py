@@ -79,6 +79,14 @@ def test_the_report_is_one_self_contained_page_with_both_figures_and_the_papers_
         assert 0 <= entry[other]["last_random_valued_share"] <= 1
         assert 0 <= entry["esmc:per-context"]["last_random_valued_share"] <= 1
     assert "esmc:per-context:dissimilarity" in page and "random:dissimilarity (valued again)" in page
+    # one seed and 20-epoch windows: neither reading of "above random" can decide, and the report says
+    # what would, not "not above"
+    for entry in summary["grounds"].values():
+        assert set(entry["verdict"].values()) == {"undecided"}
+        assert {d["within_run"]["verdict"] for d in entry["difference"].values()} == {"undecided"}
+    assert "too few runs to decide: <code>--seeds 3</code> does" in page
+    assert "too few epochs to decide; <code>--scale paper</code> does" in page
+    assert "not above" not in page
     # every agent, the baselines included, ranked on every ground
     comparison = json.loads((root / "out" / "compare_agents.json").read_text())
     for entry in comparison["grounds"].values():
@@ -105,8 +113,15 @@ def test_a_second_run_reuses_what_it_collected_and_more_seeds_add_collections_an
     dataset.reload()
     assert {r: dataset.raw_path(r).stat().st_mtime_ns for r in before} == before  # reused, not collected again
     added = dataset.runs().set_index("run_id").drop(index=list(before))
-    assert sorted(zip(added["agent"], added["seed"], added["ground"])) == \
-        [("random", 1, g) for g in ("cardboard", "foil", "rubber", "styrofoam")]
+    # the next seed's random runs, closed loops (three readings) and baselines on every ground
+    grounds = ("cardboard", "foil", "rubber", "styrofoam")
+    assert sorted(zip(added["agent"], added["seed"], added["ground"])) == sorted(
+        [(agent, 1, g) for g in grounds for agent in ("random", "esmc", "esmc", "esmc", "qlearning", "ucb")])
+    summary = json.loads((out / "adaptation.json").read_text())
+    for entry in summary["grounds"].values():
+        assert {a: s["seeds"] for a, s in entry["seeds"].items()} == dict.fromkeys(entry["runs"], [0, 1])
+        assert {d["over_seeds"]["n_seeds"] for d in entry["difference"].values()} == {2}
+        assert set(entry["verdict"].values()) == {"undecided"}  # two seeds do not decide
     per_collection = pd.read_csv(out / "classification_seeds.csv")
     assert sorted(per_collection["collection_seed"].unique()) == [0, 1]
     first = per_collection[per_collection["collection_seed"] == 0].set_index("condition")["accuracy_mean"]
