@@ -59,8 +59,14 @@ class Condition(NamedTuple):
     name: str
     target: str  #: "gait" or "ground"
     n_epochs: int  #: consecutive epochs whose features are concatenated
-    per_key: bool  #: one classifier per gait (sequence)
+    per_key: bool  #: accuracy read per gait (sequence) and averaged over them
+    #: "per-key": the paper's literal reading, one classifier per gait (sequence);
+    #: "epochwise": one model of every epoch given its own gait, shared by all sequences (:class:`EpochwiseNB`)
+    protocol: str = "per-key"
 
+
+#: The epochwise conditions' names end so.
+EPOCHWISE = " epochwise"
 
 CONDITIONS: tuple[Condition, ...] = (
     Condition("gait|sensors", "gait", 1, False),
@@ -68,6 +74,9 @@ CONDITIONS: tuple[Condition, ...] = (
     Condition("ground|sensors+gait", "ground", 1, True),
     Condition("ground|sensors+gait2", "ground", 2, True),
     Condition("ground|sensors+gait3", "ground", 3, True),
+    Condition("ground|sensors+gait" + EPOCHWISE, "ground", 1, True, "epochwise"),
+    Condition("ground|sensors+gait2" + EPOCHWISE, "ground", 2, True, "epochwise"),
+    Condition("ground|sensors+gait3" + EPOCHWISE, "ground", 3, True, "epochwise"),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 #: How a per-key condition folds each key under the stratified scheme.
@@ -82,7 +91,11 @@ RESULT_COLUMNS = (
     "accuracy_std", "spread_over", "fold_accuracy_std", "n_groups", "n_skipped", "best_group", "best_accuracy",
     "best_n_examples", "chance", "n_examples", "n_reflex_examples", "best_n_reflex", "n_permutations",
     "null_mean_low", "null_mean_high", "null_best_low", "null_best_high", "p_mean", "p_best", "n_features", "seed",
+    "null_block_epochs", "block_null_mean_low", "block_null_mean_high", "block_null_best_low", "block_null_best_high",
+    "block_p_mean", "block_p_best",
 )
+#: The block null's columns, as :func:`_null_columns` names them with the prefix "block_".
+BLOCK_NULL_COLUMNS = RESULT_COLUMNS[RESULT_COLUMNS.index("block_null_mean_low"):]
 
 KEY_SEPARATOR = ">"
 
@@ -231,6 +244,105 @@ class PerKeyClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             cols = np.searchsorted(self.classes_, est.classes_)
             out[np.ix_(rows, cols)] = est.predict_proba(features)
         return out
+
+
+class EpochwiseNB(ClassifierMixin, BaseEstimator):
+    """Gaussian naive Bayes over a sequence of epochs, each epoch's features modelled given its own gait.
+
+    The class-conditional density of a sequence of L epochs with gaits
+    g_1..g_L is the product over its epochs of a per-gait diagonal Gaussian,
+    N(x_j; mean[class, g_j], var[class, g_j]): one mean and variance per
+    class, gait and feature, fitted on every training epoch of that gait,
+    whichever sequence it sits in. It is naive Bayes' own assumption
+    (features independent given the class), with the parameters of an
+    epoch's features depending on that epoch's gait only, not on the whole
+    key; so a key with a handful of examples borrows the estimates of all
+    sequences that share its gaits. The class prior is the training
+    sequences' class shares. An epoch of a gait that fit never saw (small
+    data: no training epoch of it in a fold) adds nothing to the likelihood.
+
+    X is a DataFrame with a ``key`` column (the gaits joined by ">") and the
+    features of each epoch, named ``<feature>@<j>`` (plain names for one
+    epoch), as :func:`sequence_examples` makes them.
+
+    Parameters
+    ----------
+    var_smoothing : float, default 1e-9
+        As GaussianNB's: this times the largest feature variance over all
+        training epochs is added to every variance.
+
+    Attributes
+    ----------
+    classes_ : ndarray of shape (n_classes,)
+    gaits_ : ndarray of shape (n_gaits,)
+    theta_, var_ : ndarray of shape (n_gaits, n_classes, n_features)
+        Per gait and class; NaN where a gait has no training epoch of a class
+        (that class then gets likelihood 0 for such an epoch).
+    class_log_prior_ : ndarray of shape (n_classes,)
+    """
+
+    def __init__(self, var_smoothing: float = 1e-9):
+        self.var_smoothing = var_smoothing
+
+    @staticmethod
+    def _epochs(X: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+        """The gaits, shape (n, L), and the features, shape (n, L, d), of each sequence's epochs."""
+        if not hasattr(X, "columns") or "key" not in X.columns:
+            raise ValueError("EpochwiseNB takes a DataFrame with a 'key' column and the epochs' features")
+        features = [c for c in X.columns if c != "key"]
+        position = [int(c.rsplit("@", 1)[1]) if "@" in c else 0 for c in features]
+        n_epochs = max(position) + 1
+        by_position = [[c for c, j in zip(features, position) if j == i] for i in range(n_epochs)]
+        codes, distinct = pd.factorize(X["key"].astype(str))  # split each distinct key once
+        parts = [k.split(KEY_SEPARATOR) for k in distinct]
+        if any(len(p) != n_epochs for p in parts):
+            raise ValueError(f"the keys must name {n_epochs} gait(s) each, as the features' positions do")
+        gaits = np.array(parts, dtype=object).reshape(len(parts), n_epochs)[codes]
+        values = np.stack([X[cols].to_numpy(np.float64) for cols in by_position], axis=1)
+        return gaits.astype(str), check_array(values.reshape(len(X), -1)).reshape(values.shape)
+
+    def fit(self, X, y):
+        y = column_or_1d(y)
+        check_classification_targets(y)
+        gaits, values = self._epochs(X)
+        c, self.classes_ = pd.factorize(y, sort=True)  # as np.unique, faster on strings
+        flat_g, self.gaits_ = pd.factorize(gaits.ravel(), sort=True)
+        self.classes_, self.gaits_ = np.asarray(self.classes_), np.asarray(self.gaits_)
+        flat_c = np.repeat(c, gaits.shape[1])
+        flat_x = values.reshape(-1, values.shape[2])
+        n_g, n_c, d = len(self.gaits_), len(self.classes_), values.shape[2]
+        cell = flat_g * n_c + flat_c
+        count = np.bincount(cell, minlength=n_g * n_c).astype(float)
+        s1 = np.stack([np.bincount(cell, flat_x[:, i], minlength=n_g * n_c) for i in range(d)], axis=1)
+        shift = flat_x.mean(axis=0)  # centred sums keep the variances exact in float64
+        s2 = np.stack([np.bincount(cell, (flat_x[:, i] - shift[i]) ** 2, minlength=n_g * n_c) for i in range(d)],
+                      axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = s1 / count[:, None]
+            var = s2 / count[:, None] - (mean - shift) ** 2
+        epsilon = self.var_smoothing * flat_x.var(axis=0).max()
+        self.theta_ = mean.reshape(n_g, n_c, d)
+        self.var_ = np.maximum(var, 0).reshape(n_g, n_c, d) + epsilon
+        self.class_log_prior_ = np.log(np.bincount(c, minlength=n_c) / len(c))
+        return self
+
+    def predict_joint_log_proba(self, X) -> np.ndarray:
+        """log P(class) + log p(x_1..x_L | class, gaits), shape (n_samples, n_classes)."""
+        check_is_fitted(self, "theta_")
+        gaits, values = self._epochs(X)
+        index = pd.Index(self.gaits_).get_indexer(gaits.ravel()).reshape(gaits.shape)
+        jll = np.tile(self.class_log_prior_, (len(values), 1))
+        for j in range(gaits.shape[1]):
+            g = np.maximum(index[:, j], 0)
+            mean, var = self.theta_[g], self.var_[g]  # (n, C, d)
+            x = values[:, j, None, :]
+            term = -0.5 * (np.log(2 * np.pi * var) + (x - mean) ** 2 / var).sum(axis=-1)
+            term = np.where(np.isnan(term), -np.inf, term)
+            jll += np.where(index[:, j, None] >= 0, term, 0.0)  # an unseen gait's epoch tells nothing
+        return jll
+
+    def predict(self, X) -> np.ndarray:
+        return self.classes_[self.predict_joint_log_proba(X).argmax(axis=1)]
 
 
 # -- the examples --------------------------------------------------------------------------------------------------
@@ -678,14 +790,15 @@ _NO_KEY_COLUMNS = {"accuracy_mean": np.nan, "accuracy_weighted": np.nan, "accura
                    "best_n_reflex": 0}
 
 
-def _per_key_columns(base, X: pd.DataFrame, y: np.ndarray, keys: np.ndarray, reflex: np.ndarray, splits: Splits,
-                     n_jobs: int | None) -> dict[str, Any]:
-    """The accuracy columns of a per-key condition: the mean over keys (the paper's), the best key, the spread."""
-    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, y, cv=splits, n_jobs=n_jobs)
-    correct = pd.Series(pred == y)
+def _key_summary(correct: np.ndarray, y: np.ndarray, keys: np.ndarray, reflex: np.ndarray,
+                 tests: list[np.ndarray]) -> dict[str, Any]:
+    """The accuracy columns of a per-key condition from its out-of-fold hits: the mean over keys (the
+    paper's), the best key, the spread; ``tests`` are the folds' test rows."""
+    correct = pd.Series(correct)
     per_key = correct.groupby(keys).agg(["mean", "size"])
-    chance = pd.Series(y).groupby(keys).agg(_majority_share)
-    fold_scores = np.array([correct.iloc[test].mean() for _, test in splits])
+    per_class = pd.DataFrame({"key": keys, "y": y}).groupby(["key", "y"]).size().unstack(fill_value=0)
+    chance = per_class.max(axis=1) / per_class.sum(axis=1)  # each key's majority share
+    fold_scores = np.array([correct.iloc[test].mean() for test in tests])
     best = per_key.sort_values(["mean", "size"], ascending=False).index[0]
     return {"accuracy_mean": float(per_key["mean"].mean()), "accuracy_weighted": float(correct.mean()),
             "accuracy_std": float(per_key["mean"].std(ddof=0)), "spread_over": "groups",
@@ -693,6 +806,52 @@ def _per_key_columns(base, X: pd.DataFrame, y: np.ndarray, keys: np.ndarray, ref
             "best_accuracy": float(per_key.loc[best, "mean"]), "best_n_examples": int(per_key.loc[best, "size"]),
             "chance": float(chance.mean()), "n_examples": len(y), "n_reflex_examples": int(reflex.sum()),
             "best_n_reflex": int(reflex[keys == best].sum())}
+
+
+def _per_key_columns(base, X: pd.DataFrame, y: np.ndarray, keys: np.ndarray, reflex: np.ndarray, splits: Splits,
+                     n_jobs: int | None) -> tuple[dict[str, Any], np.ndarray]:
+    """The accuracy columns of a per-key condition (:func:`_key_summary`), and each example's hit."""
+    pred = cross_val_predict(PerKeyClassifier(base, key="key"), X, y, cv=splits, n_jobs=n_jobs)
+    return _key_summary(pred == y, y, keys, reflex, [test for _, test in splits]), pred == y
+
+
+def _test_fold(splits: Splits, n: int) -> np.ndarray:
+    """Each of ``n`` rows' test fold, shape (n,); -1 for a row no fold tests."""
+    fold = np.full(n, -1, dtype=np.int64)
+    for j, (_, test) in enumerate(splits):
+        fold[test] = j
+    return fold
+
+
+def _epochwise_hits(examples: pd.DataFrame, features: list[str], y: np.ndarray, scheme: CVScheme,
+                    groups: np.ndarray, n_splits: int, seed: int,
+                    n_jobs: int | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:class:`EpochwiseNB` on the scheme's folds of all sequences (stratified by ground; grouped by run or
+    time block): the rows read (keys with :data:`MIN_PER_GROUND` examples on every ground), each row's
+    out-of-fold hit and its test fold."""
+    keys = examples["key"].to_numpy()
+    keep = _keys_with(_per_key_support(keys, y, np.arange(len(y))), MIN_PER_GROUND, keys)
+    if not keep.any():
+        return keep, np.zeros(0, dtype=bool), np.zeros(0, dtype=np.int64)
+    splits = scheme.pooled_splits(y, groups, n_splits, seed)
+    X = examples[["key", *features]].reset_index(drop=True)
+    pred = cross_val_predict(EpochwiseNB(), X, y, cv=splits, n_jobs=n_jobs)
+    return keep, pred[keep] == y[keep], _test_fold(splits, len(y))[keep]
+
+
+def _epochwise_columns(examples: pd.DataFrame, features: list[str], y: np.ndarray, reflex: np.ndarray,
+                       scheme: CVScheme, groups: np.ndarray, n_splits: int, seed: int,
+                       n_jobs: int | None) -> dict[str, Any]:
+    """The columns of an epochwise condition (:func:`_epochwise_hits`), read per key as the literal
+    condition is."""
+    keys = examples["key"].to_numpy()
+    keep, hits, fold = _epochwise_hits(examples, features, y, scheme, groups, n_splits, seed, n_jobs)
+    n_kept = len(np.unique(keys[keep]))
+    counts = {"n_groups": n_kept, "n_skipped": len(np.unique(keys)) - n_kept}
+    if not n_kept:
+        return {**counts, **_NO_KEY_COLUMNS}
+    tests = [np.flatnonzero(fold == j) for j in range(fold.max() + 1)]
+    return {**counts, **_key_summary(hits, y[keep], keys[keep], reflex[keep], tests)}
 
 
 def _permutation_null(base, X: np.ndarray, y: np.ndarray, keys: np.ndarray, splits: Splits, n_permutations: int,
@@ -714,22 +873,108 @@ def _permutation_null(base, X: np.ndarray, y: np.ndarray, keys: np.ndarray, spli
     return null
 
 
-def _null_columns(null: np.ndarray, accuracy_mean: float, best_accuracy: float) -> dict[str, Any]:
-    """The null's 95% bands of the mean and the best key and the one-sided p-values of the observed ones."""
+def _relabelled_nb_accuracy(X: np.ndarray, Y: np.ndarray, fold: np.ndarray, n_classes: int,
+                            var_smoothing: float) -> np.ndarray:
+    """Out-of-fold accuracy of GaussianNB with the labels replaced, one label vector at a time.
+
+    For each row p of ``Y``, GaussianNB is fitted on the training rows of
+    every fold of X against the labels ``Y[p]`` and predicts the fold's test
+    rows, as cross_val_predict on the fixed folds ``fold`` would; a class
+    with no training row in a fold is never predicted in it. Computed for
+    all label vectors at once from the class sums of each fold (one-hot
+    products), not by refitting; ``tests/test_classification.py`` checks it
+    against GaussianNB itself.
+
+    Parameters
+    ----------
+    X : ndarray of shape (n, d)
+    Y : ndarray of int, shape (p, n)
+        Class indices 0..n_classes-1.
+    fold : ndarray of int, shape (n,)
+        Each row's test fold, 0..k-1.
+    n_classes : int
+    var_smoothing : float
+
+    Returns
+    -------
+    ndarray of shape (p,), the share of rows predicted right.
+    """
+    X = X - X.mean(axis=0)
+    n, d = X.shape
+    k, C = int(fold.max()) + 1, n_classes
+    # GaussianNB's epsilon: var_smoothing times the training rows' largest feature variance, label-free
+    epsilon = np.array([var_smoothing * X[fold != j].var(axis=0).max() for j in range(k)])
+    by_fold = [np.flatnonzero(fold == j) for j in range(k)]
+    chunk = max(1, 4_000_000 // (n * k * C))
+    right = np.zeros(len(Y))
+    rows = np.arange(n)
+    for at in range(0, len(Y), chunk):
+        Yc = Y[at:at + chunk]
+        q = len(Yc)
+        onehot = np.zeros((q, k * C, n))
+        onehot[np.arange(q)[:, None], fold[None, :] * C + Yc, rows[None, :]] = 1.0
+        n_test = onehot.sum(axis=-1).reshape(q, k, C)
+        s1 = (onehot @ X).reshape(q, k, C, d)
+        s2 = (onehot @ X ** 2).reshape(q, k, C, d)
+        n_train = n_test.sum(axis=1, keepdims=True) - n_test
+        t1 = s1.sum(axis=1, keepdims=True) - s1
+        t2 = s2.sum(axis=1, keepdims=True) - s2
+        present = n_train > 0
+        safe = np.where(present, n_train, 1.0)[..., None]
+        mean = t1 / safe
+        var = np.maximum(t2 / safe - mean ** 2, 0.0) + epsilon[None, :, None, None]
+        w = 1.0 / var
+        with np.errstate(divide="ignore"):
+            log_prior = np.log(n_train / n_train.sum(axis=2, keepdims=True))
+        const = np.where(present, log_prior - 0.5 * (np.log(2 * np.pi * var).sum(-1) + (mean ** 2 * w).sum(-1)),
+                         -np.inf)  # (q, k, C)
+        for j in range(k):
+            x = X[by_fold[j]]  # (n_j, d)
+            jll = const[:, j, None] - 0.5 * (x ** 2 @ w[:, j].swapaxes(1, 2)) + x @ (mean * w)[:, j].swapaxes(1, 2)
+            right[at:at + q] += (jll.argmax(-1) == Yc[:, by_fold[j]]).sum(axis=1)
+    return right / n
+
+
+def _block_null(X: np.ndarray, y: np.ndarray, keys: np.ndarray, splits: Splits, block: np.ndarray,
+                n_permutations: int, seed: int, var_smoothing: float) -> np.ndarray:
+    """Each key's accuracy (rows, keys sorted) under each permutation of the labels by blocks (columns).
+
+    One block permutation (:func:`analyses.resampling.permuted_block_labels`)
+    relabels every key's examples alike, so that the keys' null accuracies
+    are as dependent as the keys' observed ones; the keys and folds stay the
+    observed study's."""
+    from .resampling import permuted_block_labels
+
+    classes, c = np.unique(y, return_inverse=True)
+    Y = permuted_block_labels(block, c, n_permutations, np.random.default_rng([seed, 2]))
+    fold = _test_fold(splits, len(y))
+    by_key = pd.Series(np.arange(len(y))).groupby(keys)
+    null = np.empty((by_key.ngroups, n_permutations))
+    for i, (_, rows) in enumerate(by_key):
+        rows = rows.to_numpy()
+        null[i] = _relabelled_nb_accuracy(X[rows], Y[:, rows], fold[rows], len(classes), var_smoothing)
+    return null
+
+
+def _null_columns(null: np.ndarray, accuracy_mean: float, best_accuracy: float, *,
+                  prefix: str = "") -> dict[str, Any]:
+    """The null's 95% bands of the mean and the best key and the one-sided p-values of the observed ones
+    (columns named with ``prefix``; ``n_permutations`` only without one)."""
     n_permutations = null.shape[1]
     null_mean, null_best = null.mean(axis=0), null.max(axis=0)
-    return {"n_permutations": n_permutations,
-            "null_mean_low": float(np.quantile(null_mean, 0.025)),
-            "null_mean_high": float(np.quantile(null_mean, 0.975)),
-            "null_best_low": float(np.quantile(null_best, 0.025)),
-            "null_best_high": float(np.quantile(null_best, 0.975)),
-            "p_mean": float((1 + (null_mean >= accuracy_mean).sum()) / (1 + n_permutations)),
-            "p_best": float((1 + (null_best >= best_accuracy).sum()) / (1 + n_permutations))}
+    columns = {"null_mean_low": float(np.quantile(null_mean, 0.025)),
+               "null_mean_high": float(np.quantile(null_mean, 0.975)),
+               "null_best_low": float(np.quantile(null_best, 0.025)),
+               "null_best_high": float(np.quantile(null_best, 0.975)),
+               "p_mean": float((1 + (null_mean >= accuracy_mean).sum()) / (1 + n_permutations)),
+               "p_best": float((1 + (null_best >= best_accuracy).sum()) / (1 + n_permutations))}
+    return {f"{prefix}{k}": v for k, v in columns.items()} | ({} if prefix else {"n_permutations": n_permutations})
 
 
 def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: str | CVScheme,
                        groups: np.ndarray, n_splits: int = 10, seed: int = 0, estimator=None, n_jobs: int | None = None,
-                       per_key_cv: str = "kfold", n_permutations: int = 0) -> dict[str, Any]:
+                       per_key_cv: str = "kfold", n_permutations: int = 0,
+                       null_block_epochs: int | None = None) -> dict[str, Any]:
     """Cross-validate one condition on prepared examples (see :func:`sequence_examples`).
 
     Parameters
@@ -743,6 +988,13 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
         (GaussianNB only). Its 95% band of the mean and of the best key, and
         one-sided p-values (1 + #null >= observed) / (1 + n_permutations),
         are in the row.
+    null_block_epochs : int, optional
+        For a ground condition of the literal reading (one GaussianNB, or
+        one per key) under either scheme, also the null of the grounds
+        permuted by blocks of this many consecutive epochs of a run
+        (:func:`_block_null`), ``n_permutations`` times: its columns are
+        :data:`BLOCK_NULL_COLUMNS`. An example belongs to the block of its
+        first epoch. None for none.
 
     Returns a dict with the :data:`RESULT_COLUMNS` but ``condition``-independent
     bookkeeping (cv, cv_groups, seed) filled by the caller.
@@ -751,14 +1003,30 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
     base = GaussianNB() if estimator is None else estimator
     features = [c for c in examples.columns if c.split("@")[0] in FEATURE_NAMES]
     y = examples[condition.target].astype(str).to_numpy()
-    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed)
     reflex = examples["reflex"].to_numpy(bool) if "reflex" in examples.columns else np.zeros(len(y), dtype=bool)
     row: dict[str, Any] = {"n_features": len(features), "n_splits": n_splits,
                            "folds": scheme.folds(n_splits, condition.per_key),
                            "n_permutations": 0, **dict.fromkeys(("null_mean_low", "null_mean_high", "null_best_low",
-                                                                 "null_best_high", "p_mean", "p_best"), np.nan)}
+                                                                 "null_best_high", "p_mean", "p_best"), np.nan),
+                           "null_block_epochs": 0, **dict.fromkeys(BLOCK_NULL_COLUMNS, np.nan)}
+    if condition.protocol == "epochwise":
+        row["folds"] = scheme.folds(n_splits, False)
+        row.update(_epochwise_columns(examples, features, y, reflex, scheme, groups, n_splits, seed, n_jobs))
+        return row
+    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed)
+    block_null = (null_block_epochs is not None and n_permutations > 0 and condition.target == "ground"
+                  and type(base) is GaussianNB and base.priors is None)
+    if block_null:
+        from .resampling import block_ids
+
+        block = block_ids(examples["run_id"].to_numpy(), examples["epoch"].to_numpy(), null_block_epochs)
     if not condition.per_key:
-        row.update(_pooled_columns(base, examples[features].to_numpy(np.float64), y, splits, reflex, n_jobs))
+        X = examples[features].to_numpy(np.float64)
+        row.update(_pooled_columns(base, X, y, splits, reflex, n_jobs))
+        if block_null:
+            null = _block_null(X, y, np.zeros(len(y)), splits, block, n_permutations, seed, base.var_smoothing)
+            row.update(null_block_epochs=null_block_epochs,
+                       **_null_columns(null, row["accuracy_mean"], row["best_accuracy"], prefix="block_"))
         return row
     n_kept = examples.loc[keep, "key"].nunique()
     row.update(n_groups=n_kept, n_skipped=examples["key"].nunique() - n_kept)
@@ -767,10 +1035,16 @@ def evaluate_condition(examples: pd.DataFrame, condition: Condition, *, scheme: 
         return row
     X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
     yk, keys = y[keep], X["key"].to_numpy()
-    row.update(_per_key_columns(base, X, yk, keys, reflex[keep], splits, n_jobs))
+    columns, _ = _per_key_columns(base, X, yk, keys, reflex[keep], splits, n_jobs)
+    row.update(columns)
     if scheme.permutation_null and n_permutations > 0:
         null = _permutation_null(base, X[features].to_numpy(np.float64), yk, keys, splits, n_permutations, seed)
         row.update(_null_columns(null, row["accuracy_mean"], row["best_accuracy"]))
+    if block_null:
+        null = _block_null(X[features].to_numpy(np.float64), yk, keys, splits, block[keep], n_permutations, seed,
+                           base.var_smoothing)
+        row.update(null_block_epochs=null_block_epochs,
+                   **_null_columns(null, row["accuracy_mean"], row["best_accuracy"], prefix="block_"))
     return row
 
 
@@ -815,14 +1089,15 @@ def _esmc_rows(feats: pd.DataFrame, lengths: tuple[int, ...], n_splits: int, sch
                                        seed=seed)
     return [{"condition": r.condition, "target": "ground", "cv": scheme.name,
              "cv_groups": f"time block of {scheme.block_epochs} epochs", "n_splits": n_splits,
-             "folds": str(n_splits), "n_permutations": 0,
+             "folds": str(n_splits), "n_permutations": 0, "null_block_epochs": 0,
              "n_features": len(FEATURE_NAMES) * r.n_epochs, "seed": seed,
              **_one_classifier(r.accuracy_mean, r.accuracy_std, r.n_examples, r.chance)}
             for r in found.itertuples()]
 
 
 def _scheme_rows(feats: pd.DataFrame, scheme: CVScheme, time_blocks: int | None, chosen: list[Condition], bar, *,
-                 n_splits: int, seed: int, n_permutations: int, n_jobs: int | None) -> list[dict[str, Any]]:
+                 n_splits: int, seed: int, n_permutations: int, null_block_epochs: int | None,
+                 n_jobs: int | None) -> list[dict[str, Any]]:
     """The study's rows of the chosen conditions under one scheme."""
     rows, cache = [], {}
     for condition in chosen:
@@ -832,7 +1107,7 @@ def _scheme_rows(feats: pd.DataFrame, scheme: CVScheme, time_blocks: int | None,
         examples = cache[condition.n_epochs]
         groups, described = scheme.groups(examples, time_blocks)
         row = evaluate_condition(examples, condition, scheme=scheme, groups=groups, n_splits=n_splits, seed=seed,
-                                 n_jobs=n_jobs, n_permutations=n_permutations)
+                                 n_jobs=n_jobs, n_permutations=n_permutations, null_block_epochs=null_block_epochs)
         row.update(condition=condition.name, target=condition.target, cv=scheme.name, cv_groups=described,
                    seed=seed)
         rows.append(row)
@@ -842,7 +1117,7 @@ def _scheme_rows(feats: pd.DataFrame, scheme: CVScheme, time_blocks: int | None,
 
 def _study_rows(feats: pd.DataFrame, schemes: list[tuple[CVScheme, int | None]], chosen: list[Condition],
                 lengths: tuple[int, ...], *, progress: bool, n_splits: int, seed: int, n_permutations: int,
-                n_jobs: int | None) -> list[dict[str, Any]]:
+                null_block_epochs: int | None, n_jobs: int | None) -> list[dict[str, Any]]:
     """The study's rows under each (scheme, its time blocks), then the eSMC likelihood's under grouped folds."""
     rows = []
     bar = progress_bar(len(chosen) * len(schemes), desc="classify", unit="condition", enabled=progress, leave=False)
@@ -852,7 +1127,7 @@ def _study_rows(feats: pd.DataFrame, schemes: list[tuple[CVScheme, int | None]],
         warnings.filterwarnings("ignore", message=".*least populated class.*")
         for scheme, time_blocks in schemes:
             rows += _scheme_rows(feats, scheme, time_blocks, chosen, bar, n_splits=n_splits, seed=seed,
-                                 n_permutations=n_permutations, n_jobs=n_jobs)
+                                 n_permutations=n_permutations, null_block_epochs=null_block_epochs, n_jobs=n_jobs)
         for scheme, _ in schemes:
             if isinstance(scheme, GroupedCV) and lengths:
                 bar.set_postfix_str(f"{scheme.name} eSMC likelihood")
@@ -860,11 +1135,30 @@ def _study_rows(feats: pd.DataFrame, schemes: list[tuple[CVScheme, int | None]],
     return rows
 
 
+def null_block_length(usable: pd.DataFrame, *, min_blocks_per_ground: int = 5) -> int:
+    """The block null's block length, epochs, chosen from the data.
+
+    :func:`analyses.resampling.block_length` of the usable epochs' ten
+    features, each centred on its (run, gait) mean
+    (:func:`analyses.resampling.residual_autocorrelation`): five integrated
+    autocorrelation times. At most the usable epochs of the smallest ground
+    over ``min_blocks_per_ground``, so that the permutation has blocks to
+    move.
+    """
+    from .resampling import block_length, residual_autocorrelation
+
+    acf = residual_autocorrelation(usable[list(FEATURE_NAMES)].to_numpy(np.float64), usable["run_id"].to_numpy(),
+                                   usable["epoch"].to_numpy(), usable["gait"].to_numpy())
+    smallest = int(usable.groupby(usable["ground"].astype(str)).size().min())
+    return block_length(acf, longest=max(1, smallest // min_blocks_per_ground))
+
+
 def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
                          cv: str | CVScheme | Iterable[CVScheme] = "both", *,
                          conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
                          block_epochs: int = 60, esmc_lengths: Iterable[int] = (1, 2, 3),
                          per_key_cv: str = "kfold", n_permutations: int = 200,
+                         null_block_epochs: int | str | None = "auto",
                          progress: bool = False, n_jobs: int | None = None) -> pd.DataFrame:
     """Run the paper's classification study on a dataset.
 
@@ -890,7 +1184,13 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
         How :class:`StratifiedCV` named by ``cv`` folds each key of a per-key condition.
     n_permutations : int, default 200
         Size of the label-permutation null of the stratified per-key
-        conditions (:func:`evaluate_condition`); 0 for none.
+        conditions (:func:`evaluate_condition`), and of the block null; 0 for none.
+    null_block_epochs : "auto", int or None, default "auto"
+        The block null of the literal ground conditions under every scheme
+        (:func:`evaluate_condition`; columns :data:`BLOCK_NULL_COLUMNS`):
+        the grounds permuted by blocks of this many consecutive epochs of a
+        run. "auto" chooses them from the features' autocorrelation
+        (:func:`null_block_length`); None for no block null.
     progress : bool
         Show a progress bar (on a terminal).
     n_jobs : int, optional
@@ -917,8 +1217,15 @@ def classification_study(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
     usable = _usable_study_data(feats, path, n_splits)
     blocks = [scheme.time_blocks(usable, n_splits, path) for scheme in schemes]
     chosen = [c for c in CONDITIONS if c.name in names]
+    if null_block_epochs == "auto":
+        null_block_epochs = null_block_length(usable)
+    elif null_block_epochs is not None and (isinstance(null_block_epochs, str) or int(null_block_epochs) < 1):
+        raise StudyError(None, f"null_block_epochs must be 'auto', a whole number of epochs >= 1 or None, "
+                               f"got {null_block_epochs!r}")
     rows = _study_rows(feats, list(zip(schemes, blocks)), chosen, tuple(esmc_lengths), progress=progress,
-                       n_splits=n_splits, seed=seed, n_permutations=n_permutations, n_jobs=n_jobs)
+                       n_splits=n_splits, seed=seed, n_permutations=n_permutations,
+                       null_block_epochs=None if null_block_epochs is None else int(null_block_epochs),
+                       n_jobs=n_jobs)
     return pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
 
 
@@ -961,17 +1268,9 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
         If fewer than two collections are found.
     """
     dataset = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
-    table = dataset.runs() if runs is None else dataset.runs(run=list(runs))
-    if runs is None:
-        table = table[table["agent"] == agent]
-    seeds = sorted(int(x) for x in table["seed"].dropna().unique())
-    if len(seeds) < 2:
-        raise StudyError(dataset.path, f"the spread over collections needs random-gait runs of at least two seeds, "
-                                       f"found {len(seeds)}; collect more with puppy collect sim --seed S")
     study = {**study, "esmc_lengths": (), "n_permutations": 0}
     rows = []
-    for seed in seeds:
-        ids = list(table.loc[table["seed"] == seed, "run_id"])
+    for seed, ids in _collections(dataset, runs, agent):
         found = classification_study(dataset.epochs(run=ids, derived=[EPOCH_FEATURES]), cv, **study)
         rows.append(found.assign(collection_seed=seed))
     per_collection = pd.concat(rows, ignore_index=True)
@@ -979,6 +1278,153 @@ def collection_spread(dataset: Dataset | str | os.PathLike[str], runs: Iterable[
     spread = grouped.agg(n_collections="size", accuracy_mean="mean", accuracy_sd="std", accuracy_min="min",
                          accuracy_max="max").reset_index()
     return per_collection, spread
+
+
+def _collections(dataset: Dataset, runs: Iterable[str] | None, agent: str) -> list[tuple[int, list[str]]]:
+    """The collections of a dataset, (seed, run ids), seeds ascending: the runs (default ``agent``'s) of one seed."""
+    table = dataset.runs() if runs is None else dataset.runs(run=list(runs))
+    if runs is None:
+        table = table[table["agent"] == agent]
+    seeds = sorted(int(x) for x in table["seed"].dropna().unique())
+    if len(seeds) < 2:
+        raise StudyError(dataset.path, f"the spread over collections needs random-gait runs of at least two seeds, "
+                                       f"found {len(seeds)}; collect more with puppy collect sim --seed S")
+    return [(seed, list(table.loc[table["seed"] == seed, "run_id"])) for seed in seeds]
+
+
+def key_accuracies(data: Dataset | str | os.PathLike[str] | pd.DataFrame,
+                   cv: str | CVScheme | Iterable[CVScheme] = "stratified", *,
+                   conditions: Iterable[str] | None = None, n_splits: int = 10, seed: int = 0,
+                   block_epochs: int = 60, per_key_cv: str = "kfold",
+                   n_jobs: int | None = None) -> pd.DataFrame:
+    """Each key's out-of-fold accuracy in the per-key conditions, as :func:`classification_study` reads them.
+
+    Parameters
+    ----------
+    data, cv, n_splits, seed, block_epochs, per_key_cv, n_jobs
+        As :func:`classification_study`'s.
+    conditions : names of per-key conditions, default all of them (literal and epochwise)
+
+    Returns
+    -------
+    DataFrame
+        ``condition``, ``cv``, ``key`` (a gait, or gaits joined by ">"),
+        ``accuracy`` (fraction), ``n_examples``; one row per key read (the
+        keys the condition's mean is over).
+    """
+    schemes = cv_schemes(cv, block_epochs=block_epochs, per_key_cv=per_key_cv)
+    per_key = [c.name for c in CONDITIONS if c.per_key]
+    names = _study_arguments(per_key if conditions is None else conditions, n_splits, 0)
+    wrong = [n for n in names if n not in per_key]
+    if wrong:
+        raise StudyError(None, f"{wrong[0]} is not a per-key condition: choose from {', '.join(per_key)}")
+    feats = _as_features(data)
+    usable = _usable_study_data(feats, None if isinstance(data, pd.DataFrame) else getattr(data, "path", data),
+                                n_splits)
+    rows = []
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*least populated class.*")
+        for scheme in schemes:
+            time_blocks = scheme.time_blocks(usable, n_splits)
+            for condition in (c for c in CONDITIONS if c.name in names):
+                examples = sequence_examples(feats, condition.n_epochs, block_epochs=time_blocks)
+                groups, _ = scheme.groups(examples, time_blocks)
+                features = [c for c in examples.columns if c.split("@")[0] in FEATURE_NAMES]
+                y = examples["ground"].astype(str).to_numpy()
+                if condition.protocol == "epochwise":
+                    keep, hits, _ = _epochwise_hits(examples, features, y, scheme, groups, n_splits, seed, n_jobs)
+                else:
+                    keep, splits = condition_splits(examples, condition, scheme=scheme, groups=groups,
+                                                    n_splits=n_splits, seed=seed)
+                    X = examples.loc[keep, ["key", *features]].reset_index(drop=True)
+                    hits = (cross_val_predict(PerKeyClassifier(GaussianNB(), key="key"), X, y[keep], cv=splits,
+                                              n_jobs=n_jobs) == y[keep]) if keep.any() else np.zeros(0, bool)
+                found = pd.Series(hits, dtype=float).groupby(examples["key"].to_numpy()[keep]).agg(["mean", "size"])
+                rows.append(pd.DataFrame({"condition": condition.name, "cv": scheme.name, "key": found.index,
+                                          "accuracy": found["mean"].to_numpy(),
+                                          "n_examples": found["size"].to_numpy()}))
+    columns = ["condition", "cv", "key", "accuracy", "n_examples"]
+    return pd.concat(rows, ignore_index=True)[columns] if rows else pd.DataFrame(columns=columns)
+
+
+#: The columns of :func:`best_keys_out_of_sample`'s table, in order.
+BEST_KEY_COLUMNS = ("condition", "cv", "chosen_on", "best_group", "n_examples_chosen", "accuracy_chosen",
+                    "n_elsewhere", "accuracy_elsewhere_mean", "accuracy_elsewhere_min", "accuracy_elsewhere_max",
+                    "mean_over_keys_elsewhere", "optimism")
+
+
+def best_keys_out_of_sample(per_key: pd.DataFrame) -> pd.DataFrame:
+    """The best gait, pair and triple chosen on one collection and read on the others.
+
+    The best of hundreds of small classifiers is high by chance alone; read
+    on the collection that chose it, it is an in-sample figure. This reads
+    the chosen key on every other collection, where its accuracy is out of
+    sample.
+
+    Parameters
+    ----------
+    per_key : DataFrame
+        :func:`key_accuracies`' rows with a ``collection_seed`` column, from
+        two or more collections.
+
+    Returns
+    -------
+    DataFrame, columns :data:`BEST_KEY_COLUMNS`
+        Per condition, scheme and collection ``chosen_on`` (its seed): the
+        key with the highest accuracy there (ties to the larger, then the
+        first by name), ``best_group``; ``n_examples_chosen`` and
+        ``accuracy_chosen`` there (in sample); ``n_elsewhere``, the other
+        collections on which that key was read, and the mean, min and max of
+        its accuracy on them (NaN when none); ``mean_over_keys_elsewhere``,
+        the condition's mean over keys on those collections (what a key
+        taken blindly gives); ``optimism``, in-sample minus out-of-sample
+        accuracy. Accuracies are fractions in [0, 1].
+    """
+    if per_key["collection_seed"].nunique() < 2:
+        raise StudyError(None, "best keys out of sample need key accuracies of at least two collections")
+    rows = []
+    for (condition, cv), table in per_key.groupby(["condition", "cv"], sort=False):
+        means = table.groupby("collection_seed")["accuracy"].mean()
+        for chosen_on, here in table.groupby("collection_seed"):
+            best = here.sort_values(["accuracy", "n_examples", "key"], ascending=[False, False, True]).iloc[0]
+            others = table[(table["collection_seed"] != chosen_on) & (table["key"] == best["key"])]
+            elsewhere = others["accuracy"]
+            rows.append({"condition": condition, "cv": cv, "chosen_on": int(chosen_on), "best_group": best["key"],
+                         "n_examples_chosen": int(best["n_examples"]), "accuracy_chosen": float(best["accuracy"]),
+                         "n_elsewhere": len(elsewhere),
+                         "accuracy_elsewhere_mean": float(elsewhere.mean()) if len(elsewhere) else np.nan,
+                         "accuracy_elsewhere_min": float(elsewhere.min()) if len(elsewhere) else np.nan,
+                         "accuracy_elsewhere_max": float(elsewhere.max()) if len(elsewhere) else np.nan,
+                         "mean_over_keys_elsewhere": float(means.drop(chosen_on).mean()),
+                         "optimism": float(best["accuracy"] - elsewhere.mean()) if len(elsewhere) else np.nan})
+    return pd.DataFrame(rows, columns=list(BEST_KEY_COLUMNS))
+
+
+def best_keys_over_collections(dataset: Dataset | str | os.PathLike[str], runs: Iterable[str] | None = None,
+                               cv: str | CVScheme | Iterable[CVScheme] = "stratified", *, agent: str = "random",
+                               **study: Any) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`key_accuracies` on each collection of a dataset (as :func:`collection_spread` finds them) and
+    :func:`best_keys_out_of_sample` of them.
+
+    Parameters
+    ----------
+    dataset, runs, agent, cv
+        As :func:`collection_spread`'s.
+    **study
+        Passed to :func:`key_accuracies` (``n_splits``, ``seed``, ``block_epochs``, ``conditions``, ...).
+
+    Returns
+    -------
+    per_key : DataFrame
+        :func:`key_accuracies`' rows with a ``collection_seed`` column.
+    best : DataFrame
+        :func:`best_keys_out_of_sample`'s table.
+    """
+    dataset = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+    parts = [key_accuracies(dataset.epochs(run=ids, derived=[EPOCH_FEATURES]), cv, **study).assign(collection_seed=s)
+             for s, ids in _collections(dataset, runs, agent)]
+    per_key = pd.concat(parts, ignore_index=True)
+    return per_key, best_keys_out_of_sample(per_key)
 
 
 def confusion_matrices(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *,
@@ -1066,7 +1512,9 @@ def gait_diagnostics(data: Dataset | str | os.PathLike[str] | pd.DataFrame, *, n
             "mirrors_merged": merged}
 
 
-__all__ = ["CONDITIONS", "CONDITION_NAMES", "CVScheme", "CV_SCHEMES", "Condition", "GroupedCV", "MIN_PER_GROUND",
-           "PER_KEY_CV", "PerKeyClassifier", "RESULT_COLUMNS", "StratifiedCV", "StudyError", "classification_study",
-           "collection_spread", "condition_splits", "confusion_matrices", "cv_schemes", "evaluate_condition",
-           "gait_diagnostics", "mirror_pairs", "sequence_examples"]
+__all__ = ["BEST_KEY_COLUMNS", "BLOCK_NULL_COLUMNS", "CONDITIONS", "CONDITION_NAMES", "CVScheme", "CV_SCHEMES",
+           "Condition", "EPOCHWISE", "EpochwiseNB", "GroupedCV", "MIN_PER_GROUND", "PER_KEY_CV", "PerKeyClassifier",
+           "RESULT_COLUMNS", "StratifiedCV", "StudyError", "best_keys_out_of_sample", "best_keys_over_collections",
+           "classification_study", "collection_spread", "condition_splits", "confusion_matrices", "cv_schemes",
+           "evaluate_condition", "gait_diagnostics", "key_accuracies", "mirror_pairs", "null_block_length",
+           "sequence_examples"]

@@ -11,17 +11,25 @@ from sklearn.naive_bayes import GaussianNB
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from analyses.classification import (
+    BEST_KEY_COLUMNS,
     CONDITIONS,
+    EPOCHWISE,
     CVScheme,
+    EpochwiseNB,
     GroupedCV,
     PerKeyClassifier,
     StratifiedCV,
     StudyError,
     _gaussian_nb_null,
+    _relabelled_nb_accuracy,
+    best_keys_out_of_sample,
+    best_keys_over_collections,
     classification_study,
     condition_splits,
     cv_schemes,
+    evaluate_condition,
     gait_diagnostics,
+    key_accuracies,
     mirror_pairs,
     sequence_examples,
 )
@@ -341,6 +349,22 @@ def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path
     assert "mix agents" not in result.stderr
 
 
+def test_the_command_takes_the_block_null_s_length(two_ground_dataset, tmp_path):
+    for given, expected in (("7", {7}), ("none", {0})):
+        out = tmp_path / given
+        result = puppy("analyze", "classify", two_ground_dataset.path, "--out", out, "--folds", "3", "--cv",
+                       "stratified", "--permutations", "5", "--null-block-epochs", given)
+        assert result.returncode == 0, result.stderr
+        rows = [r for r in json.loads((out / "classification.json").read_text()) if r["condition"] in
+                ("ground|sensors", "ground|sensors+gait")]
+        assert {r["null_block_epochs"] for r in rows} == expected
+        assert all((r["block_p_mean"] is None) == (given == "none") for r in rows)
+    refused = puppy("analyze", "classify", two_ground_dataset.path, "--out", tmp_path / "x", "--null-block-epochs",
+                    "0")
+    assert refused.returncode != 0 and "Traceback" not in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1 and "--null-block-epochs" in refused.stderr
+
+
 def test_many_runs_are_counted_per_ground_not_listed(tmp_path, capsys):
     from analyses.studies.classify import MAX_RUNS_LISTED, study_runs
 
@@ -456,3 +480,239 @@ KEYED_BY_DESIGN = {
 @parametrize_with_checks([PerKeyClassifier(key=0)], expected_failed_checks=lambda est: KEYED_BY_DESIGN)
 def test_the_per_key_classifier_passes_scikit_learns_estimator_checks(estimator, check):
     check(estimator)
+
+
+# -- the sequence study's power: synthetic controls at the paper's per-key sample sizes -----------------------------
+CONTROL_GAITS = tuple(f"gait{i}" for i in range(9))
+CONTROL_GROUNDS = ("foil", "cardboard", "rubber", "styrofoam")
+
+
+def control_features(kind: str, seed: int, *, n_epochs: int = 7200, effect: float = 0.35,
+                     block: int = 60) -> pd.DataFrame:
+    """The paper's design (4 grounds x 7,200 epochs, 9 random gaits; about 800, 89 and 9.9 examples per
+    ground of a gait, pair and triple) with the gait shown plainly and the ground by ``effect`` per feature.
+
+    ``positive``: the ground's effect depends on the epoch's gait and every epoch has independent noise, so
+    each epoch adds independent ground information given its own gait. ``negative``: the ground's effect is
+    the same under every gait and the noise is shared by the ``block`` epochs of a time block, so that a
+    sequence within one block holds no more ground information than its first epoch."""
+    rng = np.random.default_rng([seed, 37])
+    d = len(FEATURE_NAMES)
+    gait_mean = rng.normal(0, 3, (len(CONTROL_GAITS), d))
+    effects = rng.normal(0, effect, (len(CONTROL_GROUNDS), len(CONTROL_GAITS) if kind == "positive" else 1, d))
+    parts = []
+    for k, ground in enumerate(CONTROL_GROUNDS):
+        g = rng.integers(0, len(CONTROL_GAITS), n_epochs)
+        noise = (rng.standard_normal((n_epochs, d)) if kind == "positive" else
+                 rng.standard_normal((n_epochs // block + 1, d))[np.arange(n_epochs) // block])
+        part = pd.DataFrame(gait_mean[g] + effects[k, g if kind == "positive" else 0] + noise,
+                            columns=list(FEATURE_NAMES))
+        part.insert(0, "run_id", f"run-{ground}")
+        part.insert(1, "epoch", np.arange(n_epochs))
+        part.insert(2, "gait", np.array(CONTROL_GAITS)[g])
+        part.insert(3, "ground", ground)
+        part.insert(4, "discarded", False)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
+def epochwise_readings(feats: pd.DataFrame, seed: int, *, block_epochs: int | None = None) -> list[float]:
+    """The epochwise mean accuracy over keys of single gaits, pairs and triples (5 stratified folds: with
+    some 25,000 examples, 10 would change little but the time)."""
+    found = []
+    for n, name in ((1, "ground|sensors+gait"), (2, "ground|sensors+gait2"), (3, "ground|sensors+gait3")):
+        examples = sequence_examples(feats, n, block_epochs=block_epochs)
+        found.append(evaluate_condition(examples, BY_NAME[name + EPOCHWISE], scheme="stratified",
+                                        groups=np.arange(len(examples)), n_splits=5, seed=seed)["accuracy_mean"])
+    return found
+
+
+def literal_reading(feats: pd.DataFrame, n: int, seed: int, n_keys: int) -> float:
+    """The literal per-key mean accuracy of sequences of ``n`` epochs, over a random ``n_keys`` of the keys.
+
+    Each key is fitted and folded on its own (10 folds, or its smallest per-ground count), so the mean
+    over a random subset estimates the mean over all keys at a fraction of the time."""
+    examples = sequence_examples(feats, n)
+    keys = np.unique(examples["key"])
+    some = examples[examples["key"].isin(np.random.default_rng(seed).choice(keys, n_keys, replace=False))]
+    some = some.reset_index(drop=True)
+    name = "ground|sensors+gait" + ("" if n == 1 else str(n))
+    return evaluate_condition(some, BY_NAME[name], scheme="stratified", groups=np.arange(len(some)), n_splits=10,
+                              seed=seed)["accuracy_mean"]
+
+
+def test_the_epochwise_reading_finds_the_information_longer_context_adds_and_the_literal_one_does_not():
+    # Positive control: each epoch carries independent ground information given its own gait.
+    for seed in range(3):
+        feats = control_features("positive", seed)
+        single, pair, triple = epochwise_readings(feats, seed)
+        assert pair > single + 0.05 and triple > pair + 0.05, (single, pair, triple)
+        if seed < 2:
+            # the paper's per-key reading loses the triples' information to their few examples per ground
+            pair, triple = literal_reading(feats, 2, seed, 20), literal_reading(feats, 3, seed, 60)
+            assert triple < pair - 0.05, (pair, triple)
+
+
+def test_the_epochwise_reading_adds_nothing_where_longer_context_holds_nothing_more():
+    # Negative control: a sequence within one noise block repeats its first epoch's ground information.
+    for seed in range(3):
+        single, pair, triple = epochwise_readings(control_features("negative", seed), seed, block_epochs=60)
+        assert abs(pair - single) < 0.015 and abs(triple - pair) < 0.015, (single, pair, triple)
+
+
+def test_the_epochwise_model_is_one_gaussian_nb_per_gait_over_all_epochs():
+    feats = synthetic_features(300, gaits=("crawl", "walk", "pace"), seed=12)
+    examples = sequence_examples(feats, 2)
+    X, y = examples[["key", *(c for c in examples.columns if "@" in c)]], examples["ground"].to_numpy()
+    model = EpochwiseNB(var_smoothing=0.0).fit(X, y)
+    stacked = pd.concat([pd.DataFrame({"gait": examples["key"].str.split(">").str[j], "y": y,
+                                       **{f: examples[f"{f}@{j}"] for f in FEATURE_NAMES}}) for j in range(2)])
+    jll = np.log(np.bincount(pd.factorize(y, sort=True)[0]) / len(y))[None, :].repeat(len(y), axis=0)
+    for i, gait in enumerate(model.gaits_):
+        rows = stacked["gait"] == gait
+        nb = GaussianNB(var_smoothing=0.0).fit(stacked.loc[rows, list(FEATURE_NAMES)].to_numpy(),
+                                               stacked.loc[rows, "y"])
+        np.testing.assert_allclose(model.theta_[i], nb.theta_, rtol=1e-9)
+        np.testing.assert_allclose(model.var_[i], nb.var_, rtol=1e-7)
+        for j in range(2):
+            at = (examples["key"].str.split(">").str[j] == gait).to_numpy()
+            x = examples.loc[at, [f"{f}@{j}" for f in FEATURE_NAMES]].to_numpy()
+            jll[at] += nb.predict_joint_log_proba(x) - np.log(nb.class_prior_)
+    np.testing.assert_allclose(model.predict_joint_log_proba(X), jll, rtol=1e-9)
+    np.testing.assert_array_equal(model.predict(X), model.classes_[jll.argmax(axis=1)])
+    # an epoch of a gait unseen in fit tells nothing: the sequence is read from its other epochs
+    unseen = X.assign(key=X["key"].str.split(">").str[1].radd("gallop>"))
+    walk = (examples["key"].str.split(">").str[1] == "walk").to_numpy()
+    alone = model.predict_joint_log_proba(unseen)[walk]
+    x = examples.loc[walk, [f"{f}@1" for f in FEATURE_NAMES]].to_numpy()
+    nb = GaussianNB(var_smoothing=0.0).fit(stacked.loc[stacked["gait"] == "walk", list(FEATURE_NAMES)].to_numpy(),
+                                           stacked.loc[stacked["gait"] == "walk", "y"])
+    np.testing.assert_allclose(alone, model.class_log_prior_ +
+                               nb.predict_joint_log_proba(x) - np.log(nb.class_prior_), rtol=1e-9)
+
+
+def test_the_study_reports_the_epochwise_rows_beside_the_literal_ones():
+    feats = synthetic_features(300, gaits=("crawl", "walk", "pace"), seed=13)
+    table = classification_study(feats, "both", n_splits=5, block_epochs=20, n_permutations=0,
+                                 esmc_lengths=()).set_index(["condition", "cv"])
+    for n in ("", "2", "3"):
+        row = table.loc[(f"ground|sensors+gait{n}{EPOCHWISE}", "stratified")]
+        literal = table.loc[(f"ground|sensors+gait{n}", "stratified")]
+        # the same keys are read: those with two examples on every ground
+        assert row["n_groups"] == literal["n_groups"] and row["n_examples"] == literal["n_examples"]
+        assert row["chance"] == pytest.approx(literal["chance"]) and 0.5 < row["accuracy_mean"] <= 1
+        # under grouped folds the epochwise reading still reads every such key
+        assert table.loc[(f"ground|sensors+gait{n}{EPOCHWISE}", "grouped"), "n_groups"] >= \
+            table.loc[(f"ground|sensors+gait{n}", "grouped"), "n_groups"]
+
+
+# -- a null that respects time ---------------------------------------------------------------------------------------
+def ar1_features(seed: int, *, n_epochs: int = 1200, phi: float = 0.9) -> pd.DataFrame:
+    """Ground-blind features: AR(1) noise (phi per epoch) of one run per ground, the gait shown plainly."""
+    rng = np.random.default_rng([seed, 2])
+    gaits = np.array(["crawl", "pace", "walk"])
+    parts = []
+    for ground in ("foil", "cardboard", "rubber", "styrofoam"):
+        e = np.empty((n_epochs, len(FEATURE_NAMES)))
+        e[0] = rng.standard_normal(len(FEATURE_NAMES))
+        for t in range(1, n_epochs):
+            e[t] = phi * e[t - 1] + np.sqrt(1 - phi ** 2) * rng.standard_normal(len(FEATURE_NAMES))
+        g = rng.integers(0, 3, n_epochs)
+        part = pd.DataFrame(e + 3.0 * g[:, None], columns=list(FEATURE_NAMES))
+        part.insert(0, "run_id", f"run-{ground}")
+        part.insert(1, "epoch", np.arange(n_epochs))
+        part.insert(2, "gait", gaits[g])
+        part.insert(3, "ground", ground)
+        part.insert(4, "discarded", False)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
+def test_the_block_null_is_not_fooled_by_ground_blind_autocorrelated_features():
+    rows = [classification_study(ar1_features(seed), "stratified", conditions=["ground|sensors+gait"], n_splits=5,
+                                 n_permutations=100, seed=seed, esmc_lengths=()).iloc[0] for seed in range(10)]
+    # each run drifts on its own, so the exchangeable null, which shuffles neighbours apart, calls it information
+    assert all(r["p_mean"] <= 0.05 for r in rows)
+    # blocks of five autocorrelation times (tau = 19 epochs) keep the drift in the null; 5% of a calibrated
+    # test's p-values fall at or below 0.05, and this one's a little more often
+    assert all(80 <= r["null_block_epochs"] <= 110 for r in rows)
+    assert sum(r["block_p_mean"] <= 0.05 for r in rows) <= 2
+
+
+def test_the_block_null_finds_real_ground_information():
+    for seed in range(3):
+        r = classification_study(synthetic_features(600, seed=seed), "both", conditions=["ground|sensors+gait"],
+                                 n_splits=5, block_epochs=20, n_permutations=50, seed=seed,
+                                 esmc_lengths=()).set_index("cv")
+        # independent epochs: blocks of five (tau = 1), and the ground information is far outside the null
+        assert np.allclose(r["block_p_mean"], 1 / 51) and (r["null_block_epochs"] <= 8).all(), r["null_block_epochs"]
+
+
+@pytest.mark.parametrize("n_classes, n_folds", [(2, 3), (4, 5)])
+def test_the_block_null_is_gaussian_nb_refitted_on_relabelled_rows(n_classes, n_folds):
+    rng = np.random.default_rng(n_classes)
+    n = 60
+    X = rng.standard_normal((n, 3)) + 100.0
+    fold = np.arange(n) % n_folds
+    Y = rng.integers(0, n_classes, (6, n))
+    Y[0, fold != 0] = np.where(Y[0, fold != 0] == n_classes - 1, 0, Y[0, fold != 0])  # a class unseen in training
+    fast = _relabelled_nb_accuracy(X, Y, fold, n_classes, 1e-9)
+    for p, labels in enumerate(Y):
+        right = 0
+        for j in range(n_folds):
+            train, test = fold != j, fold == j
+            right += (GaussianNB().fit(X[train], labels[train]).predict(X[test]) == labels[test]).sum()
+        assert fast[p] == pytest.approx(right / n)
+
+
+# -- best keys out of sample ---------------------------------------------------------------------------------------
+def test_the_key_accuracies_are_what_the_study_averages():
+    feats = synthetic_features(300, gaits=("crawl", "walk", "pace"), seed=14)
+    study = classification_study(feats, "both", n_splits=5, block_epochs=20, n_permutations=0,
+                                 esmc_lengths=()).set_index(["condition", "cv"])
+    keys = key_accuracies(feats, "both", n_splits=5, block_epochs=20)
+    assert set(keys["condition"]) == {c.name for c in CONDITIONS if c.per_key}
+    for (condition, cv), table in keys.groupby(["condition", "cv"]):
+        row = study.loc[(condition, cv)]
+        assert len(table) == row["n_groups"] and table["n_examples"].sum() == row["n_examples"]
+        assert table["accuracy"].mean() == pytest.approx(row["accuracy_mean"])
+        assert table["accuracy"].max() == pytest.approx(row["best_accuracy"])
+    with pytest.raises(StudyError, match="not a per-key condition"):
+        key_accuracies(feats, conditions=["ground|sensors"])
+
+
+def test_the_best_key_is_read_on_the_collections_that_did_not_choose_it():
+    rows = []
+    for seed in (0, 1, 2):
+        for key, accuracy in (("a>b", 0.6), ("b>c", 0.5), ("c>a", 0.4)):
+            rows.append({"condition": "ground|sensors+gait2", "cv": "stratified", "key": key,
+                         "accuracy": 0.95 if (seed, key) == (1, "c>a") else accuracy, "n_examples": 20,
+                         "collection_seed": seed})
+    rows.append({"condition": "ground|sensors+gait2", "cv": "stratified", "key": "only>here", "accuracy": 0.7,
+                 "n_examples": 5, "collection_seed": 2})
+    best = best_keys_out_of_sample(pd.DataFrame(rows)).set_index("chosen_on")
+    assert list(best.columns) == list(BEST_KEY_COLUMNS)[:2] + list(BEST_KEY_COLUMNS)[3:]
+    # on collection 1 the lucky c>a wins and reads 0.4 elsewhere
+    assert best.loc[1, "best_group"] == "c>a" and best.loc[1, "accuracy_chosen"] == 0.95
+    assert best.loc[1, "accuracy_elsewhere_mean"] == pytest.approx(0.4) and best.loc[1, "n_elsewhere"] == 2
+    assert best.loc[1, "optimism"] == pytest.approx(0.55)
+    assert best.loc[0, "best_group"] == "a>b" and best.loc[0, "optimism"] == pytest.approx(0.0)
+    assert best.loc[0, "mean_over_keys_elsewhere"] == pytest.approx(((0.6 + 0.5 + 0.95) / 3 + (1.5 + 0.7) / 4) / 2)
+    # a key read on no other collection has no out-of-sample figure
+    assert best.loc[2, "best_group"] == "only>here" and best.loc[2, "n_elsewhere"] == 0
+    assert np.isnan(best.loc[2, "accuracy_elsewhere_mean"])
+    with pytest.raises(StudyError, match="at least two collections"):
+        best_keys_out_of_sample(pd.DataFrame(rows[:3]))
+
+
+def test_the_best_keys_over_collections_study_each_seed(tmp_path):
+    ds = Dataset(tmp_path / "ds", create=True)
+    for seed in (4, 7):
+        for ground in ("foil", "rubber"):
+            ds.add_run(make_run(80, run_id=f"random-{ground}-{seed}", ground=ground, seed=seed, agent="random"))
+    per_key, best = best_keys_over_collections(ds, n_splits=3, conditions=["ground|sensors+gait"])
+    assert sorted(per_key["collection_seed"].unique()) == [4, 7] and sorted(best["chosen_on"]) == [4, 7]
+    seven = key_accuracies(ds.epochs(run=["random-foil-7", "random-rubber-7"], derived=[EPOCH_FEATURES]),
+                           n_splits=3, conditions=["ground|sensors+gait"])
+    pd.testing.assert_frame_equal(per_key[per_key["collection_seed"] == 7].drop(columns="collection_seed")
+                                  .reset_index(drop=True), seven)

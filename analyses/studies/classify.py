@@ -29,6 +29,8 @@ class ClassifyOptions:
     seed: int = 0
     per_key_cv: str = "kfold"
     permutations: int = 200
+    #: the block null's block length, epochs: "auto" (five autocorrelation times of the features), N, or None
+    null_block_epochs: int | str | None = "auto"
     #: where the folds run (``puppy_data.executor``); None: in this process
     backend: Any = None
     agent: str | None = None  #: the runs of this agent (default random), or "all"
@@ -72,6 +74,10 @@ class Classify(Study):
         p.add_argument("--permutations", type=int, default=200, metavar="N",
                        help="label permutations for the chance band of the gait (sequence) conditions, stratified "
                             "folds (default 200; 0 for none)")
+        p.add_argument("--null-block-epochs", default="auto", metavar="auto|N|none",
+                       help="the second chance band, grounds permuted by blocks of N consecutive epochs of a run "
+                            "(under both schemes, --permutations times): 'auto' (default) takes five integrated "
+                            "autocorrelation times of the features, 'none' leaves it out")
         p.add_argument("--jobs", type=int, default=1, metavar="J", help="folds evaluated in parallel (default 1)")
         p.add_argument("--backend", choices=("local", "dask"), default="local",
                        help="local processes (default) or a Dask cluster for the folds (docs/cluster.md)")
@@ -94,6 +100,7 @@ class Classify(Study):
                 raise AnalysisError(None, "--runs names no run")
         return ClassifyOptions(cv=args.cv, folds=args.folds, block_epochs=args.block_epochs, seed=args.seed,
                                per_key_cv=args.per_key_cv, permutations=args.permutations,
+                               null_block_epochs=null_block_option(args.null_block_epochs),
                                backend=backend_from(args.backend, workers=args.jobs, address=args.address),
                                agent=args.agent, runs=runs)
 
@@ -112,7 +119,8 @@ class Classify(Study):
             with (options.backend or LocalProcesses()).joblib() as n_jobs:
                 table = classification_study(features, options.cv, n_splits=options.folds, seed=options.seed,
                                              block_epochs=options.block_epochs, per_key_cv=options.per_key_cv,
-                                             n_permutations=options.permutations, progress=options.progress,
+                                             n_permutations=options.permutations,
+                                             null_block_epochs=options.null_block_epochs, progress=options.progress,
                                              n_jobs=None if n_jobs == 1 else n_jobs)
             diagnostics = gait_diagnostics(features, n_splits=options.folds, seed=options.seed)
         except StudyError as err:  # about the chosen runs' epochs, i.e. the dataset
@@ -152,7 +160,11 @@ class Classify(Study):
             null = "" if not r.n_permutations else \
                 (f"; shuffled grounds, 95%: mean {100 * r.null_mean_low:.1f}-{100 * r.null_mean_high:.1f}, "
                  f"best {100 * r.null_best_low:.1f}-{100 * r.null_best_high:.1f}")
-            lines.append(f"{r.cv:>10}  {r.condition:<26} {100 * r.accuracy_mean:5.1f}% +- "
+            if r.null_block_epochs and r.null_block_epochs == r.null_block_epochs:  # 0 or NaN: no block null
+                null += (f"; grounds permuted by blocks of {r.null_block_epochs:.0f} epochs, 95%: mean "
+                         f"{100 * r.block_null_mean_low:.1f}-{100 * r.block_null_mean_high:.1f}, "
+                         f"p {r.block_p_mean:.3g}")
+            lines.append(f"{r.cv:>10}  {r.condition:<31} {100 * r.accuracy_mean:5.1f}% +- "
                          f"{100 * r.accuracy_std:4.1f} (chance {100 * r.chance:.1f}%{groups}{best}{null})")
         d = result.diagnostics
         lines.append(f"diagnostics (not in the paper): gait|sensors {100 * d['accuracy']:.1f}%; within one ground: "
@@ -177,6 +189,21 @@ class Classify(Study):
                 Section("Diagnostics (not in the paper): the gait classes", _diagnostics_html(result.diagnostics)),
                 Section(f"Feature distributions per ground (gait {gait})",
                         image_tag(figures / "features.png", "features"))]
+
+
+def null_block_option(text: str) -> int | str | None:
+    """``--null-block-epochs``: "auto", "none" (None) or a whole number of epochs >= 1."""
+    value = str(text).strip().lower()
+    if value in ("auto", "none"):
+        return None if value == "none" else "auto"
+    try:
+        epochs = int(value)
+    except ValueError:
+        epochs = 0
+    if epochs < 1:
+        raise AnalysisError(None, f"--null-block-epochs must be auto, none or a whole number of epochs >= 1, "
+                                  f"got {text!r}")
+    return epochs
 
 
 def study_runs(dataset: Dataset, agent: str | None, run_ids: str | tuple[str, ...] | None):
@@ -240,30 +267,38 @@ def _fig2_table(results: pd.DataFrame) -> pd.DataFrame:
 
 
 def _sequence_null_html(results: pd.DataFrame) -> str:
-    """The per-key conditions under stratified folds beside their label-permutation null, as a table (percent)."""
+    """The per-key conditions under stratified folds beside their two nulls, as a table (percent)."""
     from ..report import table_html
 
     rows = results[(results["cv"] == "stratified") & results["condition"].str.startswith("ground|sensors+gait")]
 
-    def band(what: str) -> list[str]:
-        return [f"{100 * lo:.1f}-{100 * hi:.1f}" for lo, hi in zip(rows[f"null_{what}_low"], rows[f"null_{what}_high"])]
+    def band(what: str, prefix: str = "") -> list[str]:
+        return ["-" if lo != lo else f"{100 * lo:.1f}-{100 * hi:.1f}"  # NaN: no null for this row
+                for lo, hi in zip(rows[f"{prefix}null_{what}_low"], rows[f"{prefix}null_{what}_high"])]
     table = pd.DataFrame({
         "condition": rows["condition"], "folds": rows["folds"], "used": rows["n_groups"], "skipped": rows["n_skipped"],
         "mean (%)": 100 * rows["accuracy_mean"], "weighted (%)": 100 * rows["accuracy_weighted"],
-        "null mean 95% (%)": band("mean"),
+        "null mean 95% (%)": band("mean"), "block null mean 95% (%)": band("mean", "block_"),
         "best": rows["best_group"], "best (%)": 100 * rows["best_accuracy"], "best n": rows["best_n_examples"],
         "best n with reflex": rows["best_n_reflex"],
-        "null best 95% (%)": band("best"),
-        "p mean": rows["p_mean"], "p best": rows["p_best"],
+        "null best 95% (%)": band("best"), "block null best 95% (%)": band("best", "block_"),
+        "p mean": rows["p_mean"], "p best": rows["p_best"], "block p mean": rows["block_p_mean"],
+        "block p best": rows["block_p_best"],
         "examples with reflex": rows["n_reflex_examples"], "examples": rows["n_examples"]})
     n = int(rows["n_permutations"].max()) if len(rows) else 0
-    return ("<p>One classifier per gait (pair, triple), each folded at its own sample size (k = the smaller of "
-            "the folds and its smallest per-ground count; at least two examples per ground). <i>mean</i> is the "
-            "paper's average over gaits (sequences), <i>weighted</i> the average over examples. The null is the "
-            f"same study with the grounds shuffled within each gait (sequence), {n} times: the best of many small "
-            "classifiers is high by chance alone. p: the share of shuffles at least as high (one-sided, "
-            "1/(n+1) at least). Examples with reflex: sequences holding a wall-reflex epoch, whose gait the "
-            "reflex chose.</p>" + table_html(table, floatfmt="{:.3g}"))
+    blocks = rows["null_block_epochs"].dropna()
+    block = int(blocks.max()) if len(blocks) else 0
+    return ("<p>The literal reading fits one classifier per gait (pair, triple), each folded at its own sample "
+            "size (k = the smaller of the folds and its smallest per-ground count; at least two examples per "
+            "ground); the <i>epochwise</i> rows read the same keys with one model of every epoch given its own "
+            "gait, shared by all sequences (docs/classification.md). <i>mean</i> is the paper's average over "
+            "gaits (sequences), <i>weighted</i> the average over examples. The null is the same study with the "
+            f"grounds shuffled within each gait (sequence), {n} times: the best of many small classifiers is "
+            "high by chance alone. The block null permutes the grounds by blocks of "
+            f"{block} consecutive epochs of a run instead, so that neighbouring epochs stay together as they "
+            "are in time (0: none). p: the share of shuffles at least as high (one-sided, 1/(n+1) at least). "
+            "Examples with reflex: sequences holding a wall-reflex epoch, whose gait the reflex chose.</p>"
+            + table_html(table, floatfmt="{:.3g}"))
 
 
 def _diagnostics_html(diagnostics: dict) -> str:
