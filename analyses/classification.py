@@ -881,8 +881,8 @@ def _relabelled_nb_accuracy(X: np.ndarray, Y: np.ndarray, fold: np.ndarray, n_cl
     every fold of X against the labels ``Y[p]`` and predicts the fold's test
     rows, as cross_val_predict on the fixed folds ``fold`` would; a class
     with no training row in a fold is never predicted in it. Computed for
-    all label vectors at once from the class sums of each fold (one-hot
-    products), not by refitting; ``tests/test_classification.py`` checks it
+    all label vectors at once from the class sums of each fold (one
+    bincount per feature), not by refitting; ``tests/test_classification.py`` checks it
     against GaussianNB itself.
 
     Parameters
@@ -905,17 +905,18 @@ def _relabelled_nb_accuracy(X: np.ndarray, Y: np.ndarray, fold: np.ndarray, n_cl
     # GaussianNB's epsilon: var_smoothing times the training rows' largest feature variance, label-free
     epsilon = np.array([var_smoothing * X[fold != j].var(axis=0).max() for j in range(k)])
     by_fold = [np.flatnonzero(fold == j) for j in range(k)]
-    chunk = max(1, 4_000_000 // (n * k * C))
+    chunk = max(1, 2_000_000 // (n * max(d, k * C)))
     right = np.zeros(len(Y))
-    rows = np.arange(n)
     for at in range(0, len(Y), chunk):
         Yc = Y[at:at + chunk]
         q = len(Yc)
-        onehot = np.zeros((q, k * C, n))
-        onehot[np.arange(q)[:, None], fold[None, :] * C + Yc, rows[None, :]] = 1.0
-        n_test = onehot.sum(axis=-1).reshape(q, k, C)
-        s1 = (onehot @ X).reshape(q, k, C, d)
-        s2 = (onehot @ X ** 2).reshape(q, k, C, d)
+        # each (permutation, fold, class) cell's count and sums, one bincount per feature over all permutations
+        cell = (np.arange(q)[:, None] * (k * C) + fold[None, :] * C + Yc).ravel()
+        size = q * k * C
+        n_test = np.bincount(cell, minlength=size).reshape(q, k, C).astype(float)
+        s1 = np.stack([np.bincount(cell, np.tile(X[:, i], q), minlength=size) for i in range(d)], axis=-1)
+        s2 = np.stack([np.bincount(cell, np.tile(X[:, i] ** 2, q), minlength=size) for i in range(d)], axis=-1)
+        s1, s2 = s1.reshape(q, k, C, d), s2.reshape(q, k, C, d)
         n_train = n_test.sum(axis=1, keepdims=True) - n_test
         t1 = s1.sum(axis=1, keepdims=True) - s1
         t2 = s2.sum(axis=1, keepdims=True) - s2
