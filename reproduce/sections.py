@@ -63,8 +63,8 @@ def summary_html(s: dict, scale: str, dataset: Dataset, results: dict[str, Any])
             baseline = difference["baseline"]  # valued by the arm's reading
             over, within = difference["over_seeds"], difference["within_run"]
             seed = entry["seeds"][arm]["seeds"][0]
-            lines.append(f"<li>{ground}: the eSMC agent's ({arm_variant(arm)}) last-window value minus {baseline}'s: "
-                         f"over {_seeds(over['n_seeds'])} {_difference(over)}: {_verdict(over, scale)}; within the "
+            lines.append(f"<li>{ground}, eSMC ({arm_variant(arm)}) minus {baseline}, last window: over "
+                         f"{_seeds(over['n_seeds'])} {_difference(over)}: {_verdict(over, scale)}; within the "
                          f"seed-{seed} runs {_difference(within)}: {_verdict(within, scale)}</li>")
     lines.append("</ul><p class=\"note\">Accuracies: naive Bayes, stratified 10-fold (the paper's scheme) unless "
                  "the scale says otherwise; grouped folds in the tables. Values: the paper's v(t), "

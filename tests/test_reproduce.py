@@ -139,6 +139,10 @@ def test_an_unknown_scale_gets_one_clear_line(tmp_path):
     assert "unknown scale 'huge'" in result.stderr and "quick" in result.stderr
 
 
+#: The screenshot's height, px: taller than the whole report, so that no figure falls below it.
+SCREEN_HEIGHT = 32000
+
+
 def screenshot(page, png):
     """A headless Chromium screenshot of ``page`` (Debian's chromium, installed by scripts/setup test)."""
     import shutil
@@ -147,7 +151,7 @@ def screenshot(page, png):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     assert browser, "chromium is not installed: run scripts/setup test"
     subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    "--window-size=1200,16000", f"--screenshot={png}", page.as_uri()],
+                    f"--window-size=1200,{SCREEN_HEIGHT}", f"--screenshot={png}", page.as_uri()],
                    check=True, capture_output=True, timeout=120)
     from PIL import Image
 
@@ -164,6 +168,8 @@ def test_the_report_renders_its_images_and_tables_in_a_real_browser(reproduced, 
     bare.write_text(re.sub(r'<img src="data:[^"]*" alt="[^"]*">', "", text))
     full = np.asarray(screenshot(page, tmp_path / "full.png"))
     empty = np.asarray(screenshot(bare, tmp_path / "bare.png"))
+    assert np.flatnonzero((full < 200).any(axis=1)).max() < SCREEN_HEIGHT - 100  # the whole page was captured
     ink_full, ink_empty = (full < 200).mean(), (empty < 200).mean()
-    # the figures paint a large share of the page; tables and text alone much less
-    assert ink_full > 2 * ink_empty > 0
+    # the figures paint a large share of the page: with them it holds about 1.9 times the ink of the
+    # tables and text alone; with every image broken (an icon each) 1.01 times
+    assert ink_full > 1.5 * ink_empty > 0

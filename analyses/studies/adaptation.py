@@ -164,6 +164,15 @@ def _reading_text(reading: dict) -> str:
     return f"{text}: {reading['reason'] if reading['verdict'] == UNDECIDED else reading['verdict']}"
 
 
+def _reading_cell(reading: dict) -> str:
+    """:func:`_reading_text` short enough for a table cell: the reason cut to its first clause."""
+    from ..adaptation import UNDECIDED
+
+    interval = "" if reading["mean"] is None else f"{reading['mean']:+.3f} {_interval(reading['ci95'])}".rstrip()
+    verdict = reading["reason"].split(":")[0] if reading["verdict"] == UNDECIDED else reading["verdict"]
+    return f"{interval}: {verdict}" if interval else verdict
+
+
 def _fig3_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
     paper = preferences.set_index("ground")["gaits"].to_dict()
     rows = []
@@ -182,9 +191,9 @@ def _fig3_table(summary: dict, preferences: pd.DataFrame) -> pd.DataFrame:
                          "chosen random-valued, last window": e.get("last_random_valued_share"),
                          "seeds": len(entry.get("seeds", {}).get(arm, {}).get("seeds", [])) or "",
                          "paper prefers": ", ".join(paper.get(ground, [])) if arm in entry["learning"] else "",
-                         "last minus random, over seeds": _reading_text(differences[arm]["over_seeds"])
+                         "last minus random, over seeds": _reading_cell(differences[arm]["over_seeds"])
                          if arm in differences else "",
-                         "last minus random, within the run": _reading_text(differences[arm]["within_run"])
+                         "last minus random, within the run": _reading_cell(differences[arm]["within_run"])
                          if arm in differences else ""})
     return pd.DataFrame(rows)
 
