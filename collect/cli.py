@@ -212,12 +212,15 @@ def cmd_collect_sim(args: argparse.Namespace) -> int:
     backend = backend_from(args.backend, workers=args.jobs, address=args.address)
     per_ground = agent_options(args)
     noise = parse_noise(args.noise)
+    try:
+        specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options=options, noise=noise,
+                            irregularity_reading=args.irregularity,
+                            gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
+                            grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
+                 for g in grounds for options in per_ground]
+    except ValueError as err:  # the agent cannot walk a floor asked for
+        raise CollectError(None, f"--agent {args.agent}: {err}") from None
     Dataset(args.out, create=True)  # refuse a bad --out before simulating anything
-    specs = [SimRunSpec(g, args.epochs, args.seed, args.agent, options=options, noise=noise,
-                        irregularity_reading=args.irregularity,
-                        gaits_file=None if args.gaits is None else str(args.gaits.resolve()),
-                        grounds_file=None if args.grounds is None else str(args.grounds.resolve()))
-             for g in grounds for options in per_ground]
     results = collect_sim(args.out, specs, progress=not args.quiet, backend=backend, resume=args.resume)
     for run_id, added in results:
         print(f"{args.out}: {'added' if added else 'already in the dataset, unchanged:'} run {run_id}")

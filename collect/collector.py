@@ -37,7 +37,7 @@ from puppy_models.value import DEFAULT_IRREGULARITY_READING, ValueFunction, reco
 
 from collect.agents import AGENTS, Agent
 from collect.gaits import GAITS_FILE, load_gaits
-from collect.grounds import ARENAS_FILE, GROUNDS_FILE, load_grounds
+from collect.grounds import ARENAS_FILE, GROUNDS_FILE, load_floor, load_grounds
 from collect.model import ROBOT_FILE
 from collect.runner import EpochResult, PuppySim, RunConfig, run_epochs
 
@@ -74,6 +74,8 @@ class SimRunSpec:
         ValueFunction(irregularity_reading=self.irregularity_reading)  # an unknown reading: refused now
         options = dict(self.options)
         AGENTS[self.agent].check_options(options)
+        # a floor the agent cannot walk (a recogniser without one of its grounds): refused before any run
+        AGENTS[self.agent].check_floor(options, load_floor(self.ground, self.grounds_file))
         object.__setattr__(self, "options", tuple(sorted(
             (k, tuple(v) if isinstance(v, list) else v) for k, v in options.items())))
 

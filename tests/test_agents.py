@@ -124,3 +124,13 @@ def test_the_ground_aware_agent_refuses_a_floor_with_a_ground_its_recogniser_has
     for name, cls in AGENTS.items():  # every other agent walks any floor
         if name != "esmc-aware":
             cls.check_floor({}, load_floor("checkerboard"))
+
+
+def test_collect_refuses_the_ground_aware_agent_on_a_floor_its_recogniser_lacks_before_any_run(recognizer_file,
+                                                                                                tmp_path):
+    from conftest import assert_one_line_error, puppy
+
+    result = puppy("collect", "sim", "--arena", "checkerboard", "--agent", "esmc-aware", "--option",
+                   f"recognizer={recognizer_file}", "--epochs", "3", "--out", tmp_path / "ds")
+    assert_one_line_error(result, recognizer_file, "no model of cardboard, styrofoam")
+    assert not (tmp_path / "ds").exists()  # nothing was made
