@@ -126,7 +126,8 @@ def _collect(r: Reproduction) -> None:
 def _classify(r: Reproduction, dataset: Dataset) -> tuple[list[str], set[str]]:
     """The classification study on the scale's random-gait collection, its spread over seeds, the sensor
     statistics; returns the ids of the scale seed's random runs and of the other seeds'."""
-    from analyses.classification import collection_spread
+    from analyses.classification import best_keys_over_collections, collection_spread
+    from analyses.report import write_csv
 
     s = r.s
     collections = sections.random_collections(dataset, s["random_epochs"], range(s["seed"], s["seed"] + r.seeds))
@@ -139,11 +140,12 @@ def _classify(r: Reproduction, dataset: Dataset) -> tuple[list[str], set[str]]:
         per_collection, spread = collection_spread(dataset, runs=collections["run_id"], cv="stratified",
                                                    n_splits=s["folds"], seed=s["seed"],
                                                    block_epochs=s["block_epochs"])
-        from analyses.report import write_csv
-
+        _, best = best_keys_over_collections(dataset, runs=collections["run_id"], cv="stratified",
+                                             n_splits=s["folds"], seed=s["seed"], block_epochs=s["block_epochs"])
         write_csv(r.out / "classification_seeds.csv", per_collection, index=False)
+        write_csv(r.out / "best_keys_elsewhere.csv", best, index=False)
         r.sections.append(Section("Spread over collections (not in the paper)",
-                                  sections.spread_html(spread, r.seeds)))
+                                  sections.spread_html(spread, r.seeds) + sections.best_keys_html(best)))
     r.study("sensor-stats", dataset, SensorStatsOptions(runs=tuple(random_ids)))
     return random_ids, set(collections["run_id"]) - set(random_ids)
 

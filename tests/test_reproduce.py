@@ -131,6 +131,8 @@ def test_a_second_run_reuses_what_it_collected_and_more_seeds_add_collections_an
     pd.testing.assert_frame_equal(pd.read_csv(out / "classification.csv"), pd.read_csv(root / "out" / "classification.csv"))
     page = (out / "report.html").read_text()
     assert "Spread over collections (not in the paper)" in page and "accuracy_sd (%)" in page
+    best = pd.read_csv(out / "best_keys_elsewhere.csv")  # each collection's best keys, read on the other
+    assert set(best["chosen_on"]) == {0, 1} and "optimism" in page
 
 
 def test_an_unknown_scale_gets_one_clear_line(tmp_path):
