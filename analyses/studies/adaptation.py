@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from abc import abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pandas as pd
@@ -67,10 +68,13 @@ class CurvesResult:
     curves: dict[str, dict[str, pd.DataFrame]]
 
 
-class Adaptation(Study):
-    name = "adaptation"
-    help = "value and gait selection of the eSMC agent over time (Fig. 3)"
-    files = ("adaptation.json", "fig3.png", "random_valued.png")
+class WindowStudy(Study):
+    """A study of values over time over the runs and windows of :class:`WindowOptions`; subclasses name
+    the function of ``analyses`` that computes it (``(summary, curves)`` from a dataset)."""
+
+    @abstractmethod
+    def study_function(self) -> Callable[..., tuple[dict[str, Any], dict[str, dict[str, pd.DataFrame]]]]:
+        """The study's function, imported when the study runs (not with the command line)."""
 
     def add_arguments(self, p: argparse.ArgumentParser) -> None:
         add_window_arguments(p)
@@ -79,12 +83,22 @@ class Adaptation(Study):
         return window_options(args)
 
     def run(self, dataset: Dataset, options: WindowOptions) -> CurvesResult:
+        summary, curves = self.study_function()(dataset, span=options.span, window=options.window,
+                                                block=options.block, n_boot=options.bootstrap, seed=options.seed,
+                                                baseline=options.baseline, agents=options.agents,
+                                                grounds=options.grounds)
+        return CurvesResult(summary, curves)
+
+
+class Adaptation(WindowStudy):
+    name = "adaptation"
+    help = "value and gait selection of the eSMC agent over time (Fig. 3)"
+    files = ("adaptation.json", "fig3.png", "random_valued.png")
+
+    def study_function(self):
         from ..adaptation import adaptation_study
 
-        summary, curves = adaptation_study(dataset, span=options.span, window=options.window, block=options.block,
-                                           n_boot=options.bootstrap, seed=options.seed, baseline=options.baseline,
-                                           agents=options.agents, grounds=options.grounds)
-        return CurvesResult(summary, curves)
+        return adaptation_study
 
     def write(self, result: CurvesResult, out: Path, *, figures: Path | None = None) -> list[Path]:
         from ..figures import plot_fig3, plot_random_valued

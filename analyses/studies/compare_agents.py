@@ -2,36 +2,24 @@
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pandas as pd
 
-from puppy_data.dataset import Dataset
-
-from ..study import Section, Study
-from .adaptation import CurvesResult, WindowOptions, add_window_arguments, window_options
+from ..study import Section
+from .adaptation import CurvesResult, WindowStudy
 
 
-class CompareAgents(Study):
+class CompareAgents(WindowStudy):
     name = "compare-agents"
     help = ("every agent of the dataset against the others: value over time per ground, last-window means, "
             "time to 90%% (beyond the paper)")
     files = ("compare_agents.json", "compare_agents.png")
 
-    def add_arguments(self, p: argparse.ArgumentParser) -> None:
-        add_window_arguments(p)
-
-    def options(self, args: argparse.Namespace) -> WindowOptions:
-        return window_options(args)
-
-    def run(self, dataset: Dataset, options: WindowOptions) -> CurvesResult:
+    def study_function(self):
         from ..compare_agents import compare_agents
 
-        summary, curves = compare_agents(dataset, span=options.span, window=options.window, block=options.block,
-                                         n_boot=options.bootstrap, seed=options.seed, baseline=options.baseline,
-                                         agents=options.agents, grounds=options.grounds)
-        return CurvesResult(summary, curves)
+        return compare_agents
 
     def write(self, result: CurvesResult, out: Path, *, figures: Path | None = None) -> list[Path]:
         from ..figures import plot_agents
