@@ -57,6 +57,13 @@ def is_mixed(meta) -> bool:
     return isinstance(meta.parameters.get("ground"), dict) and "arena" in meta.parameters["ground"]
 
 
+def one_ground(dataset: Dataset, runs: pd.DataFrame | None = None) -> pd.DataFrame:
+    """The rows of ``runs`` (:meth:`Dataset.runs` rows; default every run) that walked one ground, not a
+    mixed arena: an arena's ``ground`` names the arena, not a ground to classify or value."""
+    runs = dataset.runs() if runs is None else runs
+    return runs[[not is_mixed(dataset.run_meta(r)) for r in runs["run_id"]]]
+
+
 def one_ground_epochs(models: Dataset, *, agent: str | None = None) -> pd.DataFrame:
     """The epochs with features of the one-ground runs of ``models`` (of ``agent`` only, when given)."""
     runs = [r for r in models.run_ids if not is_mixed(models.run_meta(r))
@@ -297,5 +304,5 @@ def crossing_latencies(epochs: pd.DataFrame) -> pd.DataFrame:
 
 
 __all__ = ["MIN_NB_EPOCHS_PER_GAIT", "MIN_TRAINING_EPOCHS_PER_GROUND", "GaitNaiveBayes", "RecognitionError",
-           "crossing_latencies", "epoch_positions", "is_mixed", "one_ground_epochs", "recognize",
+           "crossing_latencies", "epoch_positions", "is_mixed", "one_ground", "one_ground_epochs", "recognize",
            "recognition_warnings", "train_recognizer"]

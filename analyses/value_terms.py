@@ -19,7 +19,7 @@ import pandas as pd
 from puppy_data.dataset import Dataset
 from puppy_models.value import IRREGULARITY_READINGS, ValueFunction, epoch_values, recorded_value_function
 
-from .recognition import is_mixed
+from .recognition import one_ground
 
 #: Columns of :func:`value_terms`: the mean of each term as it enters v (weights applied), and the
 #: means of the three components (tumbled share, irregularity, speed, each in [0, 1]).
@@ -38,7 +38,7 @@ def value_terms(dataset: Dataset, *, agent: str = "random", grounds: Iterable[st
     mean value on that ground in that reading).
     """
     chosen = dataset.runs(run=runs) if runs is not None else dataset.runs(agent=agent, ground=grounds)
-    chosen = chosen[[not is_mixed(dataset.run_meta(r)) for r in chosen["run_id"]]]
+    chosen = one_ground(dataset, chosen)
     if chosen.empty:
         raise ValueError(f"{dataset.path}: no one-ground runs of agent {agent!r}")
     frames = []

@@ -10,6 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Callable
 
+from analyses.recognition import one_ground
 from analyses.report import write_report
 from analyses.study import Section, write_result
 from analyses.studies import STUDIES
@@ -154,7 +155,7 @@ def _adapt(r: Reproduction, dataset: Dataset, random_ids: list[str], other_seeds
     """The adaptation study, every agent against the others, the value's terms, the trajectories and a still."""
     s = r.s
     r.say("[3/5] adaptation study, every agent against the others, the value's terms")
-    grounds = tuple(sorted(sections.one_ground_runs(dataset)["ground"].unique()))
+    grounds = tuple(sorted(one_ground(dataset)["ground"].unique()))
     windows = dict(span=s["span_epochs"], window=s["window_epochs"], seed=s["seed"], baseline=RANDOM_AGENT,
                    grounds=grounds)
     r.study("adaptation", dataset, WindowOptions(agents=(RANDOM_AGENT, ESMC_AGENT), **windows))

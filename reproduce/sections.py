@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from analyses.adaptation import arm_variant
-from analyses.recognition import is_mixed
+from analyses.recognition import is_mixed, one_ground
 from analyses.report import image_tag, table_html
 from puppy_data.dataset import Dataset
 from puppy_models.value import EPOCH_VALUES, recorded_value_function
@@ -19,15 +19,9 @@ from puppy_models.value import EPOCH_VALUES, recorded_value_function
 from .collection import RANDOM_AGENT
 
 
-def one_ground_runs(dataset: Dataset) -> pd.DataFrame:
-    """:meth:`Dataset.runs` rows of the runs on one ground (no mixed arena)."""
-    runs = dataset.runs()
-    return runs[[not is_mixed(dataset.run_meta(r)) for r in runs["run_id"]]]
-
-
 def random_collections(dataset: Dataset, epochs: int, seeds: range) -> pd.DataFrame:
     """The one-ground random-gait runs of ``epochs`` epochs and ``seeds``, valued by the default reading."""
-    runs = one_ground_runs(dataset)
+    runs = one_ground(dataset)
     default_valued = np.array([recorded_value_function(dataset.run_meta(r).parameters).variant == ""
                                for r in runs["run_id"]], dtype=bool)
     return runs.loc[(runs["agent"] == RANDOM_AGENT) & (runs["n_epochs"] == epochs)
@@ -43,7 +37,7 @@ def arena_random_runs(dataset: Dataset, arena: str, seeds: range, epochs: int) -
 
 def summary_html(s: dict, scale: str, dataset: Dataset, results: dict[str, Any]) -> str:
     """What was run, and the headline figures beside the paper's."""
-    runs = one_ground_runs(dataset)
+    runs = one_ground(dataset)
     lines = [f"<p>Scale <code>{scale}</code>: {s['random_epochs']} random-gait epochs and {s['esmc_epochs']} "
              f"closed-loop epochs of the eSMC agent (each reading) and of each learning baseline on each ground "
              f"({len(runs)} runs, {runs['duration_s'].sum() / 3600:.2f} simulated hours), seed {s['seed']}. The "
@@ -150,7 +144,7 @@ def trajectories_html(dataset: Dataset, random_ids: list[str], other_seeds: set[
     from analyses.figures import plot_trajectories
     from collect.render import render_frames, save_frames
 
-    runs = one_ground_runs(dataset)
+    runs = one_ground(dataset)
     paths = {r: dataset.samples(run=r, columns=["pos_x", "pos_y"]).iloc[::25] for r in runs["run_id"]
              if r not in other_seeds}
     # The arena's half width as recorded by the collector, else what the paths reach.
@@ -164,5 +158,5 @@ def trajectories_html(dataset: Dataset, random_ids: list[str], other_seeds: set[
             + image_tag(still, "the robot, rendered by MuJoCo from a logged run"))
 
 
-__all__ = ["arena_random_runs", "best_keys_html", "dataset_html", "one_ground_runs", "random_collections", "spread_html",
+__all__ = ["arena_random_runs", "best_keys_html", "dataset_html", "random_collections", "spread_html",
            "summary_html", "trajectories_html"]

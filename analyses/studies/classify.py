@@ -215,10 +215,9 @@ def study_runs(dataset: Dataset, agent: str | None, run_ids: str | tuple[str, ..
     to classify. Prints which runs on stdout, and a note on stderr when they
     mix agents.
     """
-    from ..recognition import is_mixed
+    from ..recognition import one_ground
 
-    known = dataset.runs()
-    known = known[[not is_mixed(dataset.run_meta(r)) for r in known["run_id"]]]
+    known = one_ground(dataset)
     if run_ids is None:
         agent = agent or "random"
         chosen = known
