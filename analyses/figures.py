@@ -29,6 +29,9 @@ _LABELS = {
     "ground|sensors+gait": "ground | sensors + gait",
     "ground|sensors+gait2": "ground | sensors + 2 gaits",
     "ground|sensors+gait3": "ground | sensors + 3 gaits",
+    "ground|sensors+gait epochwise": "ground | sensors + gait,\nepochwise (beyond the paper)",
+    "ground|sensors+gait2 epochwise": "ground | sensors + 2 gaits,\nepochwise (beyond the paper)",
+    "ground|sensors+gait3 epochwise": "ground | sensors + 3 gaits,\nepochwise (beyond the paper)",
     "ground|esmc-likelihood 1": "ground | eSMC likelihood,\n1 epoch (beyond the paper)",
     "ground|esmc-likelihood 2": "ground | eSMC likelihood,\n2 epochs (beyond the paper)",
     "ground|esmc-likelihood 3": "ground | eSMC likelihood,\n3 epochs (beyond the paper)",
@@ -105,7 +108,8 @@ def _fig2_paper(ax, paper: pd.DataFrame, condition: str, y: float) -> tuple | No
     when the paper does not give it."""
     rows = paper[paper["condition"] == condition]
     if rows.empty:
-        note = "not in the paper" if "esmc" in condition else "not stated in the paper's text"
+        note = ("not in the paper" if "esmc" in condition or "epochwise" in condition
+                else "not stated in the paper's text")
         ax.text(0.01, y, note, va="center", fontsize=7, color="0.4")
         return None
     return rows["accuracy_mean"].iloc[0], None, rows["best_accuracy"].iloc[0], np.nan

@@ -323,6 +323,12 @@ def two_ground_dataset(tmp_path_factory):
     return ds
 
 
+def test_fig2_draws_every_condition_the_study_computes():
+    from analyses.figures import _LABELS
+    computed = [c.name for c in CONDITIONS] + [f"ground|esmc-likelihood {n}" for n in (1, 2, 3)]
+    assert [c for c in computed if c not in _LABELS] == []
+
+
 def test_the_command_writes_json_csv_and_the_figure(two_ground_dataset, tmp_path):
     out = tmp_path / "out"
     result = puppy("analyze", "classify", two_ground_dataset.path, "--out", out, "--folds", "5",
