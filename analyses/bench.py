@@ -6,7 +6,7 @@ samples table and reduced; target: 28,800 epochs in under 1 s).
 ``classify_study_s``: seconds for the whole classification study, both CV
 schemes, on a paper-scale feature table (4 grounds x 7,200 epochs, nine
 gaits chosen at random; target <= 60 s on 2 cores). ``classify_study_epochs`` says on how many
-epochs it was measured (a quarter as many with ``--quick``).
+epochs it was measured (fewer on a share of the work, ``--quick``: a quarter).
 """
 
 from __future__ import annotations
@@ -51,10 +51,10 @@ def paper_scale_features(seed: int = 0, n_epochs: int = BENCH_EPOCHS) -> pd.Data
     return pd.concat(parts, ignore_index=True)
 
 
-def bench_analyses(quick: bool) -> dict[str, float]:
+def bench_analyses(share: float) -> dict[str, float]:
     """Feature extraction and the classification study; medians over 1 or 3 repetitions."""
-    repeats = bench_repeats(quick)
-    n_epochs = bench_size(BENCH_EPOCHS, quick)
+    repeats = bench_repeats(share)
+    n_epochs = bench_size(BENCH_EPOCHS, share)
     with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
         dataset = Dataset(Path(tmp) / "ds", create=True)
         run = benchmark_run(n_epochs)

@@ -78,7 +78,7 @@ def _raw_rollout_steps_per_s(m: mujoco.MjModel, starts: np.ndarray, control: np.
 SPEEDUP_EPOCHS = 1200
 
 
-def bench_speedup(quick: bool) -> dict[str, float]:
+def bench_speedup(share: float) -> dict[str, float]:
     """``collect_speedup_2_workers``: two equal flat-ground runs (two seeds) collected one after the
     other in this process, then by two worker processes. Equal runs, so that the figure measures the
     parallel speed-up and not how unevenly the work splits."""
@@ -86,7 +86,7 @@ def bench_speedup(quick: bool) -> dict[str, float]:
 
     from collect.collector import collect_sim
 
-    n = bench_size(SPEEDUP_EPOCHS, quick)
+    n = bench_size(SPEEDUP_EPOCHS, share)
     specs = [SimRunSpec(BENCH_GROUND, n, seed=seed) for seed in (0, 1)]
     elapsed = {}
     for jobs in (1, 2):
@@ -98,13 +98,13 @@ def bench_speedup(quick: bool) -> dict[str, float]:
     return {"collect_speedup_2_workers": elapsed[1] / elapsed[2], "collect_speedup_epochs_per_run": n}
 
 
-def bench_collect(quick: bool) -> dict[str, float]:
+def bench_collect(share: float) -> dict[str, float]:
     """Collection against raw rollout on flat ground; medians over 1 or 3 repetitions."""
     from puppy_data.dataset import Dataset
 
-    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, quick), seed=0)
+    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, share), seed=0)
     ratios, realtime = [], []
-    for _ in range(bench_repeats(quick)):
+    for _ in range(bench_repeats(share)):
         with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
             dataset = Dataset(Path(tmp) / "ds", create=True)
             start = time.perf_counter()
@@ -123,7 +123,7 @@ def bench_collect(quick: bool) -> dict[str, float]:
     }
 
 
-def bench_gym(quick: bool) -> dict[str, float]:
+def bench_gym(share: float) -> dict[str, float]:
     """``gym_vs_collect_ratio``: epochs per second of ``GaitSelection.step`` over those of the
     collector's own epoch loop (:func:`~collect.runner.run_epochs` with the random agent, no file),
     through the same trajectory: the random agent's gaits of the same seed, one run after the other
@@ -132,10 +132,10 @@ def bench_gym(quick: bool) -> dict[str, float]:
     from collect.envs.puppy import GaitSelection
     from collect.runner import run_epochs
 
-    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, quick), seed=0)
+    spec = SimRunSpec(BENCH_GROUND, bench_size(BENCH_EPOCHS, share), seed=0)
     sim_seed, agent_seed = spec.seeds()
     ratios = []
-    for _ in range(bench_repeats(quick)):
+    for _ in range(bench_repeats(share)):
         sim = PuppySim(BENCH_GROUND, seed=sim_seed)
         agent = RandomAgent(list(sim.gaits), seed=agent_seed)
         start = time.perf_counter()

@@ -4,11 +4,12 @@ Each benchmark returns named figures; ``puppy bench --json`` prints them as
 one JSON object. Figures are medians over three repetitions: the machines are
 shared and noisy, so compare ratios measured in one run rather than absolute
 numbers across runs. ``--quick`` does each benchmark once, on a quarter of
-its work (:func:`bench_size`): the same rates and ratios, rougher, in about a
-minute on a 2-core machine.
+its work (:func:`bench_size`): the same rates and ratios, rougher, in about
+two minutes on a 2-core machine. ``--share`` sets that part of the work.
 
 Other packages add benchmarks through the ``puppy.benchmarks`` entry-point
-group: each names a function ``(quick: bool) -> dict[str, float]``.
+group: each names a function ``(share: float) -> dict[str, float]``, where
+``share`` (0 to 1) is the part of its full work to do.
 """
 
 from __future__ import annotations
@@ -42,14 +43,14 @@ BENCH_EPOCHS = 7200
 QUICK_SHARE = 0.25
 
 
-def bench_size(n: int, quick: bool) -> int:
-    """``n`` units of a benchmark's work (epochs, runs' epochs), or :data:`QUICK_SHARE` of them."""
-    return max(1, round(n * QUICK_SHARE)) if quick else n
+def bench_size(n: int, share: float) -> int:
+    """``share`` of ``n`` units of a benchmark's work (epochs, runs' epochs), at least 1."""
+    return max(1, round(n * share))
 
 
-def bench_repeats(quick: bool) -> int:
-    """Repetitions whose median a figure is: three, or one with ``--quick``."""
-    return 1 if quick else 3
+def bench_repeats(share: float) -> int:
+    """Repetitions whose median a figure is: three for the full work, one for a share of it."""
+    return 3 if share >= 1 else 1
 
 
 def _median_time(fn: Callable[[int], object], repeats: int) -> float:
@@ -81,13 +82,13 @@ def benchmark_run(n_epochs: int = BENCH_EPOCHS, seed: int = 0) -> Run:
     return Run(meta, t_ns, channels, events)
 
 
-def bench_data_layer(quick: bool) -> dict[str, float]:
+def bench_data_layer(share: float) -> dict[str, float]:
     """MCAP writing, ingest (MCAP -> Parquet tables) and table reading, in samples/s."""
     from .dataset import Dataset
     from .runfile import write_run
 
-    repeats = bench_repeats(quick)
-    run = benchmark_run(bench_size(BENCH_EPOCHS, quick))
+    repeats = bench_repeats(share)
+    run = benchmark_run(bench_size(BENCH_EPOCHS, share))
     with tempfile.TemporaryDirectory(prefix="puppy-bench-") as tmp:
         tmp = Path(tmp)
         write_s = _median_time(lambda i: write_run(run, tmp / f"run{i}.mcap"), repeats)
@@ -105,8 +106,8 @@ def bench_data_layer(quick: bool) -> dict[str, float]:
     }
 
 
-def run_benchmarks(quick: bool = False, say: Callable[[str], None] | None = None) -> dict[str, float]:
-    """Run every benchmark (this package's and the entry points'); merge their figures.
+def run_benchmarks(share: float = 1.0, say: Callable[[str], None] | None = None) -> dict[str, float]:
+    """Run every benchmark (this package's and the entry points') on ``share`` of its work; merge their figures.
 
     ``say`` (optional) is told of each benchmark as it starts and ends, with its time: progress.
     """
@@ -117,7 +118,7 @@ def run_benchmarks(quick: bool = False, say: Callable[[str], None] | None = None
         if say is not None:
             say(f"bench {k}/{len(benchmarks)}: {name} ...")
         start = time.perf_counter()
-        figures.update(bench(quick))
+        figures.update(bench(share))
         if say is not None:
             say(f"bench {k}/{len(benchmarks)}: {name} done in {time.perf_counter() - start:.0f} s "
                 f"({time.perf_counter() - started:.0f} s so far)")

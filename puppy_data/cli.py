@@ -135,7 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="measure throughput; print named figures",
                        epilog="example: puppy bench --quick --json")
-    p.add_argument("--quick", action="store_true", help="one repetition per figure instead of three")
+    p.add_argument("--quick", action="store_true",
+                   help="a quarter of each benchmark's work, one repetition per figure instead of three")
+    p.add_argument("--share", type=_share, metavar="FRACTION",
+                   help="this part (0 to 1) of each benchmark's work, one repetition below 1 (--quick: 0.25)")
     p.add_argument("--json", action="store_true", help="print a JSON object of figures")
     p.set_defaults(func=cmd_bench)
 
@@ -303,10 +306,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import format_figures, run_benchmarks
+def _share(text: str) -> float:
+    share = float(text)
+    if not 0 < share <= 1:
+        raise argparse.ArgumentTypeError(f"must be above 0 and at most 1, got {text}")
+    return share
 
-    figures = run_benchmarks(quick=args.quick, say=lambda line: print(line, file=sys.stderr, flush=True))
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import QUICK_SHARE, format_figures, run_benchmarks
+
+    share = args.share or (QUICK_SHARE if args.quick else 1.0)
+    figures = run_benchmarks(share, say=lambda line: print(line, file=sys.stderr, flush=True))
     print(json.dumps(figures, indent=2) if args.json else format_figures(figures))
     return 0
 

@@ -40,7 +40,7 @@ class _FullCollections:
         gc.callbacks.remove(self)
 
 
-def bench_models(quick: bool) -> dict[str, float]:
+def bench_models(share: float) -> dict[str, float]:
     """``esmc_step_us``: one eSMC model update plus one action selection, after 30,000 epochs, in us;
     ``esmc_full_gc_us_per_epoch``: Python's full garbage collections over those 30,000 epochs, in us per epoch.
 
@@ -67,7 +67,7 @@ def bench_models(quick: bool) -> dict[str, float]:
     values = rng.uniform(-0.6, 0.0, size=n)
     names = [gaits[i] for i in which]
     steps, full_gc = [], []
-    for _ in range(bench_repeats(quick)):
+    for _ in range(bench_repeats(share)):
         learner = EsmcLearner(gaits, seed=0)
         with _FullCollections() as collections:
             for i in range(ESMC_HISTORY_EPOCHS):

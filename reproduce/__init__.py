@@ -8,7 +8,15 @@ the same form (:mod:`reproduce.scales`). Runs already in the dataset with the
 same parameters are reused.
 """
 
-from .pipeline import reproduce
 from .scales import ReproduceError, load_scales
 
 __all__ = ["ReproduceError", "load_scales", "reproduce"]
+
+
+def __getattr__(name: str):
+    # The pipeline imports every study and the collector: loaded when asked for, so that `puppy` starts
+    # without them (its subcommands register through this package).
+    if name == "reproduce":
+        from .pipeline import reproduce
+        return reproduce
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

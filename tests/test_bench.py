@@ -5,20 +5,26 @@ import json
 from conftest import puppy
 
 
-def test_bench_quick_json_prints_the_named_figures():
-    result = puppy("bench", "--quick", "--json")
+def test_bench_json_prints_the_named_figures():
+    # A tenth of the work (--quick is a quarter): about the least on which the classification study runs.
+    result = puppy("bench", "--share", "0.1", "--json")
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
     for name in ("mcap_write_samples_per_s", "ingest_samples_per_s", "esmc_step_us", "esmc_full_gc_us_per_epoch",
                  "collect_vs_rollout_ratio", "collect_realtime_factor", "gym_vs_collect_ratio"):
         assert figures[name] > 0
     assert figures["esmc_contexts"] > 100_000  # the model holds a paper-scale history
-    assert figures["bench_run_samples"] == 180_000  # --quick: a quarter of a paper-scale run
-    assert figures["classify_study_epochs"] == 4 * 1800
+    assert figures["bench_run_samples"] == 72_000  # a tenth of a paper-scale run
+    assert figures["classify_study_epochs"] == 4 * 720
     # progress on stderr, one line as each benchmark starts and ends (stdout is the JSON alone)
     lines = [line for line in result.stderr.splitlines() if line.startswith("bench ")]
     assert lines[0] == "bench 1/6: data ..." and lines[-1].startswith("bench 6/6: ") and " done in " in lines[-1]
     assert len(lines) == 12
+
+
+def test_bench_refuses_a_share_outside_0_to_1_in_one_line():
+    result = puppy("bench", "--share", "1.5")
+    assert result.returncode == 2 and "--share" in result.stderr and len(result.stderr.strip().splitlines()) == 1
 
 
 def test_the_raw_rollout_reference_steps_through_the_collected_trajectory(tmp_path):
