@@ -14,10 +14,13 @@ group: each names a function ``(share: float) -> dict[str, float]``, where
 
 from __future__ import annotations
 
+import datetime
+import os
+import platform
 import statistics
 import tempfile
 import time
-from importlib.metadata import entry_points
+from importlib.metadata import PackageNotFoundError, entry_points, version
 from pathlib import Path
 from typing import Callable
 
@@ -123,6 +126,26 @@ def run_benchmarks(share: float = 1.0, say: Callable[[str], None] | None = None)
             say(f"bench {k}/{len(benchmarks)}: {name} done in {time.perf_counter() - start:.0f} s "
                 f"({time.perf_counter() - started:.0f} s so far)")
     return {k: (round(v, 3) if isinstance(v, float) else v) for k, v in figures.items()}
+
+
+#: The packages whose releases a benchmark's figures depend on, recorded beside them.
+RECORDED_PACKAGES = ("puppy-smc", "mujoco", "numpy", "pandas", "pyarrow", "scikit-learn", "mcap")
+
+
+def bench_record(figures: dict[str, float], share: float) -> dict:
+    """The figures with what they were measured on: the share of the work, when (UTC), the machine and
+    the releases of :data:`RECORDED_PACKAGES` (what ``puppy bench --out`` writes)."""
+    def release(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return {"figures": figures, "share": share,
+            "measured_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": {"cpus": os.cpu_count(), "machine": platform.machine(), "python": platform.python_version(),
+                        "libc": " ".join(platform.libc_ver()).strip() or "unknown"},
+            "versions": {name: release(name) for name in RECORDED_PACKAGES}}
 
 
 def format_figures(figures: dict[str, float]) -> str:

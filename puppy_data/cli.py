@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--share", type=_share, metavar="FRACTION",
                    help="this part (0 to 1) of each benchmark's work, one repetition below 1 (--quick: 0.25)")
     p.add_argument("--json", action="store_true", help="print a JSON object of figures")
+    p.add_argument("--out", type=Path, metavar="FILE.json",
+                   help="also write the figures with the share, the date, the machine and the package releases "
+                        "they were measured on (docs/provenance.md's table is made from docs/results/bench.json)")
     p.set_defaults(func=cmd_bench)
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):
@@ -314,10 +317,16 @@ def _share(text: str) -> float:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import QUICK_SHARE, format_figures, run_benchmarks
+    from .bench import QUICK_SHARE, bench_record, format_figures, run_benchmarks
+    from .tempfiles import atomic_path
 
+    if args.out is not None and not args.out.parent.is_dir():
+        raise PuppyError(args.out, "cannot be written: its folder does not exist")
     share = args.share or (QUICK_SHARE if args.quick else 1.0)
     figures = run_benchmarks(share, say=lambda line: print(line, file=sys.stderr, flush=True))
+    if args.out is not None:
+        with atomic_path(args.out) as tmp:
+            tmp.write_text(json.dumps(bench_record(figures, share), indent=2) + "\n")
     print(json.dumps(figures, indent=2) if args.json else format_figures(figures))
     return 0
 

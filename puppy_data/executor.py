@@ -35,6 +35,10 @@ from typing import Any, ClassVar, Protocol
 from .errors import PuppyError
 
 
+#: How long a Dask client tries to reach a given scheduler before giving up.
+CONNECT_TIMEOUT = "10s"
+
+
 class ExecutorError(PuppyError):
     """The chosen backend cannot be used (not installed, scheduler unreachable)."""
 
@@ -49,7 +53,7 @@ def _dask_client(address: str | None, workers: int):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
         return Client(cluster), cluster
     try:
-        return Client(address, timeout="10s"), None
+        return Client(address, timeout=CONNECT_TIMEOUT), None
     except (OSError, TimeoutError) as err:
         raise ExecutorError(None, f"cannot reach the Dask scheduler at {address}: {err}") from err
 

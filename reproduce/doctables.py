@@ -143,9 +143,41 @@ def walker(result: dict[str, Any]) -> list[str]:
 
 
 #: Table kind -> renderer of the loaded results file.
+#: What each benchmark figure measures, and the project's target for it where it has one.
+BENCH_FIGURES = {
+    "mcap_write_samples_per_s": ("writing a 7,200-epoch run file (samples/s)", ">= 200,000"),
+    "ingest_samples_per_s": ("ingesting it into the dataset's tables (samples/s)", ">= 300,000"),
+    "read_samples_per_s": ("reading its samples table back (samples/s)", ""),
+    "mcap_bytes_per_sample": ("run file size (bytes per sample)", ""),
+    "features_epochs_per_s": ("epoch features of 4 x 7,200 epochs, no cache (epochs/s)", ">= 28,800"),
+    "classify_study_s": ("the classification study, both schemes, 4 x 7,200 epochs (s)", "<= 60"),
+    "collect_vs_rollout_ratio": ("collection over bare `mujoco.rollout` of the same trajectory", ">= 0.8"),
+    "collect_realtime_factor": ("simulated over wall time, one process", ""),
+    "collect_speedup_2_workers": ("two equal runs in two workers over one after the other", ">= 1.8"),
+    "gym_vs_collect_ratio": ("`GaitSelection.step` over the collector's epoch loop", ">= 0.9"),
+    "esmc_step_us": ("one eSMC update and action selection after 30,000 epochs (us)", "<= 50"),
+    "esmc_full_gc_us_per_epoch": ("Python's full garbage collections over those epochs (us per epoch)", ""),
+}
+
+
+def bench(record: dict[str, Any]) -> list[str]:
+    """``puppy bench --out``'s file: each figure with what it measures and its target, and where it was
+    measured."""
+    m, v = record["machine"], record["versions"]
+    lines = [f"Measured {record['measured_utc']} on {m['cpus']} CPUs ({m['machine']}, {m['libc']}, Python "
+             f"{m['python']}), share {record['share']:g} of the work, under "
+             + ", ".join(f"{name} {release}" for name, release in v.items()) + ".", "",
+             "| figure | what | measured | target |", "|---|---|---|---|"]
+    for name, value in record["figures"].items():
+        what, target = BENCH_FIGURES.get(name, ("", ""))
+        shown = f"{value:,.0f}" if abs(value) >= 1000 else f"{value:.3g}"
+        lines.append(f"| `{name}` | {what} | {shown} | {target} |")
+    return lines
+
+
 TABLES: dict[str, Callable[[Any], list[str]]] = {
     "closed-loop-seeds": closed_loop_seeds, "baseline-search": baseline_search, "classification": classification,
-    "context-gains": context_gains, "best-keys": best_keys, "walker": walker}
+    "context-gains": context_gains, "best-keys": best_keys, "walker": walker, "bench": bench}
 
 
 def render(text: str, *, root: Path = ROOT, where: str = "") -> tuple[str, list[str]]:

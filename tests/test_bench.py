@@ -2,12 +2,15 @@
 
 import json
 
-from conftest import puppy
+import mujoco
+
+from conftest import assert_one_line_error, puppy
+from reproduce.doctables import bench
 
 
-def test_bench_json_prints_the_named_figures():
+def test_bench_json_prints_the_named_figures_and_records_them_with_their_machine(tmp_path):
     # A tenth of the work (--quick is a quarter): about the least on which the classification study runs.
-    result = puppy("bench", "--share", "0.1", "--json")
+    result = puppy("bench", "--share", "0.1", "--json", "--out", tmp_path / "bench.json")
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
     for name in ("mcap_write_samples_per_s", "ingest_samples_per_s", "esmc_step_us", "esmc_full_gc_us_per_epoch",
@@ -20,11 +23,18 @@ def test_bench_json_prints_the_named_figures():
     lines = [line for line in result.stderr.splitlines() if line.startswith("bench ")]
     assert lines[0] == "bench 1/6: data ..." and lines[-1].startswith("bench 6/6: ") and " done in " in lines[-1]
     assert len(lines) == 12
+    record = json.loads((tmp_path / "bench.json").read_text())
+    assert record["figures"] == figures and record["share"] == 0.1
+    assert record["versions"]["mujoco"] == mujoco.__version__ and record["machine"]["cpus"] >= 1
+    table = bench(record)  # the docs' table of it names every figure
+    assert [line.split("`")[1] for line in table[4:]] == list(figures)
 
 
-def test_bench_refuses_a_share_outside_0_to_1_in_one_line():
+def test_bench_refuses_a_share_outside_0_to_1_or_an_out_it_cannot_write_in_one_line(tmp_path):
     result = puppy("bench", "--share", "1.5")
     assert result.returncode == 2 and "--share" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    nowhere = tmp_path / "missing" / "bench.json"
+    assert_one_line_error(puppy("bench", "--out", nowhere), nowhere, "folder does not exist")
 
 
 def test_the_raw_rollout_reference_steps_through_the_collected_trajectory(tmp_path):

@@ -387,25 +387,27 @@ def test_many_runs_are_counted_per_ground_not_listed(tmp_path, capsys):
     assert "studying 2 runs (random: 2): r00, r01" in capsys.readouterr().out
 
 
-def test_the_command_studies_the_random_gait_runs_unless_told_otherwise(tmp_path):
+def test_the_command_studies_the_random_gait_runs_unless_told_otherwise(tmp_path, capsys):
+    from analyses.studies.classify import study_runs
+
     ds = Dataset(tmp_path / "ds", create=True)
     for seed, ground in enumerate(("foil", "rubber")):
         ds.add_run(make_run(60, run_id=f"random-{ground}", ground=ground, seed=seed, agent="random"))
         ds.add_run(make_run(60, run_id=f"esmc-{ground}", ground=ground, seed=seed + 2, agent="esmc"))
-    fast = ("--folds", "3", "--cv", "stratified")
+    result = puppy("analyze", "classify", ds.path, "--out", tmp_path / "o", "--folds", "3", "--cv", "stratified")
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    runs = json.loads((tmp_path / "o" / "runs.json").read_text())
+    assert (runs["agent"], sorted(r["run_id"] for r in runs["runs"])) == ("random", ["random-foil", "random-rubber"])
 
-    def used(*args):
-        result = puppy("analyze", "classify", ds.path, "--out", tmp_path / "o", *fast, *args)
-        assert result.returncode == 0, result.stderr
-        runs = json.loads((tmp_path / "o" / "runs.json").read_text())
-        return runs["agent"], sorted(r["run_id"] for r in runs["runs"]), result.stderr
+    def used(agent, run_ids=None):  # the same choice as the command's --agent and --runs, in this process
+        chosen, agent = study_runs(ds, agent, run_ids)
+        return agent, sorted(chosen["run_id"]), capsys.readouterr().err
 
-    assert used() == ("random", ["random-foil", "random-rubber"], "")
-    assert used("--agent", "esmc")[:2] == ("esmc", ["esmc-foil", "esmc-rubber"])
-    agent, runs, stderr = used("--agent", "all")
-    assert agent == "all" and len(runs) == 4 and "the runs mix agents (esmc: 2, random: 2)" in stderr
-    agent, runs, stderr = used("--runs", "random-foil,esmc-rubber")
-    assert agent is None and runs == ["esmc-rubber", "random-foil"] and "mix agents" in stderr
+    assert used("esmc")[:2] == ("esmc", ["esmc-foil", "esmc-rubber"])
+    agent, runs, said = used("all")
+    assert agent == "all" and len(runs) == 4 and "the runs mix agents (esmc: 2, random: 2)" in said
+    agent, runs, said = used(None, "random-foil,esmc-rubber")
+    assert agent is None and runs == ["esmc-rubber", "random-foil"] and "mix agents" in said
     assert_one_line_error(puppy("analyze", "classify", ds.path, "--out", tmp_path / "o", "--agent", "imported"),
                           ds.path, "no runs of agent 'imported' among those chosen; the dataset's runs are of "
                                    "esmc (2), random (2)")

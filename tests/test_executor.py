@@ -75,7 +75,8 @@ def test_the_backend_is_chosen_once_from_the_command_lines_choices():
         collect_sim("unused", SPECS, jobs=2, backend=LocalProcesses(workers=2))
 
 
-def test_an_unreachable_scheduler_is_one_error():
+def test_an_unreachable_scheduler_is_one_error(monkeypatch):
+    monkeypatch.setattr("puppy_data.executor.CONNECT_TIMEOUT", "1s")  # the refusal, sooner
     with pytest.raises(ExecutorError, match="cannot reach the Dask scheduler"):
         with backend_from("dask", address="tcp://127.0.0.1:9").executor():
             pass
