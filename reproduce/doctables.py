@@ -145,18 +145,23 @@ def walker(result: dict[str, Any]) -> list[str]:
 #: Table kind -> renderer of the loaded results file.
 #: What each benchmark figure measures, and the project's target for it where it has one.
 BENCH_FIGURES = {
+    "bench_run_samples": ("samples of the data layer's run", ""),
     "mcap_write_samples_per_s": ("writing a 7,200-epoch run file (samples/s)", ">= 200,000"),
     "ingest_samples_per_s": ("ingesting it into the dataset's tables (samples/s)", ">= 300,000"),
     "read_samples_per_s": ("reading its samples table back (samples/s)", ""),
     "mcap_bytes_per_sample": ("run file size (bytes per sample)", ""),
     "features_epochs_per_s": ("epoch features of 4 x 7,200 epochs, no cache (epochs/s)", ">= 28,800"),
     "classify_study_s": ("the classification study, both schemes, 4 x 7,200 epochs (s)", "<= 60"),
+    "classify_study_epochs": ("epochs the study was timed on", ""),
     "collect_vs_rollout_ratio": ("collection over bare `mujoco.rollout` of the same trajectory", ">= 0.8"),
     "collect_realtime_factor": ("simulated over wall time, one process", ""),
+    "collect_bench_epochs": ("epochs of the collection benchmark's run, on foil", ""),
     "collect_speedup_2_workers": ("two equal runs in two workers over one after the other", ">= 1.8"),
+    "collect_speedup_epochs_per_run": ("epochs of each of those runs", ""),
     "gym_vs_collect_ratio": ("`GaitSelection.step` over the collector's epoch loop", ">= 0.9"),
     "esmc_step_us": ("one eSMC update and action selection after 30,000 epochs (us)", "<= 50"),
     "esmc_full_gc_us_per_epoch": ("Python's full garbage collections over those epochs (us per epoch)", ""),
+    "esmc_contexts": ("contexts the model holds after them", ""),
 }
 
 

@@ -6,18 +6,21 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from conftest import puppy
+from puppy_data.dataset import Dataset
 
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
 
 @pytest.fixture(scope="module")
 def small_dataset(tmp_path_factory):
+    """Random and eSMC runs of 60 epochs on foil and rubber, collected in one pool of two workers."""
+    from collect.collector import SimRunSpec, collect_sim
+
     path = tmp_path_factory.mktemp("notebooks") / "ds"
-    for agent in (["--agent", "random"], ["--agent", "esmc", "--calibration-epochs", "15"]):
-        result = puppy("collect", "sim", "--ground", "foil,rubber", "--epochs", "60", "--jobs", "2", "--quiet",
-                       *agent, "--out", path)
-        assert result.returncode == 0, result.stderr
+    Dataset(path, create=True)
+    specs = [SimRunSpec(ground, 60, seed=0, agent=agent, options=options) for ground in ("foil", "rubber")
+             for agent, options in (("random", ()), ("esmc", (("calibration_epochs", 15),)))]
+    assert all(added for _, added in collect_sim(path, specs, jobs=2, progress=False))
     return path
 
 
