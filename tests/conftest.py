@@ -1,5 +1,8 @@
+import multiprocessing
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -44,10 +47,62 @@ def stored_files(root: Path) -> dict:
             if p.is_file() and ".tmp" not in p.parts and p.name != LOCK_FILE}
 
 
+#: What the ``puppy`` processes of the tests start with imported: the command line and what its commands
+#: import first. Importing them took about a second of each command's run.
+PRELOADED = ("puppy_data.cli", "collect.cli", "analyses.cli", "reproduce.cli", "collect.collector",
+             "analyses.classification")
+
+
+def _forkserver():
+    """A multiprocessing context whose processes fork from one server holding :data:`PRELOADED`."""
+    global _CONTEXT
+    if _CONTEXT is None:
+        _CONTEXT = multiprocessing.get_context("forkserver")
+        _CONTEXT.set_forkserver_preload(list(PRELOADED))
+    return _CONTEXT
+
+
+_CONTEXT = None
+
+
+def _run_puppy(args: list[str], cwd: str, env: dict, out: str, err: str) -> None:
+    """A ``puppy`` process's body: the test's working folder and environment, output into files."""
+    for fd, path in ((1, out), (2, err)):  # the descriptors, so that the command's own children write there too
+        os.dup2(os.open(path, os.O_WRONLY), fd)
+    os.chdir(cwd)
+    os.environ.clear()
+    os.environ.update(env)
+    sys.argv = ["puppy", *args]
+    from puppy_data.cli import main
+
+    try:
+        code = main(args)
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    sys.exit(code)
+
+
 def puppy(*args, cwd=None) -> subprocess.CompletedProcess:
-    """Run the ``puppy`` command as a user would, capturing its output."""
-    return subprocess.run([sys.executable, "-m", "puppy_data.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+    """Run the ``puppy`` command in a process of its own, as a user would, capturing its output.
+
+    The process forks from a server that has imported the command line already (:data:`PRELOADED`),
+    instead of starting Python: the same command in the same state, a second sooner."""
+    args = [str(a) for a in args]
+    with tempfile.TemporaryDirectory(prefix="puppy-cli-") as tmp:
+        out, err = os.path.join(tmp, "out"), os.path.join(tmp, "err")
+        for path in (out, err):
+            open(path, "w").close()
+        process = _forkserver().Process(target=_run_puppy,
+                                        args=(args, str(cwd or os.getcwd()), dict(os.environ), out, err))
+        process.start()
+        process.join(300)
+        if process.exitcode is None:
+            process.kill()
+            process.join()
+            raise subprocess.TimeoutExpired(["puppy", *args], 300)
+        with open(out) as o, open(err) as e:
+            return subprocess.CompletedProcess(["puppy", *args], process.exitcode, o.read(), e.read())
 
 
 def puppy_here(capsys, *args) -> subprocess.CompletedProcess:
