@@ -134,3 +134,14 @@ def assert_one_line_error(result: subprocess.CompletedProcess, path: Path, *word
     assert str(path) in lines[0], lines[0]
     for word in words:
         assert word in lines[0], lines[0]
+
+
+#: The slowest test files, slowest first (measured with --durations): pytest-xdist's loadfile hands the
+#: files out in collection order, so that these starting first, the workers end about together.
+SLOWEST_FIRST = ("test_reproduce.py", "test_classification.py", "test_bench.py", "test_crash.py",
+                 "test_notebooks.py", "test_studies.py", "test_sim_runs.py")
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the others keep their order
