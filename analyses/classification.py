@@ -920,11 +920,14 @@ def _epochwise_block_null(X: pd.DataFrame, y: np.ndarray, splits: Splits, keep: 
         with np.errstate(divide="ignore"):
             prior = np.log((sequences.sum(axis=0) - sequences) / (n - sequences.sum(axis=1, keepdims=True)))
         seen = count.sum(axis=2) > 0  # (k, G): gaits with a training epoch of some class
+        # per (fold, gait, class), not per sequence: the normal's log normaliser and its precision
+        log_norm = -0.5 * np.log(2 * np.pi * var).sum(-1)  # (k, G, C)
+        precision = 1.0 / var
         jll = prior[fold].copy()
         for j in range(L):
             gj = row_g[:, j]
-            m, v = theta[fold, gj], var[fold, gj]  # (n, C, d)
-            term = -0.5 * (np.log(2 * np.pi * v) + (flat_x.reshape(n, L, d)[:, j, None, :] - m) ** 2 / v).sum(-1)
+            deviation = flat_x.reshape(n, L, d)[:, j, None, :] - theta[fold, gj]  # (n, C, d)
+            term = log_norm[fold, gj] - 0.5 * (deviation ** 2 * precision[fold, gj]).sum(-1)
             term = np.where(np.isnan(term), -np.inf, term)
             jll += np.where(seen[fold, gj][:, None], term, 0.0)
         right = jll.argmax(axis=1) == Y[p]
