@@ -105,26 +105,6 @@ def puppy(*args, cwd=None) -> subprocess.CompletedProcess:
             return subprocess.CompletedProcess(["puppy", *args], process.exitcode, o.read(), e.read())
 
 
-def puppy_here(capsys, *args) -> subprocess.CompletedProcess:
-    """The ``puppy`` command run in this process, its exit code and output as :func:`puppy` gives them.
-
-    For refusals, which need no process of their own: it saves starting Python for each. :func:`puppy`
-    stays the way to test a command that does its work."""
-    import warnings
-
-    from puppy_data.cli import main
-
-    shown = warnings.showwarning  # main sets its one-line warnings for the process
-    try:
-        code = main([str(a) for a in args])
-    except SystemExit as stop:  # argparse's usage errors
-        code = stop.code
-    finally:
-        warnings.showwarning = shown
-    out = capsys.readouterr()
-    return subprocess.CompletedProcess(["puppy", *map(str, args)], code, out.out, out.err)
-
-
 def assert_one_line_error(result: subprocess.CompletedProcess, path: Path, *words: str) -> None:
     """The command failed with one line naming the file and the problem, and no traceback."""
     assert result.returncode != 0, result.stdout

@@ -6,7 +6,7 @@ import pytest
 
 from collect.agents import ESMC_MODEL_ATTACHMENT
 from collect.collector import SimRunSpec, collect_run
-from conftest import puppy, puppy_here
+from conftest import puppy
 from puppy_data.dataset import Dataset
 from puppy_data.schema import EventKind
 from puppy_models.esmc import EsmcModel
@@ -196,12 +196,12 @@ def test_the_run_logs_every_decision_with_the_value_the_dataset_derives(closed_l
     assert all(-1.5 <= v <= 0 for v in decisions_[69]["expected"].values())
 
 
-def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path, capsys):
+def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     result = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12",
                    "--calibration-epochs", "5", "--quiet", "--out", tmp_path / "ds")
     assert result.returncode == 0, result.stderr
     assert "sim-foil-esmc-s0-e12-c5-per-context" in result.stdout
-    wrong = puppy_here(capsys, "collect", "sim", "--ground", "foil", "--epochs", "3", "--calibration-epochs", "5",
+    wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", "--calibration-epochs", "5",
                        "--out", tmp_path / "ds2")
     assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1
     assert "--agent esmc" in wrong.stderr
@@ -215,7 +215,7 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path, capsys)
                            (("--agent", "ucb", "--option", "calibration_epochs=2.5"),
                             "option calibration_epochs takes a whole number, got 2.5"),
                            (("--agent", "ucb", "--option", "c=high"), "option c takes a number, got 'high'")):
-        wrong = puppy_here(capsys, "collect", "sim", "--ground", "foil", "--epochs", "3", *flags, "--out", tmp_path / "ds2")
+        wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", *flags, "--out", tmp_path / "ds2")
         assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1 and message in wrong.stderr
     other = puppy("collect", "sim", "--ground", "foil", "--agent", "esmc", "--epochs", "12", "--calibration-epochs",
                   "5", "--selection", "per-action", "--random-values=-1,0", "--quiet", "--out", tmp_path / "ds")

@@ -13,7 +13,7 @@ import pytest
 
 from analyses.study import AnalysisError, Section, Study, write_result
 from analyses.studies import MODULES, STUDIES
-from conftest import assert_one_line_error, puppy, puppy_here
+from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.errors import PuppyError
 from test_recognition import STRIPES
@@ -114,15 +114,15 @@ def test_a_study_from_the_command_line_writes_into_the_folder_and_names_its_file
 
 
 @pytest.mark.parametrize("name", list(STUDIES))
-def test_a_study_refuses_an_out_that_is_a_file_and_a_missing_dataset_in_one_line(name, data, tmp_path, capsys):
+def test_a_study_refuses_an_out_that_is_a_file_and_a_missing_dataset_in_one_line(name, data, tmp_path):
     taken = tmp_path / "taken"
     taken.write_text("mine")
-    assert_one_line_error(puppy_here(capsys, "analyze", name, *_arguments(name, data, taken)), taken, "is a file")
+    assert_one_line_error(puppy("analyze", name, *_arguments(name, data, taken)), taken, "is a file")
     assert taken.read_text() == "mine"
     missing = tmp_path / "nothing"
     args = _arguments(name, data, tmp_path / "out")
     args[0] = str(missing)
-    assert_one_line_error(puppy_here(capsys, "analyze", name, *args), missing)
+    assert_one_line_error(puppy("analyze", name, *args), missing)
 
 
 def test_a_failed_write_is_one_error_naming_the_folder(data, tmp_path):
