@@ -34,7 +34,7 @@ import pandas as pd
 from puppy_data.dataset import Dataset
 from puppy_models.value import IRREGULARITY_READINGS
 
-from .adaptation import PAPER_SPAN, _arm_rng, _last_window, adaptation_study, window_difference
+from .adaptation import PAPER_SPAN, _arm_rng, _last_window, adaptation_study, seeds_difference, window_difference
 
 
 def epochs_to_fraction(curve: pd.DataFrame, first: float | None, last: float | None,
@@ -66,10 +66,13 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
         ``epochs_to_90`` and per ground ``ranking``: the arms by last-window
         mean value, best first within each reading of the irregularity, each
         ``{"arm", "irregularity_reading", "last_mean_value", "last_ci95",
-        "to_next", "above_next"}``: ``to_next`` the difference from the next
-        arm of its reading (:func:`~analyses.adaptation.window_difference`,
-        within the runs), ``above_next`` whether its interval lies above 0
-        (both None for the last of a reading).
+        "to_next", "above_next", "to_next_over_seeds"}``: ``to_next`` the
+        difference from the next arm of its reading
+        (:func:`~analyses.adaptation.window_difference`, within the first
+        seed's runs), ``above_next`` whether its interval lies above 0,
+        ``to_next_over_seeds`` that difference over the seeds both arms ran
+        (:func:`~analyses.adaptation.seeds_difference`, the seeds as units;
+        all None for the last of a reading).
     curves : dict
         Per ground, per arm, :func:`~analyses.adaptation.run_curves`.
     """
@@ -81,8 +84,11 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
                                                             entry[arm]["last_mean_value"])
         ranking = _ranking(entry)
         to_next = _to_next(ground, ranking, curves[ground], window=window, block=block, n_boot=n_boot, seed=seed)
-        entry["ranking"] = [{**rank, "to_next": d, "above_next": None if d is None else bool(d["ci95"][0] > 0)}
-                            for rank, d in zip(ranking, to_next)]
+        last = {arm: dict(zip(s["seeds"], s["last_mean_values"])) for arm, s in entry["seeds"].items()}
+        entry["ranking"] = [{**rank, "to_next": d, "above_next": None if d is None else bool(d["ci95"][0] > 0),
+                             "to_next_over_seeds": None if d is None else
+                             seeds_difference(last[rank["arm"]], last[after["arm"]])}
+                            for rank, after, d in zip(ranking, ranking[1:] + [None], to_next)]
     return summary, curves
 
 

@@ -32,8 +32,8 @@ def _signed(x: float) -> str:
     return f"{x:+.3f}"
 
 
-def _interval(ci: list[float]) -> str:
-    return f"[{_signed(ci[0])}, {_signed(ci[1])}]"
+def _interval(ci: list[float] | None) -> str:
+    return "-" if ci is None else f"[{_signed(ci[0])}, {_signed(ci[1])}]"
 
 
 def closed_loop_seeds(summary: dict[str, Any]) -> list[str]:
@@ -50,6 +50,23 @@ def closed_loop_seeds(summary: dict[str, Any]) -> list[str]:
                 f"| {_signed(over['mean'])} {_interval(over['ci95'])} | {over['verdict']} "
                 f"| {_signed(within['mean'])} {_interval(within['ci95'])} "
                 f"| {', '.join(entry[arm]['most_selected_gaits'])} |")
+    return lines
+
+
+def agent_ranking(comparison: dict[str, Any]) -> list[str]:
+    """``puppy analyze compare-agents``' ``compare_agents.json``: per ground the arms of each reading by
+    their last window over the seeds, each with its difference from the next over the seeds and within
+    the first seed's runs."""
+    lines = ["| ground | arm | last window, by seed | minus the next, over seeds: mean [95%] | verdict "
+             "| within run (first seed) [95%] |", "|---|---|---|---|---|---|"]
+    for ground, entry in sorted(comparison["grounds"].items()):
+        for rank in entry["ranking"]:
+            by_seed = ", ".join(f"{v:.3f}" for v in entry["seeds"][rank["arm"]]["last_mean_values"])
+            over, within = rank["to_next_over_seeds"], rank["to_next"]
+            lines.append(f"| {ground} | {rank['arm']} | {by_seed} | "
+                         + ("- | - | - |" if over is None else
+                            f"{_signed(over['mean'])} {_interval(over['ci95'])} | {over['verdict']} "
+                            f"| {_signed(within['mean'])} {_interval(within['ci95'])} |"))
     return lines
 
 
@@ -181,7 +198,7 @@ def bench(record: dict[str, Any]) -> list[str]:
 
 
 TABLES: dict[str, Callable[[Any], list[str]]] = {
-    "closed-loop-seeds": closed_loop_seeds, "baseline-search": baseline_search, "classification": classification,
+    "closed-loop-seeds": closed_loop_seeds, "agent-ranking": agent_ranking, "baseline-search": baseline_search, "classification": classification,
     "context-gains": context_gains, "best-keys": best_keys, "walker": walker, "bench": bench}
 
 

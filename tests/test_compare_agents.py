@@ -49,6 +49,28 @@ def test_agents_are_ranked_by_their_last_window_with_their_intervals(agents, tmp
     assert "qlearning: last-window value" in result.stdout
 
 
+def test_the_difference_from_the_next_arm_is_read_over_the_seeds_both_ran(tmp_path):
+    # Q-learning walks a little faster than the eSMC agent on every seed (by 0.01 in value), the seeds apart.
+    n, dataset = 200, Dataset(tmp_path / "ds", create=True)
+    for seed, speed in enumerate((0.10, 0.15, 0.12)):
+        for agent, extra in (("esmc", 0.0), ("qlearning", 0.025)):
+            dataset.add_run(adaptation_run(f"sim-foil-{agent}-s{seed}", agent, np.full(n, speed + extra),
+                                           ["walk"] * n, learner={"kind": agent}, seed=seed))
+        dataset.add_run(adaptation_run(f"sim-foil-random-s{seed}", "random", np.full(n, 0.05), ["walk"] * n,
+                                       seed=seed))
+    summary, _ = compare_agents(dataset, span=51, window=50, block=5, n_boot=200)
+    first, second, last = summary["grounds"]["foil"]["ranking"]
+    assert (first["arm"], second["arm"], last["arm"]) == ("qlearning", "esmc:per-action", "random")
+    over = first["to_next_over_seeds"]
+    assert over["seeds"] == [0, 1, 2] and np.allclose(over["differences"], 0.01) and over["verdict"] == "above"
+    assert last["to_next_over_seeds"] is None
+    alone = Dataset(tmp_path / "one-seed", create=True)  # one seed of each: too few runs to decide
+    for run_id in ("sim-foil-esmc-s0", "sim-foil-qlearning-s0", "sim-foil-random-s0"):
+        alone.add_run(dataset.read_run(run_id))
+    one, _ = compare_agents(alone, span=51, window=50, block=5, n_boot=200)
+    assert one["grounds"]["foil"]["ranking"][0]["to_next_over_seeds"]["verdict"] == "undecided"
+
+
 def test_the_figure_takes_more_arms_than_a_palette_has_colours(tmp_path):
     # a hyper-parameter search puts a dozen arms on one ground
     from analyses.figures import plot_agents

@@ -16,6 +16,14 @@ def test_every_generated_table_of_the_docs_is_its_results_file():
     assert not stale, "run python -m reproduce.doctables on: " + "; ".join(stale)
 
 
+def test_every_results_file_is_listed_and_made_into_a_table():
+    files = sorted(p.name for p in (ROOT / "docs/results").glob("*.json"))
+    listed = (ROOT / "docs/results/README.md").read_text()
+    used = "".join(path.read_text() for path in DOCS)
+    assert [f for f in files if f"`{f}`" not in listed] == []
+    assert [f for f in files if f"docs/results/{f} -->" not in used] == []
+
+
 def test_a_changed_figure_is_found_and_rewritten(tmp_path: Path):
     results = ROOT / "docs/results/closed-loop-3-seeds-3000.json"
     (tmp_path / "docs/results").mkdir(parents=True)

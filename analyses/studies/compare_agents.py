@@ -66,6 +66,8 @@ def _ranking_table(comparison: dict) -> pd.DataFrame:
                          "{:+.3f} [{:+.3f}, {:+.3f}]".format(rank["to_next"]["mean"], *rank["to_next"]["ci95"]),
                          "above the next": "" if rank["above_next"] is None else
                          ("yes" if rank["above_next"] else "no"),
+                         "over seeds": "" if rank["to_next_over_seeds"] is None else
+                         rank["to_next_over_seeds"]["verdict"],
                          "epochs to 90%": e["epochs_to_90"] if e["epochs_to_90"] is not None else "",
                          "most selected (last window)": ", ".join(e["most_selected_gaits"])})
     return pd.DataFrame(rows)
