@@ -53,6 +53,9 @@ PRELOADED = ("puppy_data.cli", "collect.cli", "analyses.cli", "reproduce.cli", "
              "analyses.classification")
 
 
+_CONTEXT = None
+
+
 def _forkserver():
     """A multiprocessing context whose processes fork from one server holding :data:`PRELOADED`."""
     global _CONTEXT
@@ -60,9 +63,6 @@ def _forkserver():
         _CONTEXT = multiprocessing.get_context("forkserver")
         _CONTEXT.set_forkserver_preload(list(PRELOADED))
     return _CONTEXT
-
-
-_CONTEXT = None
 
 
 def _run_puppy(args: list[str], cwd: str, env: dict, out: str, err: str) -> None:
