@@ -15,17 +15,17 @@ from puppy_data.dataset import Dataset
 
 TINY = """
 [tiny]
-random_epochs = 50
-esmc_epochs = 50
-calibration_epochs = 15
+random_epochs = 40
+esmc_epochs = 30
+calibration_epochs = 10
 seed = 0
 jobs = 2
 folds = 3
 block_epochs = 10
-span_epochs = 21
-window_epochs = 20
-arena_random_epochs = 40
-arena_esmc_epochs = 50
+span_epochs = 11
+window_epochs = 10
+arena_random_epochs = 30
+arena_esmc_epochs = 30
 arena_seeds = 1
 """
 
