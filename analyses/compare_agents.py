@@ -83,12 +83,8 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
             entry[arm]["epochs_to_90"] = epochs_to_fraction(curves[ground][arm], entry[arm]["first_mean_value"],
                                                             entry[arm]["last_mean_value"])
         ranking = _ranking(entry)
-        to_next = _to_next(ground, ranking, curves[ground], window=window, block=block, n_boot=n_boot, seed=seed)
-        last = {arm: dict(zip(s["seeds"], s["last_mean_values"])) for arm, s in entry["seeds"].items()}
-        entry["ranking"] = [{**rank, "to_next": d, "above_next": None if d is None else bool(d["ci95"][0] > 0),
-                             "to_next_over_seeds": None if d is None else
-                             seeds_difference(last[rank["arm"]], last[after["arm"]])}
-                            for rank, after, d in zip(ranking, ranking[1:] + [None], to_next)]
+        entry["ranking"] = [{**rank, **d} for rank, d in zip(ranking, _to_next(
+            ground, ranking, curves[ground], entry["seeds"], window=window, block=block, n_boot=n_boot, seed=seed))]
     return summary, curves
 
 
@@ -105,18 +101,24 @@ def _ranking(entry: dict[str, Any]) -> list[dict[str, Any]]:
     return ranking
 
 
-def _to_next(ground: str, ranking: list[dict[str, Any]], curves: dict[str, pd.DataFrame], *, window: int,
-             block: int | None, n_boot: int, seed: int) -> list[dict[str, Any] | None]:
-    """Per arm of a ground's ranking (:func:`_ranking`), the difference of its last window from the next
-    arm's of its reading (:func:`~analyses.adaptation.window_difference`); None for the last of a reading."""
-    out: list[dict[str, Any] | None] = []
+def _to_next(ground: str, ranking: list[dict[str, Any]], curves: dict[str, pd.DataFrame],
+             seeds: dict[str, dict[str, Any]], *, window: int, block: int | None, n_boot: int,
+             seed: int) -> list[dict[str, Any]]:
+    """Per arm of a ground's ranking (:func:`_ranking`), its last window against the next arm's of its
+    reading: ``to_next`` within the first seed's runs (:func:`~analyses.adaptation.window_difference`),
+    ``above_next`` whether that interval lies above 0, and ``to_next_over_seeds`` over the seeds both ran
+    (``seeds``: the summary's, :func:`~analyses.adaptation.seeds_difference`); all None for the last of
+    a reading."""
+    last = {arm: dict(zip(s["seeds"], s["last_mean_values"])) for arm, s in seeds.items()}
+    out: list[dict[str, Any]] = []
     for rank, after in zip(ranking, ranking[1:] + [None]):
         if after is None or after["irregularity_reading"] != rank["irregularity_reading"]:
-            out.append(None)
+            out.append({"to_next": None, "above_next": None, "to_next_over_seeds": None})
             continue
-        out.append(window_difference(_last_window(curves[rank["arm"]], window),
-                                     _last_window(curves[after["arm"]], window), block=block, n_boot=n_boot,
-                                     rng=_arm_rng(seed, ground, f"{rank['arm']}-{after['arm']}")))
+        d = window_difference(_last_window(curves[rank["arm"]], window), _last_window(curves[after["arm"]], window),
+                              block=block, n_boot=n_boot, rng=_arm_rng(seed, ground, f"{rank['arm']}-{after['arm']}"))
+        out.append({"to_next": d, "above_next": bool(d["ci95"][0] > 0),
+                    "to_next_over_seeds": seeds_difference(last[rank["arm"]], last[after["arm"]])})
     return out
 
 

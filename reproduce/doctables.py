@@ -159,7 +159,6 @@ def walker(result: dict[str, Any]) -> list[str]:
     return lines
 
 
-#: Table kind -> renderer of the loaded results file.
 #: What each benchmark figure measures, and the project's target for it where it has one.
 BENCH_FIGURES = {
     "bench_run_samples": ("samples of the data layer's run", ""),
@@ -197,9 +196,11 @@ def bench(record: dict[str, Any]) -> list[str]:
     return lines
 
 
+#: Table kind -> renderer of the loaded results file.
 TABLES: dict[str, Callable[[Any], list[str]]] = {
-    "closed-loop-seeds": closed_loop_seeds, "agent-ranking": agent_ranking, "baseline-search": baseline_search, "classification": classification,
-    "context-gains": context_gains, "best-keys": best_keys, "walker": walker, "bench": bench}
+    "closed-loop-seeds": closed_loop_seeds, "agent-ranking": agent_ranking, "baseline-search": baseline_search,
+    "classification": classification, "context-gains": context_gains, "best-keys": best_keys, "walker": walker,
+    "bench": bench}
 
 
 def render(text: str, *, root: Path = ROOT, where: str = "") -> tuple[str, list[str]]:
