@@ -68,7 +68,9 @@ def _forkserver():
 def _run_puppy(args: list[str], cwd: str, env: dict, out: str, err: str) -> None:
     """A ``puppy`` process's body: the test's working folder and environment, output into files."""
     for fd, path in ((1, out), (2, err)):  # the descriptors, so that the command's own children write there too
-        os.dup2(os.open(path, os.O_WRONLY), fd)
+        opened = os.open(path, os.O_WRONLY)
+        os.dup2(opened, fd)
+        os.close(opened)
     os.chdir(cwd)
     os.environ.clear()
     os.environ.update(env)
