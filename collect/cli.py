@@ -26,14 +26,9 @@ class CollectError(PuppyError):
     """A collection was asked for something the simulator cannot do."""
 
 
-#: The most common use of each command, shown by its --help.
+#: The most common use of ``collect sim``, shown by its --help and ``collect``'s (each import and export
+#: format declares its own).
 SIM_EXAMPLE = "puppy collect sim --ground all --epochs 1000 --agent esmc --seed 0 --out my-dataset"
-IMPORT_EXAMPLES = {"pupy": "puppy import pupy logs/*.h5 --into my-dataset --ground foil",
-                   "csv": "puppy import csv walk.csv --map docs/examples/csv-map.toml --into my-dataset",
-                   "ros2": "puppy import ros2 my_bag --map docs/examples/ros2-map.toml --into my-dataset"}
-EXPORT_EXAMPLES = {"foxglove": "puppy export foxglove my-dataset --run sim-foil-random-s0-e1000 --out view.mcap",
-                   "pupy": "puppy export pupy my-dataset --out runs.h5",
-                   "minari": "puppy export minari my-dataset --out puppy/foil-random-v0"}
 
 
 def register(subparsers) -> None:
@@ -95,11 +90,10 @@ def _register_sim(sources) -> None:
 
 def _register_imports(subparsers) -> None:
     imports = subparsers.add_parser("import", help="import logs of a real (or another) robot into a dataset",
-                                    epilog=f"example: {IMPORT_EXAMPLES['pupy']}")
+                                    epilog=f"example: {IMPORTERS['pupy'].example}")
     formats = imports.add_subparsers(title="formats", metavar="FORMAT", required=True)
     for importer in IMPORTERS.values():
-        example = IMPORT_EXAMPLES.get(importer.name, f"puppy import {importer.name} LOG --into my-dataset")
-        p = formats.add_parser(importer.name, help=importer.help, epilog=f"example: {example}")
+        p = formats.add_parser(importer.name, help=importer.help, epilog=f"example: {importer.example}")
         p.add_argument("files", nargs="+", type=Path, metavar=importer.files)
         if importer.needs_map:
             p.add_argument("--map", required=True, type=Path, metavar="MAP.toml",
@@ -124,11 +118,10 @@ def _register_imports(subparsers) -> None:
 
 def _register_exports(subparsers) -> None:
     export = subparsers.add_parser("export", help="write a dataset in another tool's format",
-                                   epilog=f"example: {EXPORT_EXAMPLES['foxglove']}")
+                                   epilog=f"example: {EXPORTERS['foxglove'].example}")
     formats = export.add_subparsers(title="formats", metavar="FORMAT", required=True)
     for exporter in EXPORTERS.values():
-        example = EXPORT_EXAMPLES.get(exporter.name, f"puppy export {exporter.name} my-dataset --out OUT")
-        p = formats.add_parser(exporter.name, help=exporter.help, epilog=f"example: {example}")
+        p = formats.add_parser(exporter.name, help=exporter.help, epilog=f"example: {exporter.example}")
         p.add_argument("source", type=Path, metavar="DATASET|FILE.mcap", help="a dataset, or one run's file")
         p.add_argument("--out", required=True, type=exporter.out_type, metavar=exporter.out)
         if exporter.one_run:

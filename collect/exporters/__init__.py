@@ -46,6 +46,8 @@ class Exporter:
         One line for ``puppy export --help``.
     out : str
         What the command line calls what ``--out`` names.
+    example : str
+        Its most common use, a whole command, shown by its ``--help``.
     one_run : bool
         Whether the format holds one run (the dataset's first by default) rather than all.
     out_type : callable str -> object
@@ -63,6 +65,7 @@ class Exporter:
     write: Callable[..., str]
     help: str
     out: str
+    example: str
     one_run: bool = False
     out_type: Callable[[str], Any] = Path
     options: tuple[ExportOption, ...] = ()
@@ -110,12 +113,15 @@ def _minari(runs: Sequence[Run], dataset_id: str, *, root: Path | None, author: 
 
 #: Every format ``puppy export`` writes, by its command-line name.
 EXPORTERS: dict[str, Exporter] = {e.name: e for e in (
-    Exporter("pupy", _pupy, "the PuPy HDF5 layout, one experiment group per run", "FILE.h5"),
+    Exporter("pupy", _pupy, "the PuPy HDF5 layout, one experiment group per run", "FILE.h5",
+             example="puppy export pupy my-dataset --out runs.h5"),
     Exporter("foxglove", _foxglove, "one run as an MCAP file for Foxglove: a JSON message per sample, the robot "
-                                    "in 3D, the events as logs (see docs/foxglove.md)", "FILE.mcap", one_run=True),
+                                    "in 3D, the events as logs (see docs/foxglove.md)", "FILE.mcap",
+             example="puppy export foxglove my-dataset --run sim-foil-random-s0-e1000 --out view.mcap", one_run=True),
     Exporter("minari", _minari, "an offline-RL dataset (Farama's Minari), one episode per run as steps of "
                                 "puppy_smc/GaitSelection-v0; --out is a dataset id, [NAMESPACE/]NAME-vN "
-                                "(docs/offline-rl.md; needs the extra minari)", "NAME-vN", out_type=str,
+                                "(docs/offline-rl.md; needs the extra minari)", "NAME-vN",
+             example="puppy export minari my-dataset --out puppy/foil-random-v0", out_type=str,
              options=(ExportOption("--root", "DIR", "the Minari datasets' folder (default $MINARI_DATASETS_PATH, "
                                                     "else ~/.minari/datasets)", Path),
                       ExportOption("--author", "NAME", "recorded as the dataset's author")),

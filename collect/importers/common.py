@@ -57,6 +57,8 @@ class Importer:
         One line for ``puppy import --help``.
     files : str
         What the command line calls its logs (``FILE.h5``, ``BAG``, ...).
+    example : str
+        Its most common use, a whole command, shown by its ``--help``.
     needs_map : bool
         Whether ``--map`` is required.
     matches_gaits : bool
@@ -68,6 +70,7 @@ class Importer:
     read: Callable[[Path, LabelOptions, Path | None], list[Run]]
     help: str
     files: str
+    example: str
     needs_map: bool = False
     matches_gaits: bool = False
 

@@ -347,7 +347,7 @@ def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
 
 
 IMPORTER = Importer("pupy", _read, "HDF5 logs of the PuPy framework (one group per experiment)", "FILE.h5",
-                    matches_gaits=True)
+                    example="puppy import pupy logs/*.h5 --into my-dataset --ground foil", matches_gaits=True)
 
 
 __all__ = ["AXIS_CONVENTION", "GAIT_PARAMETERS", "IMPORTER", "PARAMETER_TOLERANCE", "read_pupy"]

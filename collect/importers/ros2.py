@@ -256,6 +256,7 @@ def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
 
 
 IMPORTER = Importer("ros2", _read, "a ROS 2 bag (MCAP or .db3, file or bag folder), through a mapping file", "BAG",
+                    example="puppy import ros2 my_bag --map docs/examples/ros2-map.toml --into my-dataset",
                     needs_map=True)
 
 

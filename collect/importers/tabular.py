@@ -107,7 +107,9 @@ def _read(path: Path, options: LabelOptions, mapping: Path | None) -> list[Run]:
     return [read_csv_log(path, mapping, options)]
 
 
-IMPORTER = Importer("csv", _read, "CSV files, one run each, through a mapping file", "FILE.csv", needs_map=True)
+IMPORTER = Importer("csv", _read, "CSV files, one run each, through a mapping file", "FILE.csv",
+                    example="puppy import csv walk.csv --map docs/examples/csv-map.toml --into my-dataset",
+                    needs_map=True)
 
 
 __all__ = ["IMPORTER", "read_csv_log"]
