@@ -230,6 +230,9 @@ class PuppySim:
         si = self.puppy.sensor_index
         self._sensor_cols = {n: si[n] for n in SENSOR_NAMES if n in si}  # the feet come from foot_pressures
         self._truth_cols = {n: si[n] for n in TRUTH_NAMES if n in si}
+        #: the hips' and knees' velocities in qvel, FL, FR, HL, HR each (joint_velocities)
+        self._joint_dofs = np.array([self.model.jnt_dofadr[self.model.joint(f"{joint}_{leg}").id]
+                                     for joint in ("hip", "knee") for leg in LEGS])
         self._sample_rows = slice(0, self._nstep, self._steps_per_sample)
         # Single-threaded (nthread=0): one run per process; parallelism is
         # across runs. Kept for the whole run to avoid setting it up per epoch.
@@ -285,9 +288,7 @@ class PuppySim:
     def joint_velocities(self) -> np.ndarray:
         """The (8,) hip and knee angular velocities now, rad/s: hips FL, FR, HL, HR, then knees."""
         m = self.model
-        qvel = self._state[1 + m.nq:1 + m.nq + m.nv]
-        return np.array([qvel[m.jnt_dofadr[m.joint(f"{joint}_{leg}").id]]
-                         for joint in ("hip", "knee") for leg in LEGS])
+        return self._state[1 + m.nq:1 + m.nq + m.nv][self._joint_dofs]
 
     def trunk_orientation(self) -> np.ndarray:
         """The trunk's orientation now, a unit quaternion (w, x, y, z)."""

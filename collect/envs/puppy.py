@@ -44,7 +44,7 @@ from puppy_models.value import ValueFunction
 from collect.collector import run_seeds
 from collect.gaits import load_gaits
 from collect.grounds import load_floor
-from collect.runner import EpochLoop, EpochResult, PuppySim, RunConfig
+from collect.runner import EpochLoop, EpochResult, PuppySim, RunConfig, heading_motion
 
 HIP_TARGET_LIMIT_RAD = math.pi / 2
 HIPS = tuple(f"hip_{leg}" for leg in LEGS)
@@ -354,8 +354,8 @@ class Locomotion(_PuppyEnv):
         targets = action * HIP_TARGET_LIMIT_RAD
         for _ in range(self.frame_skip):
             sensors, truth = sim.step_sample(targets)
-        x1, y1, _, up_z = sim.pose()
-        forward_m_s = ((x1 - x0) * math.cos(yaw0) + (y1 - y0) * math.sin(yaw0)) / self.dt
+        x1, y1, yaw1, up_z = sim.pose()
+        forward_m_s = heading_motion((x0, y0, yaw0), (x1, y1, yaw1))[0] / self.dt
         healthy = self.is_healthy()
         terms = {"reward_forward": self.forward_reward_weight * forward_m_s if healthy else 0.0,
                  "reward_survive": self.healthy_reward if healthy else 0.0,
