@@ -75,12 +75,12 @@ class RecordRuns(gym.Wrapper):
         """The first run id ``prefix<k>`` free in the dataset, and the file it is recorded to; the file,
         made at once under the dataset's ``.tmp/``, holds the id against other recorders."""
         self.dataset.reload()
+        check_name("run id", f"{prefix}0")
+        taken = set(self.dataset.run_ids) | set(self.dataset.partials())
         k = 0
-        while True:
-            run_id = f"{prefix}{k}"
-            if run_id not in self.dataset.run_ids and not self.dataset.partial_files(run_id):
-                return run_id, self.dataset.incoming_path(run_id)
+        while f"{prefix}{k}" in taken:
             k += 1
+        return f"{prefix}{k}", self.dataset.incoming_path(f"{prefix}{k}")
 
     def step(self, action):
         observation, reward, terminated, truncated, info = self.env.step(action)
