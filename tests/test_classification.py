@@ -296,7 +296,7 @@ def test_the_schemes_are_parsed_from_their_names_once():
 
 
 def test_the_study_takes_scheme_objects_as_it_takes_their_names():
-    feats = synthetic_features(200, seed=11)
+    feats = synthetic_features(100, seed=11)  # 5 blocks of 20 epochs per ground: enough for 4 folds
     named = classification_study(feats, "both", n_splits=4, block_epochs=20, per_key_cv="loo", n_permutations=5,
                                  esmc_lengths=(1,))
     given = classification_study(feats, [StratifiedCV(leave_one_out=True), GroupedCV(block_epochs=20)], n_splits=4,

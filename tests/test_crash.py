@@ -69,7 +69,7 @@ def kill_after(command, dataset_path, epochs):
 @pytest.mark.parametrize("agent", [["--agent", "random"], ["--agent", "esmc", "--calibration-epochs", "10"]],
                          ids=["random", "esmc"])
 def test_resume_continues_a_killed_run_and_equals_an_uninterrupted_one(tmp_path, agent):
-    n = 120
+    n = 40  # killed after 15, past the eSMC agent's calibration: both halves of the run hold epochs
     args = ["collect", "sim", "--ground", "foil", "--epochs", str(n), "--seed", "4", "--quiet", *agent]
     killed, whole = tmp_path / "killed", tmp_path / "whole"
     assert kill_after([sys.executable, "-m", "puppy_data.cli", *args, "--out", str(killed)], killed, 15) < 0
@@ -106,7 +106,7 @@ def _children(pid):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     dataset_path = tmp_path / "ds"
-    args = ["collect", "sim", "--ground", "foil,rubber", "--epochs", "80", "--jobs", "2", "--quiet",
+    args = ["collect", "sim", "--ground", "foil,rubber", "--epochs", "30", "--jobs", "2", "--quiet",
             "--out", str(dataset_path)]
     child = subprocess.Popen([sys.executable, "-m", "puppy_data.cli", *args],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
@@ -129,7 +129,7 @@ def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     assert Dataset(dataset_path).problems() == []
     assert puppy("validate", dataset_path).returncode == 0
     # What the workers had written resumes.
-    assert Dataset(dataset_path).partial_files("sim-foil-random-s0-e80")
+    assert Dataset(dataset_path).partial_files("sim-foil-random-s0-e30")
     resumed = puppy(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert len(Dataset(dataset_path).run_ids) == 2 and not list((dataset_path / ".tmp").glob("*.mcap"))

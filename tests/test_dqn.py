@@ -16,7 +16,9 @@ from puppy_data.schema import EventKind
 from puppy_models.dqn import DqnLearner
 from puppy_models.esmc import EsmcError
 
-sb3 = pytest.importorskip("stable_baselines3", reason="the rl extra (scripts/setup test installs it)")
+# found, not imported: importing torch at collection cost every worker seconds before any test ran
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("stable_baselines3") is None,
+                                reason="the rl extra (scripts/setup test installs it)")
 
 GAITS = ("a", "b", "c")
 MEANS = {"a": -0.5, "b": -0.1, "c": -0.9}  # a bandit: b is best
@@ -102,6 +104,8 @@ def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_pat
     assert {v for d in decisions[8:] for v in d["source"].values()} == {"dqn"}
     # epsilon decays over a tenth of the 30,000-epoch horizon, whatever the run's length: still near 1
     assert all(0 <= d["p_best"] < 0.01 for d in decisions[8:])
+    import stable_baselines3 as sb3
+
     model = sb3.DQN.load(io.BytesIO(dataset.attachments(run_id)[DQN_POLICY_ATTACHMENT]), device="cpu")
     observation = {"features": np.zeros((1, 10)), "gait": np.array([0])}
     assert 0 <= int(model.predict(observation, deterministic=True)[0][0]) < len(learner["gaits"])
@@ -117,6 +121,8 @@ def test_the_dqn_agent_collects_a_run_with_its_decisions_and_its_network(tmp_pat
 
 
 def test_stable_baselines3_drives_gait_selection_and_its_run_is_recorded(tmp_path, monkeypatch):
+    import stable_baselines3 as sb3
+
     from collect.envs import GAIT_SELECTION_ID
     from collect.envs.recording import RecordRuns
 

@@ -89,18 +89,21 @@ def read_as_foxglove(path):
         assert summary is not None and summary.chunk_indexes, f"{path}: no summary to seek by"
         names = [s.name for s in summary.schemas.values()]
         assert len(names) == len(set(names)), f"{path}: a schema is recorded twice: {sorted(names)}"
-        json_schemas = {}
+        validators = {}  # one per channel: jsonschema.validate would check the schema itself at every message
         for channel in summary.channels.values():
             schema = summary.schemas[channel.schema_id]
             assert (schema.encoding, channel.message_encoding) in FOXGLOVE_ENCODINGS, channel.topic
             if schema.encoding == "jsonschema":
-                json_schemas[channel.id] = json.loads(schema.data)
-                assert json_schemas[channel.id]["type"] == "object"
+                loaded = json.loads(schema.data)
+                assert loaded["type"] == "object"
+                kind = jsonschema.validators.validator_for(loaded)
+                kind.check_schema(loaded)
+                validators[channel.id] = kind(loaded)
         out = []
         for schema, channel, message in reader.iter_messages(log_time_order=True):
-            if channel.id in json_schemas:
+            if channel.id in validators:
                 decoded = json.loads(message.data)
-                jsonschema.validate(decoded, json_schemas[channel.id])
+                validators[channel.id].validate(decoded)
             else:
                 decoded = DecoderFactory().decoder_for(channel.message_encoding, schema)(message.data)
             out.append((channel.topic, message.log_time, decoded))

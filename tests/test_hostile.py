@@ -30,10 +30,10 @@ def _staging_is_empty(ds: Dataset) -> bool:
 
 @pytest.fixture
 def small_fs(tmp_path):
-    """A 4 MiB tmpfs, unmounted after the test."""
+    """A 2 MiB tmpfs, unmounted after the test."""
     mnt = tmp_path / "small"
     mnt.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)], capture_output=True)
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)], capture_output=True)
     if mounted.returncode != 0:
         pytest.skip("staging a full disk needs to mount a small tmpfs (root): "
                     + mounted.stderr.decode(errors="replace").strip())
@@ -95,17 +95,17 @@ def test_a_disk_that_fills_mid_run_keeps_the_finished_epochs_for_resume(small_fs
     ds = Dataset(small_fs / "ds", create=True)
     ds.add_run(make_run(2, run_id="kept", seed=0))
     before = stored_files(ds.path)
-    args = ["collect", "sim", "--ground", "foil", "--epochs", "300", "--quiet", "--out", ds.path]
-    # about 9 MB of run file on a 4 MiB filesystem: the command would refuse the plan, the collector runs out
+    args = ["collect", "sim", "--ground", "foil", "--epochs", "150", "--quiet", "--out", ds.path]
+    # about 4.5 MB of run file on a 2 MiB filesystem: the command would refuse the plan, the collector runs out
     with pytest.raises(DatasetError, match="No space left"):
-        collect_sim(ds.path, [SimRunSpec("foil", 300, 0)], progress=False)
+        collect_sim(ds.path, [SimRunSpec("foil", 150, 0)], progress=False)
     assert stored_files(ds.path) == before
-    partial = open_run_file(ds.partial_files("sim-foil-random-s0-e300")[-1])
-    assert partial.checkpoint is not None and 10 < len(partial.run.epoch_starts()) < 300
+    partial = open_run_file(ds.partial_files("sim-foil-random-s0-e150")[-1])
+    assert partial.checkpoint is not None and 10 < len(partial.run.epoch_starts()) < 150
     subprocess.run(["mount", "-o", "remount,size=64m", str(small_fs)], check=True)
     resumed = puppy(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert sorted(Dataset(ds.path).runs()["run_id"]) == ["kept", "sim-foil-random-s0-e300"]
+    assert sorted(Dataset(ds.path).runs()["run_id"]) == ["kept", "sim-foil-random-s0-e150"]
     assert _staging_is_empty(ds) and puppy("validate", ds.path).returncode == 0
 
 

@@ -143,8 +143,10 @@ def test_an_unknown_scale_gets_one_clear_line(tmp_path):
     assert "unknown scale 'huge'" in result.stderr and "quick" in result.stderr
 
 
-#: The screenshot's height, px: taller than the whole report, so that no figure falls below it.
+#: The screenshot's height, CSS px: taller than the whole report, so that no figure falls below it.
 SCREEN_HEIGHT = 32000
+#: Device pixels per CSS pixel: half, a quarter of the pixels to paint, enough to tell ink from paper.
+SCALE = 0.5
 
 
 def screenshot(page, png):
@@ -155,7 +157,8 @@ def screenshot(page, png):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     assert browser, "chromium is not installed: run scripts/setup test"
     subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    f"--window-size=1200,{SCREEN_HEIGHT}", f"--screenshot={png}", page.as_uri()],
+                    f"--window-size=1200,{SCREEN_HEIGHT}", f"--force-device-scale-factor={SCALE}",
+                    f"--screenshot={png}", page.as_uri()],
                    check=True, capture_output=True, timeout=120)
     from PIL import Image
 
@@ -172,7 +175,7 @@ def test_the_report_renders_its_images_and_tables_in_a_real_browser(reproduced, 
     bare.write_text(re.sub(r'<img src="data:[^"]*" alt="[^"]*">', "", text))
     full = np.asarray(screenshot(page, tmp_path / "full.png"))
     empty = np.asarray(screenshot(bare, tmp_path / "bare.png"))
-    assert np.flatnonzero((full < 200).any(axis=1)).max() < SCREEN_HEIGHT - 100  # the whole page was captured
+    assert np.flatnonzero((full < 200).any(axis=1)).max() < SCALE * SCREEN_HEIGHT - 100  # the whole page was captured
     ink_full, ink_empty = (full < 200).mean(), (empty < 200).mean()
     # the figures paint a large share of the page: with them it holds about 1.9 times the ink of the
     # tables and text alone; with every image broken (an icon each) 1.01 times
