@@ -3,9 +3,10 @@
 Each gait is run on its own, from rest, from a few start poses away from the
 walls; the first epoch of each start (the one that starts from rest) is left
 out of the speeds. Speeds come from the truth channels, in the trunk's
-heading frame at each epoch's start. Run as a module for a Markdown table::
+heading frame at each epoch's start. Run as a module for a Markdown table
+(``--out`` also writes it as JSON, the results file of docs/gaits.md's tables)::
 
-    python -m collect.gait_table [--epochs N] [--gaits FILE.toml] [--grounds FILE.toml]
+    python -m collect.gait_table [--epochs N] [--gaits FILE.toml] [--grounds FILE.toml] [--out FILE.json]
 
 ``--gaits`` merges a user's gait table over the built-in one (to measure
 candidate rows); only the user's gaits are then measured.
@@ -14,6 +15,8 @@ candidate rows); only the user's gaits are then measured.
 from __future__ import annotations
 
 import argparse
+import json
+import math
 from pathlib import Path
 from typing import Iterable, NamedTuple
 
@@ -111,6 +114,34 @@ def format_markdown(table: dict[str, dict[str, GaitMotion]]) -> str:
     return "\n".join(lines)
 
 
+def describe(engine: str, n_epochs: int) -> str:
+    """The sentence above a gait table: how it was measured."""
+    return (f"{engine}: fixed gaits from rest, {len(STARTS)} starts x {n_epochs} epochs on each ground; "
+            "cells: forward speed, turn rate (left positive), tumbles per 100 epochs.")
+
+
+def table_record(table: dict[str, dict[str, GaitMotion]], engine: str, n_epochs: int) -> dict:
+    """A gait table as JSON (a speed without an upright epoch as null); :func:`record_table` reads it."""
+    return {"engine": engine, "epochs": n_epochs, "starts": len(STARTS),
+            "table": {gait: {ground: {k: None if isinstance(v, float) and math.isnan(v) else v
+                                      for k, v in m._asdict().items()} for ground, m in row.items()}
+                      for gait, row in table.items()}}
+
+
+def record_table(record: dict) -> dict[str, dict[str, GaitMotion]]:
+    """The table of a :func:`table_record`."""
+    return {gait: {ground: GaitMotion(**{k: math.nan if v is None else v for k, v in m.items()})
+                   for ground, m in row.items()} for gait, row in record["table"].items()}
+
+
+def print_table(table: dict[str, dict[str, GaitMotion]], engine: str, args: argparse.Namespace) -> None:
+    """A table as the command prints it, and into ``args.out`` as JSON if given."""
+    print(describe(engine, args.epochs) + "\n")
+    print(format_markdown(table))
+    if args.out:
+        args.out.write_text(json.dumps(table_record(table, engine, args.epochs), indent=1) + "\n")
+
+
 def table_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The command line of a gait table (``--epochs``, ``--gaits``, ``--grounds``), for this module and
     ``collect.ode_crosscheck``; :func:`parse_table_args` reads it."""
@@ -118,6 +149,7 @@ def table_parser(prog: str, description: str) -> argparse.ArgumentParser:
     parser.add_argument("--epochs", type=int, default=8, help="epochs per start pose (default 8)")
     parser.add_argument("--gaits", type=Path, help="measure this file's gaits (merged over the built-in table)")
     parser.add_argument("--grounds", type=Path, help="a ground catalog merged over the built-in one")
+    parser.add_argument("--out", type=Path, help="also write the table as JSON into this file")
     return parser
 
 
@@ -126,14 +158,15 @@ def parse_table_args(parser: argparse.ArgumentParser, argv: list[str] | None) ->
     args = parser.parse_args(argv)
     if args.epochs < 2:
         parser.error("--epochs must be at least 2 (the first epoch of each start is left out)")
+    if args.out and not args.out.parent.is_dir():
+        parser.error(f"--out {args.out}: its folder does not exist")
     return args
 
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_table_args(table_parser("python -m collect.gait_table", __doc__.split("\n\n")[0]), argv)
-    print(f"Fixed gaits from rest, {len(STARTS)} starts x {args.epochs} epochs on each ground; "
-          "cells: forward speed, turn rate (left positive), tumbles per 100 epochs.\n")
-    print(format_markdown(gait_motion_table(n_epochs=args.epochs, gaits_file=args.gaits, grounds_file=args.grounds)))
+    table = gait_motion_table(n_epochs=args.epochs, gaits_file=args.gaits, grounds_file=args.grounds)
+    print_table(table, "MuJoCo", args)
 
 
 if __name__ == "__main__":

@@ -36,7 +36,7 @@ from puppy_data.errors import PuppyError
 from puppy_data.schema import (DISCARD_AFTER_TUMBLE, EPOCH_DURATION_NS, EPOCH_SAMPLES, LEGS,
                                SENSOR_NAMES, EventKind)
 
-from collect.gait_table import STARTS, GaitMotion, format_markdown, parse_table_args, table_parser
+from collect.gait_table import STARTS, GaitMotion, parse_table_args, print_table, table_parser
 from collect.gaits import Gait, held_target_times, load_gaits, read_gait_file
 from collect.grounds import Ground, load_arena, load_grounds
 from collect.agents import RandomAgent
@@ -522,11 +522,8 @@ def main(argv: list[str] | None = None) -> None:
         sims = {g.name: OdePuppy(g, ode=ode) for g in grounds}
     except PuppyError as e:
         sys.exit(f"puppy: {e}")
-    print(f"On ODE with the Webots world's settings: fixed gaits from rest, {len(STARTS)} starts x "
-          f"{args.epochs} epochs on each ground; cells: forward speed, turn rate (left positive), "
-          "tumbles per 100 epochs.\n")
-    print(format_markdown({name: {g: gait_motion(sim, gait, n_epochs=args.epochs) for g, sim in sims.items()}
-                           for name, gait in gaits.items()}))
+    print_table({name: {g: gait_motion(sim, gait, n_epochs=args.epochs) for g, sim in sims.items()}
+                 for name, gait in gaits.items()}, "ODE with the Webots world's settings", args)
 
 
 if __name__ == "__main__":

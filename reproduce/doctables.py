@@ -10,8 +10,8 @@ table's kind and its results file (relative to the repository's root)::
 ``python -m reproduce.doctables FILE...`` rewrites every such block from its
 file; with ``--check`` it rewrites nothing and exits 1, naming the block,
 when one differs (``tests/test_doctables.py`` runs the check on the docs).
-The kinds are :data:`TABLES`: a function from the loaded results to the
-table's lines.
+The kinds are :data:`TABLES`: a function from the loaded results (a JSON
+file's object, or a CSV file's rows as a list of dicts) to the table's lines.
 """
 
 from __future__ import annotations
@@ -196,11 +196,94 @@ def bench(record: dict[str, Any]) -> list[str]:
     return lines
 
 
+def value_terms(rows: list[dict[str, Any]]) -> list[str]:
+    """``puppy analyze value-terms``' ``value_terms.csv``: per ground and gait its mean value's terms and
+    the value under both readings of the irregularity with its rank, the default reading's order."""
+    by = {(r["reading"], r["ground"], r["gait"]): r for r in rows}
+    lines = ["| ground | gait | tumbles | speed | irregularity, postprint | irregularity, dissimilarity "
+             "| value, postprint (rank) | value, dissimilarity (rank) |", "|---|---|---|---|---|---|---|---|"]
+    default = sorted((r for r in rows if r["reading"] == "similarity"), key=lambda r: (r["ground"], r["rank"]))
+    for r in default:
+        other = by[("dissimilarity", r["ground"], r["gait"])]
+        lines.append(f"| {r['ground']} | {r['gait']} | {_signed(r['tumble_term'])} | {_signed(r['speed_term'])} "
+                     f"| {_signed(r['irregularity_term'])} | {_signed(other['irregularity_term'])} "
+                     f"| {r['value']:.3f} ({r['rank']}) | {other['value']:.3f} ({other['rank']}) |")
+    return lines
+
+
+def sensor_stats(rows: list[dict[str, Any]]) -> list[str]:
+    """``puppy analyze sensor-stats``' ``sensor_stats.csv``: each channel's mean and standard deviation
+    beside the lab's Webots runs', and the ratio of the deviations."""
+    lines = ["| channel | mean | std | Webots mean | Webots std | std, ours over Webots' |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['channel']} | {r['mean']:.3g} | {r['std']:.3g} | {r['webots_mean']:.3g} "
+                     f"| {r['webots_std']:.3g} | {r['std_ratio']:.2f} |")
+    return lines
+
+
+def gait_diagnostics(found: dict[str, Any]) -> list[str]:
+    """``puppy analyze classify``'s ``diagnostics.json``: the gait classifier's accuracy over all grounds,
+    within each ground and with mirror pairs merged (percent), then each gait's recall and the gait it
+    is most often taken for (the confusion matrix's rows)."""
+    lines = ["| | gait accuracy | chance |", "|---|---|---|",
+             f"| all grounds (`gait\\|sensors`) | {_percent(found['gait_accuracy'])} | |"]
+    for g in found["gait_accuracy_per_ground"]:
+        lines.append(f"| within {g['ground']} | {_percent(g['accuracy'])} | {_percent(g['chance'])} |")
+    for pair, accuracy in found["gait_accuracy_mirrors_merged"].items():
+        lines.append(f"| all grounds, {pair.replace('+', ' + ')} merged | {_percent(accuracy)} | |")
+    confusion = found["gait_confusion"]
+    lines += ["", "| gait | epochs | recognised | most often taken for |", "|---|---|---|---|"]
+    for gait, row in zip(confusion["labels"], confusion["counts"]):
+        i = confusion["labels"].index(gait)
+        wrong = max((n, other) for k, (other, n) in enumerate(zip(confusion["labels"], row)) if k != i)
+        lines.append(f"| {gait} | {sum(row)} | {_percent(row[i] / sum(row))} "
+                     f"| {wrong[1]} ({_percent(wrong[0] / sum(row))}) |")
+    return lines
+
+
+def recognition(found: dict[str, Any]) -> list[str]:
+    """``puppy analyze recognize``'s ``recognition.json``: the recogniser beside its baselines on the same
+    epochs, over all epochs and within tiles (away from the crossings), in percent."""
+    b = found["baselines"]
+    rows = [(f"majority chance ({b['majority']['ground']})", b["majority"], ""),
+            ("eSMC likelihood alone (the same models, no HMM)", b["esmc_memoryless"], ""),
+            ("naive Bayes per gait alone", b["naive_bayes_memoryless"], ""),
+            ("naive Bayes per gait through the same HMM", b["naive_bayes_hmm"], ""),
+            ("**the recogniser** (eSMC likelihood through the HMM)", found,
+             f"{_percent(min(found['per_run'].values()))}-{_percent(max(found['per_run'].values()))}")]
+    lines = ["| method | accuracy | within tiles | per run |", "|---|---|---|---|"]
+    for name, r, per_run in rows:
+        lines.append(f"| {name} | {_percent(r['accuracy'])} | {_percent(r['accuracy_within_tiles'])} | {per_run} |")
+    c = found["crossings"]
+    lines += ["", f"{found['n_usable']:,} of {found['n_epochs']:,} epochs usable, {len(found['runs'])} runs; "
+              f"{c['caught']} of {c['n']} crossings caught, median latency {c['median_latency_epochs']:g} epochs."]
+    return lines
+
+
+def gait_motion(record: dict[str, Any]) -> list[str]:
+    """``python -m collect.gait_table --out`` (or ``collect.ode_crosscheck --out``): the table as the
+    command prints it, per gait and ground forward speed, turn rate and tumbles per 100 epochs."""
+    from collect.gait_table import describe, format_markdown, record_table
+
+    return [describe(record["engine"], record["epochs"]), "", *format_markdown(record_table(record)).splitlines()]
+
+
 #: Table kind -> renderer of the loaded results file.
 TABLES: dict[str, Callable[[Any], list[str]]] = {
     "closed-loop-seeds": closed_loop_seeds, "agent-ranking": agent_ranking, "baseline-search": baseline_search,
     "classification": classification, "context-gains": context_gains, "best-keys": best_keys, "walker": walker,
-    "bench": bench}
+    "bench": bench, "value-terms": value_terms, "sensor-stats": sensor_stats, "diagnostics": gait_diagnostics,
+    "recognition": recognition, "gait-motion": gait_motion}
+
+
+def load(path: Path) -> Any:
+    """A results file: a JSON file's object, or a CSV file's rows as dicts of typed values."""
+    if path.suffix == ".csv":
+        import pandas as pd
+
+        return pd.read_csv(path).to_dict("records")
+    return json.loads(path.read_text())
 
 
 def render(text: str, *, root: Path = ROOT, where: str = "") -> tuple[str, list[str]]:
@@ -215,7 +298,7 @@ def render(text: str, *, root: Path = ROOT, where: str = "") -> tuple[str, list[
         path = root / results
         if not path.is_file():
             raise ValueError(f"{where}: table {kind}: no results file {results}")
-        made = "\n".join(TABLES[kind](json.loads(path.read_text()))) + "\n"
+        made = "\n".join(TABLES[kind](load(path))) + "\n"
         if made != body:
             changed.append(f"{where}: table {kind} from {results}")
         return head + made + tail

@@ -17,7 +17,7 @@ def test_every_generated_table_of_the_docs_is_its_results_file():
 
 
 def test_every_results_file_is_listed_and_made_into_a_table():
-    files = sorted(p.name for p in (ROOT / "docs/results").glob("*.json"))
+    files = sorted(p.name for p in (ROOT / "docs/results").iterdir() if p.suffix in (".json", ".csv"))
     listed = (ROOT / "docs/results/README.md").read_text()
     used = "".join(path.read_text() for path in DOCS)
     assert [f for f in files if f"`{f}`" not in listed] == []

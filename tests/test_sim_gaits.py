@@ -119,7 +119,10 @@ def test_every_epoch_starts_at_phase_zero_of_its_gait():
 
 
 def test_the_gait_table_measures_speed_turn_and_tumbles_from_every_start(tmp_path, capsys):
+    import json
+
     from collect.gait_table import format_markdown, gait_motion, main
+    from reproduce.doctables import TABLES
 
     ahead = gait_motion("foil", "bound_forwards", n_epochs=3)
     left = gait_motion("foil", "turn_left", n_epochs=3)
@@ -128,10 +131,15 @@ def test_the_gait_table_measures_speed_turn_and_tumbles_from_every_start(tmp_pat
     user = tmp_path / "candidates.toml"
     user.write_text("[gaits.slow_bound]\nf = 1.0\nA = [0.28, 0.28, 0.33, 0.33]\nB = [-0.23, -0.23, -0.37, -0.37]\n"
                     "phi = [0.0, 0.0, 0.5, 0.5]\n")
-    main(["--epochs", "2", "--gaits", str(user)])
-    table = capsys.readouterr().out.splitlines()
+    main(["--epochs", "2", "--gaits", str(user), "--out", str(tmp_path / "table.json")])
+    printed = capsys.readouterr().out
+    table = printed.splitlines()
     assert table[-3] == "| gait | foil | styrofoam | cardboard | rubber |"
     assert table[-1].startswith("| slow_bound | +") and table[-1].count("m/s") == 4
+    # the JSON it wrote makes the docs' table of it: what the command printed, line for line
+    record = json.loads((tmp_path / "table.json").read_text())
+    assert record["epochs"] == 2 and list(record["table"]) == ["slow_bound"]
+    assert "\n".join(TABLES["gait-motion"](record)) == printed.strip()
     assert format_markdown({"g": {"foil": ahead}}).splitlines()[-1].startswith(f"| g | {ahead.forward_m_s:+.3f} m/s")
     fallen = ahead._replace(forward_m_s=float("nan"), turn_deg_s=float("nan"), tumbles_per_100=100.0)
     assert format_markdown({"g": {"foil": fallen}}).splitlines()[-1] == "| g | no upright epoch, 100 |"
