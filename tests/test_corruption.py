@@ -288,8 +288,15 @@ def same(a, b, runs: list[str]) -> None:
             assert a[r].meta == b[r].meta and (a[r].t_ns == b[r].t_ns).all() and a[r].events == b[r].events
         return
     b = b[b["run_id"].astype(str).isin(runs)].reset_index(drop=True)
-    # (a seed column is int64 when every run listed has a seed, float64 with NaN when one has none)
-    pd.testing.assert_frame_equal(a.reset_index(drop=True), b, check_categorical=False, check_dtype=False)
+    # (a seed column is int64 when every run listed has a seed, float64 with NaN when one has none; a
+    # categorical column's categories differ with the runs read, so it is compared by its values, made
+    # strings at once: pandas would box each value)
+    pd.testing.assert_frame_equal(_values(a.reset_index(drop=True)), _values(b), check_dtype=False)
+
+
+def _values(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.assign(**{c: frame[c].astype(str) for c in frame.columns
+                           if isinstance(frame[c].dtype, pd.CategoricalDtype)})
 
 
 def damaged(name: str, base, tmp_path: Path) -> tuple[Case, Path]:
