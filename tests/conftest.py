@@ -119,9 +119,15 @@ def assert_one_line_error(result: subprocess.CompletedProcess, path: Path, *word
 
 
 #: The slowest test files, slowest first (measured with --durations): pytest-xdist's loadfile hands the
-#: files out in collection order, so that these starting first, the workers end about together.
-SLOWEST_FIRST = ("test_reproduce.py", "test_classification.py", "test_bench.py", "test_crash.py",
-                 "test_notebooks.py", "test_studies.py", "test_sim_runs.py")
+#: files out in collection order (once told not to reorder them by their number of tests, below), so that
+#: these starting first, the workers end about together.
+SLOWEST_FIRST = ("test_reproduce.py", "test_classification.py", "test_bench.py", "test_notebooks.py",
+                 "test_sim_runs.py", "test_crash.py", "test_studies.py", "test_executor.py", "test_sim_gaits.py")
+
+
+def pytest_configure(config):
+    if hasattr(config.option, "loadscopereorder"):  # pytest-xdist would put the files with most tests first
+        config.option.loadscopereorder = False
 
 
 def pytest_collection_modifyitems(items):
