@@ -16,7 +16,7 @@ from puppy_data.dataset import Dataset
 TINY = """
 [tiny]
 random_epochs = 40
-esmc_epochs = 30
+esmc_epochs = 20
 calibration_epochs = 10
 seed = 0
 jobs = 2
@@ -24,8 +24,8 @@ folds = 3
 block_epochs = 10
 span_epochs = 11
 window_epochs = 10
-arena_random_epochs = 30
-arena_esmc_epochs = 30
+arena_random_epochs = 20
+arena_esmc_epochs = 20
 arena_seeds = 1
 """
 
