@@ -22,7 +22,7 @@ import tempfile
 import time
 from importlib.metadata import PackageNotFoundError, entry_points, version
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -109,13 +109,30 @@ def bench_data_layer(share: float) -> dict[str, float]:
     }
 
 
-def run_benchmarks(share: float = 1.0, say: Callable[[str], None] | None = None) -> dict[str, float]:
-    """Run every benchmark (this package's and the entry points') on ``share`` of its work; merge their figures.
+def _benchmarks() -> dict[str, Callable[[], Callable[[float], dict[str, float]]]]:
+    """Benchmark name -> what loads its entry point: this package's first, then the entry points'."""
+    return {"data": lambda: bench_data_layer, **{ep.name: ep.load for ep in entry_points(group=ENTRY_POINT_GROUP)}}
+
+
+def benchmark_names() -> list[str]:
+    """The benchmarks :func:`run_benchmarks` runs, in order."""
+    return list(_benchmarks())
+
+
+def run_benchmarks(share: float = 1.0, say: Callable[[str], None] | None = None,
+                   only: Iterable[str] | None = None) -> dict[str, float]:
+    """Run every benchmark (or those ``only`` names, of :func:`benchmark_names`) on ``share`` of its work;
+    merge their figures. ValueError for a name that is not a benchmark.
 
     ``say`` (optional) is told of each benchmark as it starts and ends, with its time: progress.
     """
+    available = _benchmarks()
+    chosen = list(available) if only is None else list(only)
+    unknown = [name for name in chosen if name not in available]
+    if unknown:
+        raise ValueError(f"unknown benchmark {', '.join(map(repr, unknown))} (known: {', '.join(available)})")
+    benchmarks = [(name, load()) for name, load in available.items() if name in chosen]
     figures: dict[str, float] = {}
-    benchmarks = [("data", bench_data_layer)] + [(ep.name, ep.load()) for ep in entry_points(group=ENTRY_POINT_GROUP)]
     started = time.perf_counter()
     for k, (name, bench) in enumerate(benchmarks, 1):
         if say is not None:

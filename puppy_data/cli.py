@@ -139,6 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a quarter of each benchmark's work, one repetition per figure instead of three")
     p.add_argument("--share", type=_share, metavar="FRACTION",
                    help="this part (0 to 1) of each benchmark's work, one repetition below 1 (--quick: 0.25)")
+    p.add_argument("--only", type=_benchmarks, metavar="NAME[,NAME...]",
+                   help="run only these benchmarks (data, analyses, collect, collect-speedup, gym, models)")
     p.add_argument("--json", action="store_true", help="print a JSON object of figures")
     p.add_argument("--out", type=Path, metavar="FILE.json",
                    help="also write the figures with the share, the date, the machine and the package releases "
@@ -319,6 +321,17 @@ def _share(text: str) -> float:
     return share
 
 
+def _benchmarks(text: str) -> list[str]:
+    from .bench import benchmark_names
+
+    names, known = text.split(","), benchmark_names()
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown benchmark {', '.join(map(repr, unknown))} "
+                                         f"(known: {', '.join(known)})")
+    return names
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import QUICK_SHARE, bench_record, format_figures, run_benchmarks
     from .tempfiles import atomic_path
@@ -326,7 +339,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.out is not None and not args.out.parent.is_dir():
         raise PuppyError(args.out, "cannot be written: its folder does not exist")
     share = args.share or (QUICK_SHARE if args.quick else 1.0)
-    figures = run_benchmarks(share, say=lambda line: print(line, file=sys.stderr, flush=True))
+    figures = run_benchmarks(share, say=lambda line: print(line, file=sys.stderr, flush=True), only=args.only)
     if args.out is not None:
         with atomic_path(args.out) as tmp:
             tmp.write_text(json.dumps(bench_record(figures, share), indent=2) + "\n")

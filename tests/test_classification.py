@@ -165,7 +165,8 @@ def test_sequences_are_consecutive_undiscarded_epochs_of_one_run():
 
 @pytest.mark.parametrize("cv", ["stratified", "grouped"])
 def test_the_ground_shows_given_the_gait_where_pooled_gaits_hide_it(cv):
-    result = classification_study(synthetic_features(600, seed=6), cv, n_splits=5, block_epochs=20)
+    result = classification_study(synthetic_features(600, seed=6), cv, n_splits=5, block_epochs=20,
+                                  n_permutations=0)  # the accuracies, not their nulls
     acc = result.set_index("condition")["accuracy_mean"]
     assert acc["ground|sensors"] < 0.62
     assert acc["ground|sensors+gait"] > 0.85
@@ -275,8 +276,10 @@ def test_the_weighted_mean_and_the_reflex_counts():
 
 def test_the_study_is_seeded():
     feats = synthetic_features(300, seed=8)
-    a = classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1)
-    pd.testing.assert_frame_equal(a, classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1))
+    # 20 permutations test the seeding of the nulls as 200 would
+    a = classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1, n_permutations=20)
+    pd.testing.assert_frame_equal(a, classification_study(feats, "both", n_splits=5, block_epochs=20, seed=1,
+                                                          n_permutations=20))
 
 
 def test_the_schemes_are_parsed_from_their_names_once():

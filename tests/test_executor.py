@@ -42,9 +42,10 @@ def test_the_classification_study_gives_the_same_results_on_dask_as_locally(tmp_
     for i, ground in enumerate(("foil", "rubber")):
         dataset.add_run(make_run(40, run_id=f"r-{ground}", ground=ground, seed=i))
     feats = dataset.epochs(derived=[EPOCH_FEATURES])
-    plain = classification_study(feats, "stratified", n_splits=3, esmc_lengths=())
+    options = dict(n_splits=3, esmc_lengths=(), n_permutations=20)  # the null's shuffles spread over the workers too
+    plain = classification_study(feats, "stratified", **options)
     with backend_from("dask", workers=2).joblib() as n_jobs:
-        spread = classification_study(feats, "stratified", n_splits=3, esmc_lengths=(), n_jobs=n_jobs)
+        spread = classification_study(feats, "stratified", **options, n_jobs=n_jobs)
     pd.testing.assert_frame_equal(plain, spread)
 
 
