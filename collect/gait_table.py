@@ -114,9 +114,9 @@ def format_markdown(table: dict[str, dict[str, GaitMotion]]) -> str:
     return "\n".join(lines)
 
 
-def describe(engine: str, n_epochs: int) -> str:
+def describe(engine: str, n_epochs: int, n_starts: int = len(STARTS)) -> str:
     """The sentence above a gait table: how it was measured."""
-    return (f"{engine}: fixed gaits from rest, {len(STARTS)} starts x {n_epochs} epochs on each ground; "
+    return (f"{engine}: fixed gaits from rest, {n_starts} starts x {n_epochs} epochs on each ground; "
             "cells: forward speed, turn rate (left positive), tumbles per 100 epochs.")
 
 

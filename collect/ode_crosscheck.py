@@ -506,6 +506,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_table_args(parser, argv)
     if args.sensor_stats is not None and args.sensor_stats < 1:
         parser.error("--sensor-stats must be at least 1 epoch")
+    if args.sensor_stats is not None and args.out:
+        parser.error("--out writes the gait table, not --sensor-stats' statistics")
     try:
         ode = load_ode()
         gaits = read_gait_file(args.gaits) if args.gaits else load_gaits()

@@ -140,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--share", type=_share, metavar="FRACTION",
                    help="this part (0 to 1) of each benchmark's work, one repetition below 1 (--quick: 0.25)")
     p.add_argument("--only", type=_benchmarks, metavar="NAME[,NAME...]",
-                   help="run only these benchmarks (data, analyses, collect, collect-speedup, gym, models)")
+                   help="run only these benchmarks, named as the progress lines name them "
+                        "(an unknown name is refused with the list)")
     p.add_argument("--json", action="store_true", help="print a JSON object of figures")
     p.add_argument("--out", type=Path, metavar="FILE.json",
                    help="also write the figures with the share, the date, the machine and the package releases "
@@ -322,7 +323,7 @@ def _share(text: str) -> float:
 
 
 def _benchmarks(text: str) -> list[str]:
-    from .bench import benchmark_names
+    from .bench import benchmark_names  # here: the module imports numpy, which most commands need not
 
     names, known = text.split(","), benchmark_names()
     unknown = [name for name in names if name not in known]

@@ -217,8 +217,8 @@ def sensor_stats(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["| channel | mean | std | Webots mean | Webots std | std, ours over Webots' |",
              "|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['channel']} | {r['mean']:.3g} | {r['std']:.3g} | {r['webots_mean']:.3g} "
-                     f"| {r['webots_std']:.3g} | {r['std_ratio']:.2f} |")
+        lines.append(f"| {r['channel']} | {r['mean']:#.3g} | {r['std']:#.3g} | {r['webots_mean']:#.3g} "
+                     f"| {r['webots_std']:#.3g} | {r['std_ratio']:.2f} |")
     return lines
 
 
@@ -234,11 +234,11 @@ def gait_diagnostics(found: dict[str, Any]) -> list[str]:
         lines.append(f"| all grounds, {pair.replace('+', ' + ')} merged | {_percent(accuracy)} | |")
     confusion = found["gait_confusion"]
     lines += ["", "| gait | epochs | recognised | most often taken for |", "|---|---|---|---|"]
-    for gait, row in zip(confusion["labels"], confusion["counts"]):
-        i = confusion["labels"].index(gait)
-        wrong = max((n, other) for k, (other, n) in enumerate(zip(confusion["labels"], row)) if k != i)
-        lines.append(f"| {gait} | {sum(row)} | {_percent(row[i] / sum(row))} "
-                     f"| {wrong[1]} ({_percent(wrong[0] / sum(row))}) |")
+    for i, (gait, row) in enumerate(zip(confusion["labels"], confusion["counts"])):
+        n, other = max(((n, other) for k, (other, n) in enumerate(zip(confusion["labels"], row)) if k != i),
+                       default=(0, None))
+        taken = "-" if not n else f"{other} ({_percent(n / sum(row))})"
+        lines.append(f"| {gait} | {sum(row)} | {_percent(row[i] / sum(row)) if sum(row) else '-'} | {taken} |")
     return lines
 
 
@@ -266,7 +266,8 @@ def gait_motion(record: dict[str, Any]) -> list[str]:
     command prints it, per gait and ground forward speed, turn rate and tumbles per 100 epochs."""
     from collect.gait_table import describe, format_markdown, record_table
 
-    return [describe(record["engine"], record["epochs"]), "", *format_markdown(record_table(record)).splitlines()]
+    return [describe(record["engine"], record["epochs"], record["starts"]), "",
+            *format_markdown(record_table(record)).splitlines()]
 
 
 #: Table kind -> renderer of the loaded results file.

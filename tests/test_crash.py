@@ -106,7 +106,7 @@ def _children(pid):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     dataset_path = tmp_path / "ds"
-    args = ["collect", "sim", "--ground", "foil,rubber", "--epochs", "30", "--jobs", "2", "--quiet",
+    args = ["collect", "sim", "--ground", "foil,rubber", "--epochs", "60", "--jobs", "2", "--quiet",
             "--out", str(dataset_path)]
     child = subprocess.Popen([sys.executable, "-m", "puppy_data.cli", *args],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
@@ -129,7 +129,7 @@ def test_workers_end_when_the_collector_is_killed(tmp_path, sig):
     assert Dataset(dataset_path).problems() == []
     assert puppy("validate", dataset_path).returncode == 0
     # What the workers had written resumes.
-    assert Dataset(dataset_path).partial_files("sim-foil-random-s0-e30")
+    assert Dataset(dataset_path).partial_files("sim-foil-random-s0-e60")
     resumed = puppy(*args, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert len(Dataset(dataset_path).run_ids) == 2 and not list((dataset_path / ".tmp").glob("*.mcap"))

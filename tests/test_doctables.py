@@ -59,3 +59,30 @@ def test_the_search_table_lists_every_setting_best_first():
     lines = TABLES["baseline-search"](results)
     assert lines[0] == "**ucb**: best c 0.1 (the centre beat its neighbours; c interior; 2 settings)"
     assert lines[-2:] == ["| 0.1 | -0.100 [-0.110, -0.090] |", "| 0.03 | -0.200 [-0.210, -0.190] |"]
+
+
+def test_the_tables_of_the_studies_read_their_files_fields():
+    terms = [{"reading": reading, "ground": "foil", "gait": gait, "value": v, "rank": rank, "tumble_term": -0.01,
+              "speed_term": 0.02, "irregularity_term": i}
+             for reading, rows in (("similarity", (("walk", -0.2, 1, -0.1), ("pace", -0.3, 2, -0.2))),
+                                   ("dissimilarity", (("walk", -0.4, 2, -0.3), ("pace", -0.1, 1, 0.0))))
+             for gait, v, rank, i in rows]
+    assert TABLES["value-terms"](terms)[2:] == ["| foil | walk | -0.010 | +0.020 | -0.100 | -0.300 | -0.200 (1) | -0.400 (2) |",
+                                                "| foil | pace | -0.010 | +0.020 | -0.200 | +0.000 | -0.300 (2) | -0.100 (1) |"]
+    stats = [{"channel": "knee_fl", "mean": 1.0, "std": 0.23, "webots_mean": 0.1, "webots_std": 0.2, "std_ratio": 1.15}]
+    assert TABLES["sensor-stats"](stats)[2] == "| knee_fl | 1.00 | 0.230 | 0.100 | 0.200 | 1.15 |"
+    diagnostics = {"gait_accuracy": 0.5, "gait_accuracy_per_ground": [{"ground": "foil", "accuracy": 0.75, "chance": 0.5}],
+                   "gait_accuracy_mirrors_merged": {"turn_left+turn_right": 0.9},
+                   "gait_confusion": {"labels": ["turn_left", "turn_right"], "counts": [[1, 3], [0, 4]]}}
+    lines = TABLES["diagnostics"](diagnostics)
+    assert "| within foil | 75.0 | 50.0 |" in lines and "| all grounds, turn_left + turn_right merged | 90.0 | |" in lines
+    assert lines[-2:] == ["| turn_left | 4 | 25.0 | turn_right (75.0) |", "| turn_right | 4 | 100.0 | - |"]
+    scores = {"accuracy": 0.7, "accuracy_within_tiles": 0.72, "per_run": {"a": 0.6, "b": 0.8}, "runs": ["a", "b"],
+              "n_usable": 90, "n_epochs": 100, "crossings": {"n": 5, "caught": 4, "median_latency_epochs": 2.0},
+              "baselines": {"majority": {"ground": "foil", "accuracy": 0.3, "accuracy_within_tiles": 0.31},
+                            **{k: {"accuracy": 0.5, "accuracy_within_tiles": 0.5}
+                               for k in ("esmc_memoryless", "naive_bayes_memoryless", "naive_bayes_hmm")}}}
+    lines = TABLES["recognition"](scores)
+    assert lines[2] == "| majority chance (foil) | 30.0 | 31.0 |  |"
+    assert lines[6] == "| **the recogniser** (eSMC likelihood through the HMM) | 70.0 | 72.0 | 60.0-80.0 |"
+    assert lines[-1] == "90 of 100 epochs usable, 2 runs; 4 of 5 crossings caught, median latency 2 epochs."

@@ -177,8 +177,8 @@ def test_the_report_renders_its_images_and_tables_in_a_real_browser(reproduced, 
     empty = np.asarray(screenshot(bare, tmp_path / "bare.png"))
     assert np.flatnonzero((full < 200).any(axis=1)).max() < SCALE * SCREEN_HEIGHT - 100  # the whole page was captured
     ink_full, ink_empty = (full < 200).mean(), (empty < 200).mean()
-    # the figures paint a large share of the page: with them it holds about 1.9 times the ink of the
-    # tables and text alone; with every image broken (an icon each) 1.01 times
+    # the figures paint a large share of the page: with them it holds far more ink than the tables and
+    # text alone; with every image broken (an icon each) about as much
     assert ink_full > 1.5 * ink_empty > 0
 
 
