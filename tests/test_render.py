@@ -49,14 +49,14 @@ def test_frames_keep_the_asked_rate_on_average_each_within_half_a_sample(fps):
 
 def test_the_default_20_fps_gives_20_frames_a_second_and_more_than_50_is_capped(walked, tmp_path):
     gif = tmp_path / "walk.gif"
-    result = puppy("render", walked, "--start", "1", "--seconds", "0.5", "--size", "80x60", "--out", gif)
+    result = puppy("render", walked, "--start", "1", "--seconds", "0.3", "--size", "80x60", "--out", gif)
     assert result.returncode == 0 and result.stderr == "", result.stderr
     with Image.open(gif) as image:
-        assert image.n_frames == 10 and image.info["duration"] == 50
-    result = puppy("render", walked, "--seconds", "0.2", "--fps", "60", "--size", "80x60", "--out", gif)
+        assert image.n_frames == 6 and image.info["duration"] == 50
+    result = puppy("render", walked, "--seconds", "0.1", "--fps", "60", "--size", "80x60", "--out", gif)
     assert result.returncode == 0 and "rendering every sample, at 50 fps" in result.stderr
     with Image.open(gif) as image:
-        assert image.n_frames == 10
+        assert image.n_frames == 5
 
 
 def test_a_still_png_shows_the_robot_in_the_middle(walked, tmp_path):
