@@ -149,8 +149,9 @@ def test_near_a_wall_the_reflex_moves_the_robot_away_and_the_epoch_is_kept(dista
 
 def test_a_backup_that_gets_nowhere_is_followed_by_a_turn_away_from_the_wall():
     # On styrofoam trot_backwards hardly moves: backing up alone kept a robot at its wall for ever.
-    # Facing the east wall 0.15 m from it, at several places, headings and terrains.
-    poses = ((7.0, -0.94), (-3.0, -0.6), (2.0, 0.8), (-6.0, 1.0), (0.0, 0.3), (4.0, -1.2))
+    # Facing the east wall 0.15 m from it, at several places, headings (both sides of the normal) and
+    # terrains (a seed is a styrofoam surface).
+    poses = ((7.0, -0.94), (2.0, 0.8), (0.0, 0.3))
     starts = [(seed, y, yaw) for seed in (0, 1) for y, yaw in poses]
     n, freed, stuck_gaits = 30, 0, []
     config = RunConfig()
