@@ -202,7 +202,7 @@ def test_collect_sim_runs_the_esmc_agent_from_the_command_line(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "sim-foil-esmc-s0-e12-c5-per-context" in result.stdout
     wrong = puppy("collect", "sim", "--ground", "foil", "--epochs", "3", "--calibration-epochs", "5",
-                       "--out", tmp_path / "ds2")
+                  "--out", tmp_path / "ds2")
     assert wrong.returncode != 0 and len(wrong.stderr.strip().splitlines()) == 1
     assert "--agent esmc" in wrong.stderr
     for flags, message in ((("--selection", "per-action"), "--selection applies to --agent esmc or esmc-aware only"),

@@ -6,8 +6,6 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
-from puppy_data.dataset import Dataset
-
 NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
 
@@ -17,7 +15,6 @@ def small_dataset(tmp_path_factory):
     from collect.collector import SimRunSpec, collect_sim
 
     path = tmp_path_factory.mktemp("notebooks") / "ds"
-    Dataset(path, create=True)
     specs = [SimRunSpec(ground, 60, seed=0, agent=agent, options=options) for ground in ("foil", "rubber")
              for agent, options in (("random", ()), ("esmc", (("calibration_epochs", 15),)))]
     assert all(added for _, added in collect_sim(path, specs, jobs=2, progress=False))
