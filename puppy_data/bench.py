@@ -119,19 +119,24 @@ def benchmark_names() -> list[str]:
     return list(_benchmarks())
 
 
+def check_benchmarks(names: Iterable[str]) -> list[str]:
+    """``names`` as a list, each one of :func:`benchmark_names`; ValueError naming those that are not."""
+    names, known = list(names), benchmark_names()
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"unknown benchmark {', '.join(map(repr, unknown))} (known: {', '.join(known)})")
+    return names
+
+
 def run_benchmarks(share: float = 1.0, say: Callable[[str], None] | None = None,
                    only: Iterable[str] | None = None) -> dict[str, float]:
-    """Run every benchmark (or those ``only`` names, of :func:`benchmark_names`) on ``share`` of its work;
-    merge their figures. ValueError for a name that is not a benchmark.
+    """Run every benchmark (or those ``only`` names, :func:`check_benchmarks`) on ``share`` of its work;
+    merge their figures.
 
     ``say`` (optional) is told of each benchmark as it starts and ends, with its time: progress.
     """
-    available = _benchmarks()
-    chosen = list(available) if only is None else list(only)
-    unknown = [name for name in chosen if name not in available]
-    if unknown:
-        raise ValueError(f"unknown benchmark {', '.join(map(repr, unknown))} (known: {', '.join(available)})")
-    benchmarks = [(name, load()) for name, load in available.items() if name in chosen]
+    chosen = None if only is None else check_benchmarks(only)
+    benchmarks = [(name, load()) for name, load in _benchmarks().items() if chosen is None or name in chosen]
     figures: dict[str, float] = {}
     started = time.perf_counter()
     for k, (name, bench) in enumerate(benchmarks, 1):

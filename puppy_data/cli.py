@@ -323,14 +323,12 @@ def _share(text: str) -> float:
 
 
 def _benchmarks(text: str) -> list[str]:
-    from .bench import benchmark_names  # here: the module imports numpy, which most commands need not
+    from .bench import check_benchmarks  # here: the module imports numpy, which most commands need not
 
-    names, known = text.split(","), benchmark_names()
-    unknown = [name for name in names if name not in known]
-    if unknown:
-        raise argparse.ArgumentTypeError(f"unknown benchmark {', '.join(map(repr, unknown))} "
-                                         f"(known: {', '.join(known)})")
-    return names
+    try:
+        return check_benchmarks(text.split(","))
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
