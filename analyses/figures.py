@@ -227,7 +227,7 @@ def plot_random_valued(summary: dict, curves: dict, path: str | os.PathLike[str]
     grounds = list(curves)
     arms = learning_arms(summary)
     fig, axes = _ground_panels(len(grounds), (6.0, 3.0))
-    colours = dict(zip(arms, ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b")))
+    colours = _colours(arms)
     for ax, ground in zip(axes.flat, grounds):
         for arm in arms:
             c = curves[ground].get(arm)

@@ -23,6 +23,7 @@ from analyses.adaptation import (
     window_difference,
 )
 from conftest import assert_one_line_error, puppy
+from analyses.figures import plot_random_valued
 from puppy_data.dataset import Dataset
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS, Event, EventKind, RunMeta
@@ -428,3 +429,14 @@ def test_the_share_of_random_valued_choices_comes_from_the_logged_decisions():
     # epoch k's gait was chosen at the end of epoch k - 1
     assert np.array_equal(share, [np.nan, np.nan, 0.0, 1.0, 0.0], equal_nan=True)
     assert np.array_equal(count, [np.nan, np.nan, 1.0, 2.0, 1.0], equal_nan=True)
+
+
+def test_the_random_valued_figure_draws_any_number_of_learning_arms(tmp_path):
+    # reproduce's dataset holds six: three readings of the eSMC agent, two baselines, the ground-aware agent
+    arms = ["esmc:per-context", "esmc:per-action", "esmc:per-context:dissimilarity", "qlearning", "ucb",
+            "esmc-aware:per-context", "dqn"]
+    share = pd.DataFrame({"epoch": np.arange(4), "random_valued": [np.nan, 1.0, 0.0, 0.0],
+                          "random_valued_smooth": [np.nan, 0.6, 0.4, 0.2]})
+    summary = {"grounds": {"foil": {"learning": arms, **{a: {"last_random_valued_share": 0.2} for a in arms}}}}
+    plot_random_valued(summary, {"foil": dict.fromkeys(arms, share)}, tmp_path / "r.png")
+    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
