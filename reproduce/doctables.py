@@ -261,6 +261,33 @@ def recognition(found: dict[str, Any]) -> list[str]:
     return lines
 
 
+def context_controls(record: dict[str, Any]) -> list[str]:
+    """``python -m analyses.controls``' record: per control and seed the mean accuracy over keys of a
+    gait, a pair and a triple under each reading (percent)."""
+    lines = ["| control, seed | epochwise: gait, pair, triple | literal: gait, pair, triple |", "|---|---|---|"]
+    for c in record["context"]:
+        cells = [", ".join(f"{100 * x:.1f}" for x in c[reading]) if c[reading] else ""
+                 for reading in ("epochwise", "literal")]
+        lines.append(f"| {c['control']}, {c['seed']} | {cells[0]} | {cells[1]} |")
+    return lines
+
+
+def null_controls(record: dict[str, Any]) -> list[str]:
+    """``python -m analyses.controls``' record: on ground-blind AR(1) runs, how often each null calls
+    the single-gait condition's accuracy information (p <= 0.05), with its block length."""
+    null = record["null"]
+    blocks = [r["block_epochs"] for r in null]
+
+    def hits(ps) -> str:
+        return f"{sum(p <= 0.05 for p in ps)} of {len(ps)}"
+
+    lines = ["| runs per ground | null | block (epochs) | seeds with p <= 0.05 |", "|---|---|---|---|",
+             f"| 1,200 epochs | shuffled | | {hits([r['p_shuffled'] for r in null])} |",
+             f"| 1,200 epochs | block, `auto` | {min(blocks)}-{max(blocks)} | {hits([r['p_block'] for r in null])} |"]
+    lines += [f"| 600 epochs | block, fixed | {b} | {hits(ps)} |" for b, ps in record["trial"].items()]
+    return lines
+
+
 def gait_motion(record: dict[str, Any]) -> list[str]:
     """``python -m collect.gait_table --out`` (or ``collect.ode_crosscheck --out``): the table as the
     command prints it, per gait and ground forward speed, turn rate and tumbles per 100 epochs."""
@@ -275,7 +302,8 @@ TABLES: dict[str, Callable[[Any], list[str]]] = {
     "closed-loop-seeds": closed_loop_seeds, "agent-ranking": agent_ranking, "baseline-search": baseline_search,
     "classification": classification, "context-gains": context_gains, "best-keys": best_keys, "walker": walker,
     "bench": bench, "value-terms": value_terms, "sensor-stats": sensor_stats, "diagnostics": gait_diagnostics,
-    "recognition": recognition, "gait-motion": gait_motion}
+    "recognition": recognition, "gait-motion": gait_motion, "context-controls": context_controls,
+    "null-controls": null_controls}
 
 
 def load(path: Path) -> Any:

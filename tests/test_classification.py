@@ -28,12 +28,12 @@ from analyses.classification import (
     classification_study,
     condition_splits,
     cv_schemes,
-    evaluate_condition,
     gait_diagnostics,
     key_accuracies,
     mirror_pairs,
     sequence_examples,
 )
+from analyses.controls import ar1_features, block_null, control_features, epochwise_readings, literal_reading
 from analyses.resampling import block_ids, permuted_block_labels
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
@@ -531,64 +531,6 @@ def test_the_per_key_classifier_passes_scikit_learns_estimator_checks(estimator,
 
 
 # -- the sequence study's power: synthetic controls at the paper's per-key sample sizes -----------------------------
-CONTROL_GAITS = tuple(f"gait{i}" for i in range(9))
-CONTROL_GROUNDS = ("foil", "cardboard", "rubber", "styrofoam")
-
-
-def control_features(kind: str, seed: int, *, n_epochs: int = 7200, effect: float = 0.35,
-                     block: int = 60) -> pd.DataFrame:
-    """The paper's design (4 grounds x 7,200 epochs, 9 random gaits; about 800, 89 and 9.9 examples per
-    ground of a gait, pair and triple) with the gait shown plainly and the ground by ``effect`` per feature.
-
-    ``positive``: the ground's effect depends on the epoch's gait and every epoch has independent noise, so
-    each epoch adds independent ground information given its own gait. ``negative``: the ground's effect is
-    the same under every gait and the noise is shared by the ``block`` epochs of a time block, so that a
-    sequence within one block holds no more ground information than its first epoch."""
-    rng = np.random.default_rng([seed, 37])
-    d = len(FEATURE_NAMES)
-    gait_mean = rng.normal(0, 3, (len(CONTROL_GAITS), d))
-    effects = rng.normal(0, effect, (len(CONTROL_GROUNDS), len(CONTROL_GAITS) if kind == "positive" else 1, d))
-    parts = []
-    for k, ground in enumerate(CONTROL_GROUNDS):
-        g = rng.integers(0, len(CONTROL_GAITS), n_epochs)
-        noise = (rng.standard_normal((n_epochs, d)) if kind == "positive" else
-                 rng.standard_normal((n_epochs // block + 1, d))[np.arange(n_epochs) // block])
-        part = pd.DataFrame(gait_mean[g] + effects[k, g if kind == "positive" else 0] + noise,
-                            columns=list(FEATURE_NAMES))
-        part.insert(0, "run_id", f"run-{ground}")
-        part.insert(1, "epoch", np.arange(n_epochs))
-        part.insert(2, "gait", np.array(CONTROL_GAITS)[g])
-        part.insert(3, "ground", ground)
-        part.insert(4, "discarded", False)
-        parts.append(part)
-    return pd.concat(parts, ignore_index=True)
-
-
-def epochwise_readings(feats: pd.DataFrame, seed: int, *, block_epochs: int | None = None) -> list[float]:
-    """The epochwise mean accuracy over keys of single gaits, pairs and triples (5 stratified folds: with
-    some 25,000 examples, 10 would change little but the time)."""
-    found = []
-    for n, name in ((1, "ground|sensors+gait"), (2, "ground|sensors+gait2"), (3, "ground|sensors+gait3")):
-        examples = sequence_examples(feats, n, block_epochs=block_epochs)
-        found.append(evaluate_condition(examples, BY_NAME[name + EPOCHWISE], scheme="stratified",
-                                        groups=np.arange(len(examples)), n_splits=5, seed=seed)["accuracy_mean"])
-    return found
-
-
-def literal_reading(feats: pd.DataFrame, n: int, seed: int, n_keys: int) -> float:
-    """The literal per-key mean accuracy of sequences of ``n`` epochs, over a random ``n_keys`` of the keys.
-
-    Each key is fitted and folded on its own (10 folds, or its smallest per-ground count), so the mean
-    over a random subset estimates the mean over all keys at a fraction of the time."""
-    examples = sequence_examples(feats, n)
-    keys = np.unique(examples["key"])
-    some = examples[examples["key"].isin(np.random.default_rng(seed).choice(keys, n_keys, replace=False))]
-    some = some.reset_index(drop=True)
-    name = "ground|sensors+gait" + ("" if n == 1 else str(n))
-    return evaluate_condition(some, BY_NAME[name], scheme="stratified", groups=np.arange(len(some)), n_splits=10,
-                              seed=seed)["accuracy_mean"]
-
-
 def test_the_epochwise_reading_finds_the_information_longer_context_adds_and_the_literal_one_does_not():
     # Positive control: each epoch carries independent ground information given its own gait.
     for seed in range(3):
@@ -655,36 +597,14 @@ def test_the_study_reports_the_epochwise_rows_beside_the_literal_ones():
 
 
 # -- a null that respects time ---------------------------------------------------------------------------------------
-def ar1_features(seed: int, *, n_epochs: int = 1200, phi: float = 0.9) -> pd.DataFrame:
-    """Ground-blind features: AR(1) noise (phi per epoch) of one run per ground, the gait shown plainly."""
-    rng = np.random.default_rng([seed, 2])
-    gaits = np.array(["crawl", "pace", "walk"])
-    parts = []
-    for ground in ("foil", "cardboard", "rubber", "styrofoam"):
-        e = np.empty((n_epochs, len(FEATURE_NAMES)))
-        e[0] = rng.standard_normal(len(FEATURE_NAMES))
-        for t in range(1, n_epochs):
-            e[t] = phi * e[t - 1] + np.sqrt(1 - phi ** 2) * rng.standard_normal(len(FEATURE_NAMES))
-        g = rng.integers(0, 3, n_epochs)
-        part = pd.DataFrame(e + 3.0 * g[:, None], columns=list(FEATURE_NAMES))
-        part.insert(0, "run_id", f"run-{ground}")
-        part.insert(1, "epoch", np.arange(n_epochs))
-        part.insert(2, "gait", gaits[g])
-        part.insert(3, "ground", ground)
-        part.insert(4, "discarded", False)
-        parts.append(part)
-    return pd.concat(parts, ignore_index=True)
-
-
 def test_the_block_null_is_not_fooled_by_ground_blind_autocorrelated_features():
-    rows = [classification_study(ar1_features(seed), "stratified", conditions=["ground|sensors+gait"], n_splits=5,
-                                 n_permutations=100, seed=seed, esmc_lengths=()).iloc[0] for seed in range(10)]
+    rows = [block_null(seed, n_epochs=1200, null_block_epochs="auto") for seed in range(10)]
     # each run drifts on its own, so the exchangeable null, which shuffles neighbours apart, calls it information
-    assert all(r["p_mean"] <= 0.05 for r in rows)
+    assert all(r["p_shuffled"] <= 0.05 for r in rows)
     # blocks of five autocorrelation times (tau = 19 epochs) keep the drift in the null; 5% of a calibrated
     # test's p-values fall at or below 0.05, and this one's a little more often
-    assert all(80 <= r["null_block_epochs"] <= 110 for r in rows)
-    assert sum(r["block_p_mean"] <= 0.05 for r in rows) <= 2
+    assert all(80 <= r["block_epochs"] <= 110 for r in rows)
+    assert sum(r["p_block"] <= 0.05 for r in rows) <= 2
 
 
 def test_the_block_null_finds_real_ground_information():

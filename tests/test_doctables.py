@@ -86,3 +86,17 @@ def test_the_tables_of_the_studies_read_their_files_fields():
     assert lines[2] == "| majority chance (foil) | 30.0 | 31.0 |  |"
     assert lines[6] == "| **the recogniser** (eSMC likelihood through the HMM) | 70.0 | 72.0 | 60.0-80.0 |"
     assert lines[-1] == "90 of 100 epochs usable, 2 runs; 4 of 5 crossings caught, median latency 2 epochs."
+
+
+def test_the_control_tables_read_the_controls_record():
+    record = {"context": [{"control": "positive", "seed": 0, "epochwise": [0.5, 0.6, 0.7], "literal": [0.5, 0.6, 0.4]},
+                          {"control": "negative", "seed": 0, "epochwise": [0.61, 0.61, 0.612], "literal": None}],
+              "null": [{"p_shuffled": 0.01, "p_block": 0.05, "block_epochs": 90},
+                       {"p_shuffled": 0.01, "p_block": 0.3, "block_epochs": 95}],
+              "trial": {"24": [0.01, 0.02], "96": [0.5, 0.06]}}
+    assert TABLES["context-controls"](record)[2:] == ["| positive, 0 | 50.0, 60.0, 70.0 | 50.0, 60.0, 40.0 |",
+                                                      "| negative, 0 | 61.0, 61.0, 61.2 |  |"]
+    assert TABLES["null-controls"](record)[2:] == ["| 1,200 epochs | shuffled | | 2 of 2 |",
+                                                   "| 1,200 epochs | block, `auto` | 90-95 | 1 of 2 |",
+                                                   "| 600 epochs | block, fixed | 24 | 2 of 2 |",
+                                                   "| 600 epochs | block, fixed | 96 | 0 of 2 |"]
