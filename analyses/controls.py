@@ -116,13 +116,15 @@ LITERAL_KEYS = (9, 20, 60)
 
 
 def block_null(seed: int, *, n_epochs: int, null_block_epochs: int | str, n_permutations: int = 100) -> dict:
-    """The single-gait condition's two nulls on :func:`ar1_features`: its p-values (shuffled and block)
-    and the block length used, epochs."""
+    """The single-gait condition on :func:`ar1_features`: its accuracy (0..1), each null's 95% band of
+    the mean accuracy and p-value (``shuffled``, ``block``), and the block length used, epochs."""
     row = classification_study(ar1_features(seed, n_epochs=n_epochs), "stratified", conditions=[_SINGLE],
                                n_splits=5, n_permutations=n_permutations, seed=seed, esmc_lengths=(),
                                null_block_epochs=null_block_epochs).iloc[0]
-    return {"p_shuffled": float(row["p_mean"]), "p_block": float(row["block_p_mean"]),
-            "block_epochs": int(row["null_block_epochs"])}
+    return {"accuracy": float(row["accuracy_mean"]), "block_epochs": int(row["null_block_epochs"]),
+            "p_shuffled": float(row["p_mean"]), "p_block": float(row["block_p_mean"]),
+            "band_shuffled": [float(row["null_mean_low"]), float(row["null_mean_high"])],
+            "band_block": [float(row["block_null_mean_low"]), float(row["block_null_mean_high"])]}
 
 
 def controls_record(*, seeds: int = 3, literal_seeds: int = 2, null_seeds: int = 10,
@@ -145,8 +147,8 @@ def controls_record(*, seeds: int = 3, literal_seeds: int = 2, null_seeds: int =
             context.append(entry)
     return {"context": context,
             "null": [block_null(s, n_epochs=1200, null_block_epochs="auto") for s in range(null_seeds)],
-            "trial": {str(b): [block_null(s, n_epochs=600, null_block_epochs=b)["p_block"]
-                               for s in range(null_seeds)] for b in trial_blocks}}
+            "trial": {str(b): [block_null(s, n_epochs=600, null_block_epochs=b) for s in range(null_seeds)]
+                      for b in trial_blocks}}
 
 
 def main(argv: list[str] | None = None) -> None:

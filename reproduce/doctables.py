@@ -273,18 +273,24 @@ def context_controls(record: dict[str, Any]) -> list[str]:
 
 
 def null_controls(record: dict[str, Any]) -> list[str]:
-    """``python -m analyses.controls``' record: on ground-blind AR(1) runs, how often each null calls
-    the single-gait condition's accuracy information (p <= 0.05), with its block length."""
-    null = record["null"]
-    blocks = [r["block_epochs"] for r in null]
+    """``python -m analyses.controls``' record: on ground-blind AR(1) runs, the single-gait condition's
+    accuracy (its range over the seeds, percent), where each null's 95% bands of it lie (lowest low to
+    highest high) and how often the null calls it information (p <= 0.05), with the block length."""
+    def span(values, fmt="{:.1f}") -> str:
+        low, high = min(values), max(values)
+        return fmt.format(low) if low == high else f"{fmt.format(low)}-{fmt.format(high)}"
 
-    def hits(ps) -> str:
-        return f"{sum(p <= 0.05 for p in ps)} of {len(ps)}"
+    def row(runs: str, null: str, rows: list[dict], key: str, block: str) -> str:
+        hits = sum(r[f"p_{key}"] <= 0.05 for r in rows)
+        return (f"| {runs} | {null} | {block} | {span([100 * r['accuracy'] for r in rows])} | "
+                f"{min(100 * r[f'band_{key}'][0] for r in rows):.1f}-{max(100 * r[f'band_{key}'][1] for r in rows):.1f}"
+                f" | {hits} of {len(rows)} |")
 
-    lines = ["| runs per ground | null | block (epochs) | seeds with p <= 0.05 |", "|---|---|---|---|",
-             f"| 1,200 epochs | shuffled | | {hits([r['p_shuffled'] for r in null])} |",
-             f"| 1,200 epochs | block, `auto` | {min(blocks)}-{max(blocks)} | {hits([r['p_block'] for r in null])} |"]
-    lines += [f"| 600 epochs | block, fixed | {b} | {hits(ps)} |" for b, ps in record["trial"].items()]
+    auto = record["null"]
+    lines = ["| runs per ground | null | block (epochs) | accuracy (%) | null's 95% bands (%) | seeds with p <= 0.05 |",
+             "|---|---|---|---|---|---|", row("1,200 epochs", "shuffled", auto, "shuffled", ""),
+             row("1,200 epochs", "block, `auto`", auto, "block", span([r["block_epochs"] for r in auto], "{}"))]
+    lines += [row("600 epochs", "block, fixed", rows, "block", b) for b, rows in record["trial"].items()]
     return lines
 
 

@@ -91,12 +91,13 @@ def test_the_tables_of_the_studies_read_their_files_fields():
 def test_the_control_tables_read_the_controls_record():
     record = {"context": [{"control": "positive", "seed": 0, "epochwise": [0.5, 0.6, 0.7], "literal": [0.5, 0.6, 0.4]},
                           {"control": "negative", "seed": 0, "epochwise": [0.61, 0.61, 0.612], "literal": None}],
-              "null": [{"p_shuffled": 0.01, "p_block": 0.05, "block_epochs": 90},
-                       {"p_shuffled": 0.01, "p_block": 0.3, "block_epochs": 95}],
-              "trial": {"24": [0.01, 0.02], "96": [0.5, 0.06]}}
+              "null": [{"accuracy": 0.35, "p_shuffled": 0.01, "p_block": 0.05, "block_epochs": 90,
+                        "band_shuffled": [0.23, 0.27], "band_block": [0.3, 0.36]},
+                       {"accuracy": 0.4, "p_shuffled": 0.01, "p_block": 0.3, "block_epochs": 95,
+                        "band_shuffled": [0.24, 0.26], "band_block": [0.33, 0.41]}],
+              "trial": {"24": [{"accuracy": 0.37, "p_block": 0.01, "block_epochs": 24, "band_block": [0.3, 0.35]}]}}
     assert TABLES["context-controls"](record)[2:] == ["| positive, 0 | 50.0, 60.0, 70.0 | 50.0, 60.0, 40.0 |",
                                                       "| negative, 0 | 61.0, 61.0, 61.2 |  |"]
-    assert TABLES["null-controls"](record)[2:] == ["| 1,200 epochs | shuffled | | 2 of 2 |",
-                                                   "| 1,200 epochs | block, `auto` | 90-95 | 1 of 2 |",
-                                                   "| 600 epochs | block, fixed | 24 | 2 of 2 |",
-                                                   "| 600 epochs | block, fixed | 96 | 0 of 2 |"]
+    assert TABLES["null-controls"](record)[2:] == ["| 1,200 epochs | shuffled |  | 35.0-40.0 | 23.0-27.0 | 2 of 2 |",
+                                                   "| 1,200 epochs | block, `auto` | 90-95 | 35.0-40.0 | 30.0-41.0 | 1 of 2 |",
+                                                   "| 600 epochs | block, fixed | 24 | 37.0 | 30.0-35.0 | 1 of 1 |"]
