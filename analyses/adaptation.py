@@ -257,10 +257,8 @@ def block_length(values: np.ndarray, block: int | None) -> int:
 #: interval of the difference over seeds to decide "above random".
 MIN_SEEDS = 3
 #: The fewest bootstrap blocks each last window must hold for the within-run reading to decide.
-#: With fewer the resamples rearrange a handful of blocks and the interval undercovers: on AR(1)
-#: series (phi 0.5-0.95, 200-5,000 epochs) with blocks by :func:`politis_white_block`, 95% intervals
-#: held the mean in 71-89% of windows where the median window held 9-25 blocks, and in 87-93% where
-#: it held 29 or more.
+#: With fewer the resamples rearrange a handful of blocks and the interval undercovers (a coverage
+#: sweep on AR(1) series with blocks by :func:`politis_white_block`; its figures: docs/provenance.md).
 MIN_BLOCKS = 30
 #: The verdicts of a reading of "above random".
 ABOVE, NOT_ABOVE, UNDECIDED = "above", "not above", "undecided"
