@@ -15,9 +15,10 @@ recorded agent) is measured the same way, on the same ground:
   90% of the way from the first window's mean to the last window's (None
   when the two means are equal or the curve never gets there): how fast an
   agent gets most of what it will get;
-- per ground, the arms ranked by their last-window mean, each with the
-  difference from the next arm's last window and its block-bootstrap
-  interval (:func:`analyses.adaptation.window_difference`): within each
+- per ground, the arms ranked by their last-window mean over their seeds,
+  each with the difference from the next arm over the seeds both ran and
+  within the first seed's runs, with its block-bootstrap interval
+  (:func:`analyses.adaptation.window_difference`): within each
   reading of the value's irregularity (the default's arms first), since the
   two readings' values lie on other scales.
 """
@@ -64,9 +65,11 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
     summary : dict
         :func:`~analyses.adaptation.adaptation_study`'s summary, with per arm
         ``epochs_to_90`` and per ground ``ranking``: the arms by last-window
-        mean value, best first within each reading of the irregularity, each
-        ``{"arm", "irregularity_reading", "last_mean_value", "last_ci95",
-        "to_next", "above_next", "to_next_over_seeds"}``: ``to_next`` the
+        mean value over their seeds (``last_mean_over_seeds``), best first
+        within each reading of the irregularity, each ``{"arm",
+        "irregularity_reading", "last_mean_over_seeds", "last_mean_value",
+        "last_ci95", "to_next", "above_next", "to_next_over_seeds"}``
+        (``last_mean_value`` and ``last_ci95`` the first seed's): ``to_next`` the
         difference from the next arm of its reading
         (:func:`~analyses.adaptation.window_difference`, within the first
         seed's runs), ``above_next`` whether its interval lies above 0,
@@ -88,16 +91,25 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
     return summary, curves
 
 
+def _over_seeds(entry: dict[str, Any], arm: str) -> float | None:
+    """An arm's last-window mean value averaged over its seeds' runs (None if no run has one)."""
+    values = [v for v in entry["seeds"][arm]["last_mean_values"] if v is not None]
+    return float(np.mean(values)) if values else None
+
+
 def _ranking(entry: dict[str, Any]) -> list[dict[str, Any]]:
-    """A ground's arms (``entry``: its summary) ranked by last-window mean value, within each reading of the
-    irregularity (the default's first): never one reading's value against the other's, on another scale."""
+    """A ground's arms (``entry``: its summary) ranked by last-window mean value over their seeds, within
+    each reading of the irregularity (the default's first): never one reading's value against the
+    other's, on another scale. The seeds, not one run, are the units: a ranking by the first seed alone
+    could put an arm first that is behind on the others."""
     ranking = []
     for reading in IRREGULARITY_READINGS:
         arms = [a for a in entry["runs"] if entry[a]["irregularity_reading"] == reading]
-        ranked = sorted(arms, key=lambda a: -np.inf if entry[a]["last_mean_value"] is None
-                        else entry[a]["last_mean_value"], reverse=True)
-        ranking += [{"arm": arm, "irregularity_reading": reading, "last_mean_value": entry[arm]["last_mean_value"],
-                     "last_ci95": entry[arm]["last_ci95"]} for arm in ranked]
+        over = {a: _over_seeds(entry, a) for a in arms}
+        ranked = sorted(arms, key=lambda a: -np.inf if over[a] is None else over[a], reverse=True)
+        ranking += [{"arm": arm, "irregularity_reading": reading, "last_mean_over_seeds": over[arm],
+                     "last_mean_value": entry[arm]["last_mean_value"], "last_ci95": entry[arm]["last_ci95"]}
+                    for arm in ranked]
     return ranking
 
 

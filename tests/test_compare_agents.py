@@ -71,6 +71,20 @@ def test_the_difference_from_the_next_arm_is_read_over_the_seeds_both_ran(tmp_pa
     assert one["grounds"]["foil"]["ranking"][0]["to_next_over_seeds"]["verdict"] == "undecided"
 
 
+def test_the_arms_are_ranked_over_their_seeds_not_by_the_first(tmp_path):
+    # the eSMC agent is faster on seed 0 only; Q-learning on seeds 1 and 2, and over the three
+    n, dataset = 120, Dataset(tmp_path / "ds", create=True)
+    for seed, (esmc, qlearning) in enumerate(((0.15, 0.10), (0.10, 0.15), (0.10, 0.15))):
+        for agent, speed in (("esmc", esmc), ("qlearning", qlearning)):
+            dataset.add_run(adaptation_run(f"sim-foil-{agent}-s{seed}", agent, np.full(n, speed), ["walk"] * n,
+                                           learner={"kind": agent}, seed=seed))
+    summary, _ = compare_agents(dataset, span=31, window=30, block=5, n_boot=100)
+    first, second = summary["grounds"]["foil"]["ranking"]
+    assert (first["arm"], second["arm"]) == ("qlearning", "esmc:per-action")
+    assert first["last_mean_over_seeds"] == pytest.approx(0.1 * (0.40 / 3) / 0.25 - 0.5)
+    assert first["last_mean_value"] < second["last_mean_value"]  # the first seed alone says otherwise
+
+
 def test_the_figure_takes_more_arms_than_a_palette_has_colours(tmp_path):
     # a hyper-parameter search puts a dozen arms on one ground
     from analyses.figures import plot_agents

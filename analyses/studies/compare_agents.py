@@ -36,8 +36,10 @@ class CompareAgents(WindowStudy):
             for rank in entry["ranking"]:
                 s = entry[rank["arm"]]
                 low, high = rank["last_ci95"]
+                seeds = entry["seeds"][rank["arm"]]["seeds"]
+                over = "" if len(seeds) < 2 else f" (over {len(seeds)} seeds {rank['last_mean_over_seeds']:.3f})"
                 lines.append(f"{ground:>10} {rank['arm']:>18}: last-window value {rank['last_mean_value']:.3f} "
-                             f"[{low:.3f}, {high:.3f}], 90% of the way after epoch {s['epochs_to_90']}, "
+                             f"[{low:.3f}, {high:.3f}]{over}, 90% of the way after epoch {s['epochs_to_90']}, "
                              f"most selected {', '.join(s['most_selected_gaits'])}"
                              + (" (above the next)" if rank["above_next"] else ""))
         return lines
@@ -60,8 +62,9 @@ def _ranking_table(comparison: dict) -> pd.DataFrame:
         for rank in entry["ranking"]:
             e = entry[rank["arm"]]
             rows.append({"ground": ground, "agent": rank["arm"], "irregularity": rank.get("irregularity_reading", ""),
-                         "last mean value": rank["last_mean_value"],
-                         "last 95% CI": "[{:.3f}, {:.3f}]".format(*rank["last_ci95"]),
+                         "last mean over seeds": rank["last_mean_over_seeds"],
+                         "last mean value (first seed)": rank["last_mean_value"],
+                         "last 95% CI (first seed)": "[{:.3f}, {:.3f}]".format(*rank["last_ci95"]),
                          "minus the next [95%]": "" if rank["to_next"] is None else
                          "{:+.3f} [{:+.3f}, {:+.3f}]".format(rank["to_next"]["mean"], *rank["to_next"]["ci95"]),
                          "above the next": "" if rank["above_next"] is None else
