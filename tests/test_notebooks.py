@@ -11,13 +11,13 @@ NOTEBOOKS = sorted((Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 
 @pytest.fixture(scope="module")
 def small_dataset(tmp_path_factory):
-    """Random and eSMC runs of 60 epochs on foil and rubber, collected in one pool of two workers."""
+    """Random and eSMC runs of 60 epochs on foil and rubber."""
     from collect.collector import SimRunSpec, collect_sim
 
     path = tmp_path_factory.mktemp("notebooks") / "ds"
     specs = [SimRunSpec(ground, 60, seed=0, agent=agent, options=options) for ground in ("foil", "rubber")
              for agent, options in (("random", ()), ("esmc", (("calibration_epochs", 15),)))]
-    assert all(added for _, added in collect_sim(path, specs, jobs=2, progress=False))
+    assert all(added for _, added in collect_sim(path, specs, progress=False))
     return path
 
 

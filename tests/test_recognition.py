@@ -240,7 +240,7 @@ def stripes_dataset(tmp_path_factory):
     grounds.write_text(STRIPES)
     for args in (("--ground", "foil,rubber", "--epochs", "40"),
                  ("--arena", "stripes", "--grounds", grounds, "--epochs", "30")):
-        result = puppy("collect", "sim", *args, "--out", root / "ds", "--quiet", "--jobs", "2")
+        result = puppy("collect", "sim", *args, "--out", root / "ds", "--quiet")
         assert result.returncode == 0, result.stderr
     return root / "ds"
 

@@ -39,7 +39,7 @@ def data(tmp_path_factory):
     path = root / "ds"
     one_ground = [SimRunSpec(g, 40, 0, "random") for g in ("foil", "rubber")]
     one_ground.append(SimRunSpec("foil", 40, 0, "esmc", options={"calibration_epochs": 10}))
-    collect_sim(path, one_ground, jobs=2, progress=False)
+    collect_sim(path, one_ground, progress=False)
     dataset = Dataset(path)
     random = [r for r in dataset.run_ids if dataset.run_meta(r).agent == "random"]
     recognizer = GroundRecognizer().fit(dataset.epochs(run=random, derived=[EPOCH_FEATURES]))
@@ -49,7 +49,7 @@ def data(tmp_path_factory):
                        SimRunSpec("stripes", 30, 0, "esmc", options={"calibration_epochs": 10}, **arena),
                        SimRunSpec("stripes", 30, 0, "esmc-aware", options={"calibration_epochs": 10,
                                                                             "recognizer": str(recognizer_file)},
-                                  **arena)], jobs=2, progress=False)
+                                  **arena)], progress=False)
     return path
 
 
