@@ -16,9 +16,9 @@ recorded agent) is measured the same way, on the same ground:
   when the two means are equal or the curve never gets there): how fast an
   agent gets most of what it will get;
 - per ground, the arms ranked by their last-window mean over their seeds,
-  each with the difference from the next arm over the seeds both ran and
-  within the first seed's runs, with its block-bootstrap interval
-  (:func:`analyses.adaptation.window_difference`): within each
+  each with the difference from the next arm over the seeds both ran (a
+  paired t interval) and within the first seed's runs (a block-bootstrap
+  interval, :func:`analyses.adaptation.window_difference`): within each
   reading of the value's irregularity (the default's arms first), since the
   two readings' values lie on other scales.
 """
@@ -92,7 +92,9 @@ def compare_agents(dataset: Dataset, *, span: int = PAPER_SPAN, window: int = PA
 
 
 def _over_seeds(entry: dict[str, Any], arm: str) -> float | None:
-    """An arm's last-window mean value averaged over its seeds' runs (None if no run has one)."""
+    """An arm's last-window mean value averaged over all its seeds' runs (None if no run has one); the
+    difference from the next arm is paired over the seeds both ran, so with unequal seeds the two can
+    disagree in sign."""
     values = [v for v in entry["seeds"][arm]["last_mean_values"] if v is not None]
     return float(np.mean(values)) if values else None
 

@@ -9,7 +9,7 @@ this module's record; ``tests/test_classification.py`` asserts on the same
 functions.
 
 ``python -m analyses.controls --out docs/results/controls.json`` measures
-them all (about half a minute on one core).
+them all.
 """
 
 from __future__ import annotations
@@ -28,6 +28,8 @@ from .classification import CONDITIONS, EPOCHWISE, classification_study, evaluat
 
 CONTROL_GAITS = tuple(f"gait{i}" for i in range(9))
 CONTROL_GROUNDS = ("foil", "cardboard", "rubber", "styrofoam")
+#: Epochs of the negative control's shared-noise blocks, and of the time blocks its sequences stay in.
+NEGATIVE_BLOCK_EPOCHS = 60
 _BY_NAME = {c.name: c for c in CONDITIONS}
 _SINGLE, _PAIR, _TRIPLE = "ground|sensors+gait", "ground|sensors+gait2", "ground|sensors+gait3"
 
@@ -44,7 +46,7 @@ def _feature_frame(values: np.ndarray, gaits: np.ndarray, ground: str) -> pd.Dat
 
 
 def control_features(kind: str, seed: int, *, n_epochs: int = 7200, effect: float = 0.35,
-                     block: int = 60) -> pd.DataFrame:
+                     block: int = NEGATIVE_BLOCK_EPOCHS) -> pd.DataFrame:
     """The paper's design (4 grounds x 7,200 epochs, 9 random gaits; about 800, 89 and 9.9 examples per
     ground of a gait, pair and triple) with the gait shown plainly (means 3 noise SDs apart) and the ground
     by effects of SD ``effect`` noise SDs per feature.
@@ -136,12 +138,14 @@ def controls_record(*, seeds: int = 3, literal_seeds: int = 2, null_seeds: int =
     and a triple. ``null``: per seed of 1,200-epoch AR(1) runs the shuffled
     and the automatic block null; ``trial``: per fixed block length the block
     null on 600-epoch runs."""
+    if min(seeds, null_seeds) < 1:
+        raise ValueError(f"seeds={seeds}, null_seeds={null_seeds}: each control needs at least one seed")
     context = []
     for kind in ("positive", "negative"):
         for seed in range(seeds):
             feats = control_features(kind, seed)
             entry = {"control": kind, "seed": seed, "epochwise": epochwise_readings(
-                feats, seed, block_epochs=60 if kind == "negative" else None), "literal": None}
+                feats, seed, block_epochs=NEGATIVE_BLOCK_EPOCHS if kind == "negative" else None), "literal": None}
             if kind == "positive" and seed < literal_seeds:
                 entry["literal"] = [literal_reading(feats, n, seed, k) for n, k in zip((1, 2, 3), LITERAL_KEYS)]
             context.append(entry)
@@ -149,6 +153,10 @@ def controls_record(*, seeds: int = 3, literal_seeds: int = 2, null_seeds: int =
             "null": [block_null(s, n_epochs=1200, null_block_epochs="auto") for s in range(null_seeds)],
             "trial": {str(b): [block_null(s, n_epochs=600, null_block_epochs=b) for s in range(null_seeds)]
                       for b in trial_blocks}}
+
+
+__all__ = ["CONTROL_GAITS", "CONTROL_GROUNDS", "LITERAL_KEYS", "NEGATIVE_BLOCK_EPOCHS", "ar1_features", "block_null",
+           "control_features", "controls_record", "epochwise_readings", "literal_reading"]
 
 
 def main(argv: list[str] | None = None) -> None:

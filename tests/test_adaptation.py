@@ -22,8 +22,8 @@ from analyses.adaptation import (
     seeds_difference,
     window_difference,
 )
-from conftest import assert_one_line_error, puppy
 from analyses.figures import plot_random_valued
+from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
 from puppy_data.run import Run
 from puppy_data.schema import EPOCH_SAMPLES, SAMPLE_PERIOD_NS, Event, EventKind, RunMeta
@@ -432,7 +432,7 @@ def test_the_share_of_random_valued_choices_comes_from_the_logged_decisions():
 
 
 def test_the_random_valued_figure_draws_any_number_of_learning_arms(tmp_path):
-    # reproduce's dataset holds six: three readings of the eSMC agent, two baselines, the ground-aware agent
+    # reproduce's dataset holds six (three readings of the eSMC agent, two baselines, the ground-aware agent); one more
     arms = ["esmc:per-context", "esmc:per-action", "esmc:per-context:dissimilarity", "qlearning", "ucb",
             "esmc-aware:per-context", "dqn"]
     share = pd.DataFrame({"epoch": np.arange(4), "random_valued": [np.nan, 1.0, 0.0, 0.0],
