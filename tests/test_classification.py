@@ -33,7 +33,14 @@ from analyses.classification import (
     mirror_pairs,
     sequence_examples,
 )
-from analyses.controls import ar1_features, block_null, control_features, epochwise_readings, literal_reading
+from analyses.controls import (
+    NEGATIVE_BLOCK_EPOCHS,
+    ar1_features,
+    block_null,
+    control_features,
+    epochwise_readings,
+    literal_reading,
+)
 from analyses.resampling import block_ids, permuted_block_labels
 from conftest import assert_one_line_error, puppy
 from puppy_data.dataset import Dataset
@@ -546,7 +553,7 @@ def test_the_epochwise_reading_finds_the_information_longer_context_adds_and_the
 def test_the_epochwise_reading_adds_nothing_where_longer_context_holds_nothing_more():
     # Negative control: a sequence within one noise block repeats its first epoch's ground information.
     for seed in range(3):
-        single, pair, triple = epochwise_readings(control_features("negative", seed), seed, block_epochs=60)
+        single, pair, triple = epochwise_readings(control_features("negative", seed), seed, block_epochs=NEGATIVE_BLOCK_EPOCHS)
         assert abs(pair - single) < 0.015 and abs(triple - pair) < 0.015, (single, pair, triple)
 
 
