@@ -15,7 +15,6 @@ them all.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +24,7 @@ import pandas as pd
 from puppy_models.features import FEATURE_NAMES
 
 from .classification import CONDITIONS, EPOCHWISE, classification_study, evaluate_condition, sequence_examples
+from .report import write_json
 
 CONTROL_GAITS = tuple(f"gait{i}" for i in range(9))
 CONTROL_GROUNDS = ("foil", "cardboard", "rubber", "styrofoam")
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if not args.out.parent.is_dir():
         parser.error(f"--out {args.out}: its folder does not exist")
-    args.out.write_text(json.dumps(controls_record(), indent=1) + "\n")
+    write_json(args.out, controls_record())
     print(f"{args.out}: written")
 
 

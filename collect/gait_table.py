@@ -23,6 +23,7 @@ from typing import Iterable, NamedTuple
 import numpy as np
 
 from puppy_data.schema import EPOCH_DURATION_NS, EventKind
+from puppy_data.tempfiles import atomic_write
 
 from collect.agents import FixedAgent
 from collect.gaits import load_gaits, read_gait_file
@@ -139,7 +140,8 @@ def print_table(table: dict[str, dict[str, GaitMotion]], engine: str, args: argp
     print(describe(engine, args.epochs) + "\n")
     print(format_markdown(table))
     if args.out:
-        args.out.write_text(json.dumps(table_record(table, engine, args.epochs), indent=1) + "\n")
+        with atomic_write(args.out) as f:  # a results file in docs/results: never left half-written
+            f.write((json.dumps(table_record(table, engine, args.epochs), indent=1) + "\n").encode())
 
 
 def table_parser(prog: str, description: str) -> argparse.ArgumentParser:
